@@ -1,0 +1,15 @@
+//! skybench: the bench library — scene format, the Rapier/Parry world, the real
+//! RS400 beam, the airframe and its autopilot, the RS400 protocol and its
+//! transports. The CLI lives in `skybench-harness`.
+//!
+//! Frames and units are fixed in [`frames`]: NED world frame, SI units,
+//! radians inside; degrees only in scene files and on the command line.
+
+pub mod airframe;
+pub mod beam;
+pub mod frames;
+pub mod mesh;
+pub mod rs400;
+pub mod scene;
+pub mod sim;
+pub mod world;

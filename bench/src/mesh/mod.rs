@@ -1,0 +1,1 @@
+//! Mesh files (OBJ, STL, glTF/GLB) and generated meshes: loading, validation, repair.

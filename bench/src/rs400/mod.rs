@@ -1,0 +1,1 @@
+//! The RS400 byte protocol, its profiles, line timing and transports.

@@ -1,0 +1,363 @@
+//! The validated scene model: what every other module of the bench consumes.
+//!
+//! Everything here is already checked and converted: SI units, angles in
+//! **radians**, positions in the world frame (NED, metres, origin at the
+//! scene's geodetic origin — see [`crate::frames`]). The TOML surface syntax
+//! (degrees, defaults, spans for error messages) lives in the loader; nothing
+//! downstream ever sees a raw TOML value.
+
+use std::path::PathBuf;
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// A world-frame (NED) position or vector, metres or m/s.
+pub type Vec3 = Vector3<f64>;
+
+/// A whole scenario: world, vehicle, sensor, mission and pass criteria.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// Short identifier, used in reports and test names.
+    pub name: String,
+    /// Free text shown in reports.
+    pub description: String,
+    /// Seed of every random draw of a run (noise, gusts, faults).
+    pub seed: u64,
+    /// Geodetic origin of the NED world frame.
+    pub origin: GeoOrigin,
+    /// Simulated duration of a run, seconds.
+    pub duration_s: f64,
+    /// The aircraft.
+    pub vehicle: Vehicle,
+    /// The laser range finder.
+    pub sensor: Sensor,
+    /// Static and moving obstacles.
+    pub obstacles: Vec<Obstacle>,
+    /// Terrain heightfield, if any.
+    pub terrain: Option<Terrain>,
+    /// Predefined flight path the internal autopilot flies.
+    pub mission: Mission,
+    /// Scripted manoeuvre that replaces the mission (open-loop studies, FIG. 5).
+    pub manoeuvre: Option<Manoeuvre>,
+    /// Wind model.
+    pub wind: Wind,
+    /// Pass criteria.
+    pub expect: Expect,
+    /// Directory the scene file lives in; mesh paths are resolved against it.
+    pub base_dir: PathBuf,
+    /// Path of the scene file itself, when loaded from a file.
+    pub source_path: Option<PathBuf>,
+}
+
+/// Geodetic origin of the world frame (WGS-84).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeoOrigin {
+    /// Latitude, radians.
+    pub lat_rad: f64,
+    /// Longitude, radians.
+    pub lon_rad: f64,
+    /// Altitude above mean sea level of the world origin, metres.
+    pub alt_m: f64,
+}
+
+/// The aircraft: initial state, performance limits, clearance hull.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    /// Initial position, NED metres (z negative above the origin).
+    pub position: Vec3,
+    /// Initial course/heading χ, radians from north, clockwise positive.
+    pub heading_rad: f64,
+    /// Airspeed V, m/s (default 55 km/h).
+    pub airspeed_mps: f64,
+    /// Allowed airspeed range for commanded speed changes, m/s.
+    pub airspeed_range_mps: (f64, f64),
+    /// Turn-rate limit |dχ/dt|, rad/s (18 °/s for the P 200).
+    pub max_turn_rate_rps: f64,
+    /// Climb-angle limits (min, max) of γ, radians (min negative = descent).
+    pub climb_angle_limits_rad: (f64, f64),
+    /// Time constant of the first-order lag on commanded turn rate, seconds
+    /// (0 = the commanded rate is flown at once).
+    pub turn_lag_s: f64,
+    /// Shape used for clearance scoring.
+    pub hull: Hull,
+}
+
+/// The vehicle's hull for clearance and collision checks, centred on the
+/// vehicle's reference point, body axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hull {
+    /// Sphere (default: 1 m radius for the P 200's 2 m span).
+    Sphere {
+        /// Radius, metres.
+        radius_m: f64,
+    },
+    /// Capsule along the body y axis (the wing), radius and half length of the segment.
+    Capsule {
+        /// Radius, metres.
+        radius_m: f64,
+        /// Half length of the inner segment, metres.
+        half_length_m: f64,
+    },
+    /// Box with half extents along body x, y, z.
+    Box {
+        /// Half extents, metres.
+        half_extents_m: Vec3,
+    },
+}
+
+/// Statistical model of the range error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RangeNoise {
+    /// No noise (reported = quantised true range).
+    None,
+    /// Zero-mean Gaussian with this standard deviation, metres, truncated at the accuracy bound.
+    Gaussian {
+        /// Standard deviation, metres.
+        sigma_m: f64,
+    },
+    /// Uniform in ±accuracy.
+    Uniform,
+}
+
+/// The laser range finder (Opti-Logic RS400 by default).
+#[derive(Debug, Clone)]
+pub struct Sensor {
+    /// Measurement rate, Hz (10–200).
+    pub rate_hz: f64,
+    /// Mount angle α of eq. (5): elevation of the beam above the body x axis, radians.
+    pub mount_alpha_rad: f64,
+    /// Mount angle β of eq. (5): azimuth of the beam from the body x axis, radians (to the right positive).
+    pub mount_beta_rad: f64,
+    /// Lever arm from the vehicle reference point to the exit aperture, body FRD, metres.
+    pub lever_arm_m: Vec3,
+    /// Full divergence angle of the beam, radians (0.5 mrad: 5 cm at 100 m).
+    pub divergence_rad: f64,
+    /// Diameter of the beam at the exit aperture, metres.
+    pub aperture_m: f64,
+    /// Number of sub-rays sampling the footprint.
+    pub sub_rays: usize,
+    /// Accuracy bound ±, metres (1 m).
+    pub accuracy_m: f64,
+    /// Maximum range for a bright target, metres (360 m).
+    pub max_range_m: f64,
+    /// Range error model.
+    pub noise: RangeNoise,
+    /// Serial line settings (used by the RS400 emulator).
+    pub line: SerialLine,
+}
+
+/// Parity of a serial line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Parity {
+    /// No parity bit.
+    None,
+    /// Even parity.
+    Even,
+    /// Odd parity.
+    Odd,
+}
+
+/// Serial line settings (8N1 at 9600 baud by default).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SerialLine {
+    /// Baud rate, bit/s.
+    pub baud: u32,
+    /// Data bits per character (5–8).
+    pub data_bits: u8,
+    /// Parity.
+    pub parity: Parity,
+    /// Stop bits (1 or 2).
+    pub stop_bits: u8,
+    /// Protocol profile file, if not the built-in one (resolved against the scene's directory).
+    pub profile: Option<PathBuf>,
+}
+
+/// An obstacle: a shape, how it reflects, and how it moves.
+#[derive(Debug, Clone)]
+pub struct Obstacle {
+    /// Unique name, reported in truth and clearance records.
+    pub name: String,
+    /// Diffuse reflectivity at 905 nm, 0–1 (white paint ≈ 0.8, concrete ≈ 0.3, black ≈ 0.05).
+    pub reflectivity: f64,
+    /// Geometry in the obstacle's own frame.
+    pub shape: ObstacleShape,
+    /// Placement of the shape's frame in the world (at t = 0 for movers).
+    pub pose: Placement,
+    /// Motion for dynamic obstacles.
+    pub motion: Option<Motion>,
+}
+
+/// Rigid placement: rotation then translation, world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Translation, NED metres.
+    pub translation: Vec3,
+    /// Rotation from the obstacle frame to the world frame.
+    pub rotation: UnitQuaternion<f64>,
+}
+
+impl Placement {
+    /// A pure translation.
+    pub fn at(translation: Vec3) -> Self {
+        Self { translation, rotation: UnitQuaternion::identity() }
+    }
+}
+
+/// Obstacle geometry, expressed in the obstacle's frame (see [`Obstacle::pose`]).
+#[derive(Debug, Clone)]
+pub enum ObstacleShape {
+    /// Axis-aligned (in its own frame) box with these half extents.
+    Box {
+        /// Half extents, metres.
+        half_extents_m: Vec3,
+    },
+    /// Sphere.
+    Sphere {
+        /// Radius, metres.
+        radius_m: f64,
+    },
+    /// Cylinder along the frame's z axis (vertical in NED when unrotated), centred.
+    Cylinder {
+        /// Radius, metres.
+        radius_m: f64,
+        /// Half height, metres.
+        half_height_m: f64,
+    },
+    /// Capsule along the frame's z axis, centred.
+    Capsule {
+        /// Radius, metres.
+        radius_m: f64,
+        /// Half length of the inner segment, metres.
+        half_height_m: f64,
+    },
+    /// A thin cylinder between two points (power line, guy wire); points in the obstacle frame.
+    Wire {
+        /// First end, metres.
+        from_m: Vec3,
+        /// Second end, metres.
+        to_m: Vec3,
+        /// Diameter, metres (e.g. 0.012).
+        diameter_m: f64,
+    },
+    /// Triangle mesh loaded from a file.
+    Mesh(MeshSource),
+}
+
+/// A mesh file and how to bring it into the obstacle frame.
+#[derive(Debug, Clone)]
+pub struct MeshSource {
+    /// Resolved path of the file (OBJ, STL, glTF or GLB by extension).
+    pub path: PathBuf,
+    /// Uniform or per-axis scale applied first.
+    pub scale: Vec3,
+    /// The file's axes are z-up (most tools): convert to NED (x north, y east, z down)
+    /// by mapping file (x, y, z) → (y, x, −z) before `pose` applies.
+    pub z_up: bool,
+}
+
+/// Terrain as a regular heightfield (heights up, metres).
+#[derive(Debug, Clone)]
+pub struct Terrain {
+    /// Name used in truth records.
+    pub name: String,
+    /// Reflectivity, 0–1.
+    pub reflectivity: f64,
+    /// Number of rows (north direction) and columns (east direction).
+    pub rows: usize,
+    /// Number of columns.
+    pub cols: usize,
+    /// Heights above the world origin (up positive, metres), row-major, rows × cols.
+    pub heights_m: Vec<f64>,
+    /// North-east extent covered by the grid, metres.
+    pub size_m: (f64, f64),
+    /// World position of the grid's (row 0, col 0) corner at height 0, NED.
+    pub corner: Vec3,
+}
+
+/// Motion of a dynamic obstacle along waypoints at constant speed.
+#[derive(Debug, Clone)]
+pub struct Motion {
+    /// Waypoints of the obstacle frame's origin, NED metres (the first is the start).
+    pub waypoints: Vec<Vec3>,
+    /// Speed along the path, m/s.
+    pub speed_mps: f64,
+    /// Loop back to the first waypoint (true) or stop at the last (false).
+    pub looping: bool,
+}
+
+/// The predefined flight path.
+#[derive(Debug, Clone, Default)]
+pub struct Mission {
+    /// Waypoints in order.
+    pub waypoints: Vec<Waypoint>,
+}
+
+/// One mission waypoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Waypoint {
+    /// Position, NED metres.
+    pub position: Vec3,
+    /// The waypoint counts as reached within this horizontal distance, metres.
+    pub acceptance_radius_m: f64,
+}
+
+/// A scripted manoeuvre flown instead of the mission.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Manoeuvre {
+    /// A steady level turn at this rate (positive = clockwise seen from above, i.e. to the right)
+    /// for this long, then straight flight.
+    SteadyTurn {
+        /// Turn rate dχ/dt, rad/s.
+        rate_rps: f64,
+        /// Start of the turn, seconds after start.
+        start_s: f64,
+        /// Duration of the turn, seconds.
+        duration_s: f64,
+    },
+}
+
+/// Wind: a constant vector plus a seeded gust field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wind {
+    /// Mean wind the air moves with, NED m/s (a wind *from* the west is +y).
+    pub mean: Vec3,
+    /// Standard deviation of the gusts per axis, m/s (0 = no gusts).
+    pub gust_sigma_mps: f64,
+    /// Correlation time of the gusts, seconds.
+    pub gust_tau_s: f64,
+}
+
+impl Default for Wind {
+    fn default() -> Self {
+        Self { mean: Vec3::zeros(), gust_sigma_mps: 0.0, gust_tau_s: 2.0 }
+    }
+}
+
+/// Pass criteria of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expect {
+    /// A collision fails the run.
+    pub no_collision: bool,
+    /// Minimum safety-zone time t = clearance / ground speed, seconds (paper: 2 s).
+    pub min_safety_time_s: f64,
+    /// Minimum clearance from hull to any obstacle, metres (0 = only collision counts).
+    pub min_clearance_m: f64,
+    /// All mission waypoints must be reached.
+    pub all_waypoints: bool,
+    /// Override of the waypoints' acceptance radius for the verdict, metres.
+    pub waypoint_radius_m: Option<f64>,
+    /// The mission must be complete within this time, seconds (default: the scene's duration).
+    pub max_time_s: Option<f64>,
+}
+
+impl Default for Expect {
+    fn default() -> Self {
+        Self {
+            no_collision: true,
+            min_safety_time_s: 2.0,
+            min_clearance_m: 0.0,
+            all_waypoints: true,
+            waypoint_radius_m: None,
+            max_time_s: None,
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! The Rapier/Parry world built from a scene: colliders, movers, queries.

@@ -1,0 +1,1 @@
+//! skybench-saa: the paper's sense-and-avoid system.

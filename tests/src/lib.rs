@@ -1,0 +1,1 @@
+//! End-to-end test helpers (the tests live in `tests/tests/`).
