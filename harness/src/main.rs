@@ -1,1 +1,42 @@
-fn main() {}
+//! `skybench`: the bench's command line.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// Physics-backed hardware-in-the-loop bench for laser-rangefinder sense-and-avoid flight software.
+#[derive(Parser)]
+#[command(name = "skybench", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Scene files: validate, print the JSON Schema.
+    #[command(subcommand)]
+    Scene(cmd::scene::SceneCommand),
+    /// Open-loop simulation: fly the scene on the internal autopilot and fire the sensor.
+    Sim(cmd::sim::SimArgs),
+    /// Decode and print RS400 frames arriving on a serial device.
+    Listen(cmd::listen::ListenArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Scene(c) => cmd::scene::run(c),
+        Command::Sim(a) => cmd::sim::run(a),
+        Command::Listen(a) => cmd::listen::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("skybench: error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}

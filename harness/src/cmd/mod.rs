@@ -1,0 +1,5 @@
+//! One module per subcommand of `skybench`.
+
+pub mod listen;
+pub mod scene;
+pub mod sim;

@@ -1,0 +1,1 @@
+//! grid (being built).

@@ -1,0 +1,1 @@
+//! gridio (being built).

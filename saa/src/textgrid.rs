@@ -1,0 +1,1 @@
+//! textgrid (being built).
