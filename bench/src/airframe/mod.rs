@@ -1,1 +1,17 @@
-//! The airframe: kinematics of eq. (1)–(4) integrated exactly, and the autopilot.
+//! The airframe: kinematics of the paper's eq. (1)–(4) integrated exactly
+//! (circular arcs for a constant turn rate), wind with a seeded gust field, and
+//! the internal autopilot that flies the scene's mission or scripted manoeuvre.
+//!
+//! Frames and units follow [`crate::frames`]: NED world frame, SI units,
+//! radians. See `docs/airframe.md` for the equations and the guidance law.
+
+pub mod autopilot;
+pub mod command;
+pub mod guidance;
+pub mod kinematics;
+pub mod wind;
+
+pub use autopilot::{Autopilot, AutopilotConfig, AutopilotError, AutopilotEvent, advance};
+pub use command::{FlightCommand, Lateral, Vertical};
+pub use kinematics::{Airframe, AirframeConfig, AirframeError, AirframeState, arc_displacement};
+pub use wind::WindField;
