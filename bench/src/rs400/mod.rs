@@ -1,1 +1,20 @@
 //! The RS400 byte protocol, its profiles, line timing and transports.
+//!
+//! - [`profile`]: the protocol as data (built-in `bench/profiles/rs400.toml`, user overrides).
+//! - [`codec`]: frame encoding and the tolerant streaming decoder.
+//! - [`host`]: parser of host commands.
+//! - [`device`]: the emulated device's state machine (no I/O).
+//! - [`line`]: baud pacing and the line-capacity check.
+//! - [`transport`]: pty and real serial ports, reconnects, and the threaded [`transport::LineRunner`].
+
+pub mod codec;
+pub mod device;
+pub mod host;
+pub mod line;
+pub mod profile;
+pub mod transport;
+
+pub use codec::{Codec, CodecError, Decoder, Reading};
+pub use device::{DeviceError, DeviceStats, Rs400Device};
+pub use line::{CapacityError, check_line_capacity, max_frame_len};
+pub use profile::{Profile, ProfileError, Unit};
