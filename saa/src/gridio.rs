@@ -25,12 +25,12 @@ pub const OCCUPIED_BELOW: u8 = 128;
 #[derive(Debug, Error)]
 pub enum GridIoError {
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: String,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (kept in the message, not as `source`, so it prints once).
+        cause: std::io::Error,
     },
     /// The extension names no format this tool reads.
     #[error(
@@ -43,12 +43,12 @@ pub enum GridIoError {
         ext: String,
     },
     /// The image could not be decoded or encoded.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Image {
         /// File.
         path: String,
         /// Cause.
-        source: image::ImageError,
+        cause: image::ImageError,
     },
     /// A text grid has no rows.
     #[error("{path}: empty grid (no rows)")]
@@ -83,12 +83,12 @@ pub enum GridIoError {
         ch: char,
     },
     /// The grid itself is not valid (too large, shape mismatch).
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Grid {
         /// File.
         path: String,
         /// Cause.
-        source: GridError,
+        cause: GridError,
     },
     /// Values and grid size disagree when writing.
     #[error("{path}: {len} values for a {rows} × {cols} map")]
@@ -139,9 +139,9 @@ impl GridFormat {
 pub fn read_grid(path: &Path) -> Result<OccupancyGrid, GridIoError> {
     let name = path.display().to_string();
     let format = GridFormat::from_path(path)?;
-    let bytes = std::fs::read(path).map_err(|source| GridIoError::Io {
+    let bytes = std::fs::read(path).map_err(|cause| GridIoError::Io {
         path: name.clone(),
-        source,
+        cause,
     })?;
     match format {
         GridFormat::Text => {
@@ -160,16 +160,16 @@ pub fn decode_image_grid(
     name: &str,
 ) -> Result<OccupancyGrid, GridIoError> {
     let img = image::load_from_memory_with_format(bytes, format)
-        .map_err(|source| GridIoError::Image {
+        .map_err(|cause| GridIoError::Image {
             path: name.to_string(),
-            source,
+            cause,
         })?
         .into_luma8();
     let (cols, rows) = (img.width() as usize, img.height() as usize);
     let mask = img.pixels().map(|p| p.0[0] < OCCUPIED_BELOW).collect();
-    OccupancyGrid::from_mask(rows, cols, mask).map_err(|source| GridIoError::Grid {
+    OccupancyGrid::from_mask(rows, cols, mask).map_err(|cause| GridIoError::Grid {
         path: name.to_string(),
-        source,
+        cause,
     })
 }
 
@@ -220,9 +220,9 @@ pub fn parse_text_grid(text: &str, name: &str) -> Result<OccupancyGrid, GridIoEr
             path: name.to_string(),
         });
     }
-    OccupancyGrid::from_mask(lines.len(), cols, mask).map_err(|source| GridIoError::Grid {
+    OccupancyGrid::from_mask(lines.len(), cols, mask).map_err(|cause| GridIoError::Grid {
         path: name.to_string(),
-        source,
+        cause,
     })
 }
 
@@ -262,7 +262,7 @@ pub fn write_csv(path: &Path, values: &[f32], rows: usize, cols: usize) -> Resul
     let name = path.display().to_string();
     check_len(&name, values, rows, cols)?;
     std::fs::write(path, csv_string(values, cols))
-        .map_err(|source| GridIoError::Io { path: name, source })
+        .map_err(|cause| GridIoError::Io { path: name, cause })
 }
 
 /// Grey image of a normalised map (0 black … 1 white; values clamped).
@@ -294,7 +294,7 @@ pub fn write_png(
     check_len(&name, normalized, rows, cols)?;
     let img = normalized_to_image(normalized, rows, cols)?;
     img.save_with_format(path, ImageFormat::Png)
-        .map_err(|source| GridIoError::Image { path: name, source })
+        .map_err(|cause| GridIoError::Image { path: name, cause })
 }
 
 #[cfg(test)]
