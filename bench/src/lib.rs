@@ -8,6 +8,7 @@
 pub mod airframe;
 pub mod beam;
 pub mod frames;
+pub mod link;
 pub mod mesh;
 pub mod rs400;
 pub mod scene;
