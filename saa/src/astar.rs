@@ -14,7 +14,6 @@
 //! - The optional clearance cost is added, rounded to whole cost units, for
 //!   every cell a move enters.
 
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::fmt;
 use std::str::FromStr;
@@ -94,6 +93,9 @@ pub enum AStarError {
         /// Diagonal step cost.
         diagonal: u32,
     },
+    /// A path cost (g or f) does not fit in 32 bits.
+    #[error("astar: path cost exceeds 2^32 − 1; use smaller step costs or penalties")]
+    CostOverflow,
     /// A trace was asked for on a grid too large to trace.
     #[error(
         "astar: trace requested on {cells} cells; tracing is limited to {TRACE_MAX_CELLS} cells"
@@ -351,30 +353,21 @@ pub struct Outcome {
     pub trace: Vec<TraceStep>,
 }
 
-/// Heap entry; `Ord` makes `BinaryHeap` pop the smallest f, then the largest
-/// g, then the most recent insertion.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Entry {
-    f: u64,
-    g: u64,
-    seq: u32,
-    idx: u32,
+/// Heap key packing (f, g, seq, idx) into one `u128` so that a single
+/// integer comparison orders entries: smallest f, then largest g, then the
+/// newest insertion. The heap is a max-heap, so keys are stored inverted.
+fn pack(f: u32, g: u32, seq: u32, idx: u32) -> u128 {
+    let k = (u128::from(f) << 96)
+        | (u128::from(u32::MAX - g) << 64)
+        | (u128::from(u32::MAX - seq) << 32)
+        | u128::from(idx);
+    !k
 }
 
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .f
-            .cmp(&self.f)
-            .then(self.g.cmp(&other.g))
-            .then(self.seq.cmp(&other.seq))
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
+/// (g, idx) of a packed key.
+fn unpack(key: u128) -> (u32, u32) {
+    let k = !key;
+    (u32::MAX - ((k >> 64) as u32), k as u32)
 }
 
 /// Neighbour offsets in node-number (row-major) order, with "is diagonal".
@@ -389,19 +382,23 @@ const NEIGHBOURS: [(isize, isize, bool); 8] = [
     (1, 1, true),
 ];
 
-/// Reusable A* state: flat arrays stamped with a generation counter, so a
-/// search allocates nothing once the buffers have grown to the grid size.
+/// Per-cell search state, kept together so a relaxation touches one cache line.
+#[derive(Debug, Clone, Copy, Default)]
+struct Cell {
+    g: u32,
+    parent: u32,
+    seq: u32,
+    /// `2·generation`: seen (open) this search; `2·generation + 1`: closed.
+    stamp: u32,
+}
+
+/// Reusable A* state: a flat cell array stamped with a generation counter,
+/// so a search allocates nothing once the buffers have grown to the grid.
 #[derive(Debug, Default)]
 pub struct Searcher {
-    g: Vec<u64>,
-    parent: Vec<u32>,
-    seq: Vec<u32>,
-    /// `seen[i] == generation` ⇔ g/parent/seq of cell i are valid this search.
-    seen: Vec<u32>,
-    /// `closed[i] == generation` ⇔ cell i is closed this search.
-    closed: Vec<u32>,
+    cells: Vec<Cell>,
     generation: u32,
-    heap: BinaryHeap<Entry>,
+    heap: BinaryHeap<u128>,
     closed_order: Vec<u32>,
 }
 
@@ -412,18 +409,13 @@ impl Searcher {
     }
 
     fn prepare(&mut self, cells: usize) {
-        if self.g.len() < cells {
-            self.g.resize(cells, 0);
-            self.parent.resize(cells, 0);
-            self.seq.resize(cells, 0);
-            self.seen.resize(cells, 0);
-            self.closed.resize(cells, 0);
+        if self.cells.len() < cells {
+            self.cells.resize(cells, Cell::default());
         }
         self.generation = self.generation.wrapping_add(1);
-        if self.generation == 0 {
-            // Wrapped: old stamps could alias the new generation; clear them.
-            self.seen.iter_mut().for_each(|s| *s = 0);
-            self.closed.iter_mut().for_each(|s| *s = 0);
+        if self.generation == 0 || self.generation > u32::MAX / 2 - 1 {
+            // Stamps would alias an old search: clear them and restart.
+            self.cells.iter_mut().for_each(|c| c.stamp = 0);
             self.generation = 1;
         }
         self.heap.clear();
@@ -464,67 +456,69 @@ impl Searcher {
                 });
             }
         }
-        let cells = rows * cols;
-        if opts.trace && cells > TRACE_MAX_CELLS {
-            return Err(AStarError::TraceTooLarge { cells });
+        let ncells = rows * cols;
+        if opts.trace && ncells > TRACE_MAX_CELLS {
+            return Err(AStarError::TraceTooLarge { cells: ncells });
         }
-        self.prepare(cells);
-        let gen_ = self.generation;
+        self.prepare(ncells);
+        let open_stamp = 2 * self.generation;
+        let closed_stamp = open_stamp + 1;
         let (gr, gc) = goal;
-        let h_of = |idx: usize| -> u64 {
-            let (r, c) = (idx / cols, idx % cols);
+        let h_rc = |r: usize, c: usize| -> u64 {
             opts.heuristic
                 .estimate(r.abs_diff(gr), c.abs_diff(gc), costs)
         };
         let start_idx = start.0 * cols + start.1;
         let goal_idx = gr * cols + gc;
-        let mut seq: u32 = 0;
-        self.g[start_idx] = 0;
-        self.parent[start_idx] = start_idx as u32;
-        self.seq[start_idx] = seq;
-        self.seen[start_idx] = gen_;
-        self.heap.push(Entry {
-            f: h_of(start_idx),
+        let h0 = to_u32(h_rc(start.0, start.1))?;
+        self.cells[start_idx] = Cell {
             g: 0,
-            seq,
-            idx: start_idx as u32,
-        });
+            parent: start_idx as u32,
+            seq: 0,
+            stamp: open_stamp,
+        };
+        self.heap.push(pack(h0, 0, 0, start_idx as u32));
+        let mut seq: u32 = 0;
         let mut trace = Vec::new();
-        let straight = u64::from(costs.straight);
-        let diagonal = u64::from(costs.diagonal);
+        let straight = costs.straight;
+        let diagonal = costs.diagonal;
+        let blocked = grid.blocked;
 
-        while let Some(Entry { g, idx, .. }) = self.heap.pop() {
+        while let Some(key) = self.heap.pop() {
+            let (g, idx) = unpack(key);
             let i = idx as usize;
+            let cell = self.cells[i];
             // Lazy deletion: skip entries superseded by a cheaper g or already closed.
-            if self.closed[i] == gen_ || self.g[i] != g {
+            if cell.stamp == closed_stamp || cell.g != g {
                 continue;
             }
-            self.closed[i] = gen_;
+            self.cells[i].stamp = closed_stamp;
             self.closed_order.push(idx);
             if i == goal_idx {
                 if opts.trace {
-                    trace.push(self.snapshot(grid, i, &h_of));
+                    trace.push(self.snapshot(grid, i, goal, opts));
                 }
-                let path = self.reconstruct(cols, start_idx, goal_idx, g);
+                let path = self.reconstruct(cols, start_idx, goal_idx, u64::from(g));
                 return Ok(Outcome {
                     path: Some(path),
                     expanded: self.closed_order.len(),
                     trace,
                 });
             }
-            let (r, c) = ((i / cols) as isize, (i % cols) as isize);
+            let (r, c) = (i / cols, i % cols);
             for &(dr, dc, diag) in &NEIGHBOURS {
-                let (nr, nc) = (r + dr, c + dc);
-                if nr < 0 || nc < 0 || nr >= rows as isize || nc >= cols as isize {
+                let (nr, nc) = (r.wrapping_add_signed(dr), c.wrapping_add_signed(dc));
+                // Wrapped-around negatives are huge and fail these checks too.
+                if nr >= rows || nc >= cols {
                     continue;
                 }
-                let n = nr as usize * cols + nc as usize;
-                if grid.blocked[n] || self.closed[n] == gen_ {
+                let n = nr * cols + nc;
+                if blocked[n] || self.cells[n].stamp == closed_stamp {
                     continue;
                 }
                 if diag && opts.corners != Corners::Allow {
-                    let a = grid.blocked[nr as usize * cols + c as usize];
-                    let b = grid.blocked[r as usize * cols + nc as usize];
+                    let a = blocked[nr * cols + c];
+                    let b = blocked[r * cols + nc];
                     let refuse = match opts.corners {
                         Corners::Forbid => a || b,
                         _ => a && b,
@@ -535,27 +529,26 @@ impl Searcher {
                 }
                 let mut step = if diag { diagonal } else { straight };
                 if let Some(pen) = grid.clearance {
-                    // Validated finite and ≥ 0 in `with_clearance`.
-                    step += pen[n].round() as u64;
+                    // Validated finite and ≥ 0 in `with_clearance`; `as` saturates.
+                    step = step.saturating_add(pen[n].round() as u32);
                 }
-                let ng = g + step;
-                if self.seen[n] == gen_ && self.g[n] <= ng {
+                let ng = g.checked_add(step).ok_or(AStarError::CostOverflow)?;
+                let nc_ = self.cells[n];
+                if nc_.stamp == open_stamp && nc_.g <= ng {
                     continue;
                 }
+                let f = to_u32(u64::from(ng) + h_rc(nr, nc))?;
                 seq = seq.wrapping_add(1);
-                self.seen[n] = gen_;
-                self.g[n] = ng;
-                self.parent[n] = idx;
-                self.seq[n] = seq;
-                self.heap.push(Entry {
-                    f: ng + h_of(n),
+                self.cells[n] = Cell {
                     g: ng,
+                    parent: idx,
                     seq,
-                    idx: n as u32,
-                });
+                    stamp: open_stamp,
+                };
+                self.heap.push(pack(f, ng, seq, n as u32));
             }
             if opts.trace {
-                trace.push(self.snapshot(grid, i, &h_of));
+                trace.push(self.snapshot(grid, i, goal, opts));
             }
         }
         Ok(Outcome {
@@ -565,14 +558,25 @@ impl Searcher {
         })
     }
 
-    fn record(&self, cols: usize, i: usize, h_of: &dyn Fn(usize) -> u64) -> NodeRecord {
-        let g = self.g[i];
-        let h = h_of(i);
-        let p = self.parent[i] as usize;
+    fn record(
+        &self,
+        grid: &GridView<'_>,
+        i: usize,
+        goal: (usize, usize),
+        opts_h: (Heuristic, Costs),
+    ) -> NodeRecord {
+        let cols = grid.cols;
+        let cell = self.cells[i];
+        let g = u64::from(cell.g);
+        let (r, c) = (i / cols, i % cols);
+        let h = opts_h
+            .0
+            .estimate(r.abs_diff(goal.0), c.abs_diff(goal.1), opts_h.1);
+        let p = cell.parent as usize;
         NodeRecord {
             node: i + 1,
-            row: i / cols,
-            col: i % cols,
+            row: r,
+            col: c,
             f: g + h,
             g,
             h,
@@ -584,32 +588,27 @@ impl Searcher {
         &self,
         grid: &GridView<'_>,
         expanded: usize,
-        h_of: &dyn Fn(usize) -> u64,
+        goal: (usize, usize),
+        opts: &Options,
     ) -> TraceStep {
-        let cols = grid.cols;
-        let cells = grid.rows * cols;
-        let gen_ = self.generation;
-        let mut open: Vec<usize> = (0..cells)
-            .filter(|&i| self.seen[i] == gen_ && self.closed[i] != gen_)
+        let hc = (opts.heuristic, opts.costs);
+        let open_stamp = 2 * self.generation;
+        let mut open: Vec<NodeRecord> = (0..grid.rows * grid.cols)
+            .filter(|&i| self.cells[i].stamp == open_stamp)
+            .map(|i| self.record(grid, i, goal, hc))
             .collect();
         // Same order as the heap pops: f ascending, g descending, newest first.
-        open.sort_by(|&a, &b| {
-            let fa = self.g[a] + h_of(a);
-            let fb = self.g[b] + h_of(b);
-            fa.cmp(&fb)
-                .then(self.g[b].cmp(&self.g[a]))
-                .then(self.seq[b].cmp(&self.seq[a]))
+        open.sort_by(|a, b| {
+            let (sa, sb) = (self.cells[a.node - 1].seq, self.cells[b.node - 1].seq);
+            a.f.cmp(&b.f).then(b.g.cmp(&a.g)).then(sb.cmp(&sa))
         });
         TraceStep {
-            expanded: self.record(cols, expanded, h_of),
-            open: open
-                .into_iter()
-                .map(|i| self.record(cols, i, h_of))
-                .collect(),
+            expanded: self.record(grid, expanded, goal, hc),
+            open,
             closed: self
                 .closed_order
                 .iter()
-                .map(|&i| self.record(cols, i as usize, h_of))
+                .map(|&i| self.record(grid, i as usize, goal, hc))
                 .collect(),
         }
     }
@@ -618,12 +617,16 @@ impl Searcher {
         let mut cells = vec![(goal / cols, goal % cols)];
         let mut i = goal;
         while i != start {
-            i = self.parent[i] as usize;
+            i = self.cells[i].parent as usize;
             cells.push((i / cols, i % cols));
         }
         cells.reverse();
         Path { cells, cost }
     }
+}
+
+fn to_u32(v: u64) -> Result<u32, AStarError> {
+    u32::try_from(v).map_err(|_| AStarError::CostOverflow)
 }
 
 /// One-shot search with a fresh [`Searcher`].
