@@ -34,6 +34,21 @@ pub fn quat_to_glam(q: &UnitQuaternion<f64>) -> glam::Quat {
     glam::Quat::from_xyzw(c.x as f32, c.y as f32, c.z as f32, c.w as f32).normalize()
 }
 
+/// nalgebra translation + rotation → parry/rapier pose (glam f32).
+#[inline]
+pub fn pose_to_glam(translation: &Vector3<f64>, rotation: &UnitQuaternion<f64>) -> parry3d::math::Pose {
+    parry3d::math::Pose::from_parts(to_glam(translation), quat_to_glam(rotation))
+}
+
+/// parry/rapier pose (glam f32) → nalgebra translation and rotation.
+pub fn pose_from_glam(pose: &parry3d::math::Pose) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    let q = pose.rotation;
+    let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+    ));
+    (from_glam(pose.translation), rot)
+}
+
 /// Rotation body (FRD) → world (NED) for heading χ (yaw), climb angle γ (pitch)
 /// and bank φ (roll), the aerospace Z-Y-X sequence.
 pub fn body_to_world(heading_rad: f64, climb_rad: f64, bank_rad: f64) -> UnitQuaternion<f64> {

@@ -1,0 +1,227 @@
+//! The candidate cast gives exactly what casting every sub-ray alone with parry gives.
+
+mod beam_support;
+
+use beam_support::*;
+use rand::{RngExt, SeedableRng};
+use skybench::beam::{Beam, BeamParams, CastMethod, cast::cast_sub_rays};
+use skybench::scene::model::*;
+use skybench::world::{MeshTriangles, World};
+
+/// A lat-long sphere of radius 6 m as a triangle mesh (stands in for a loaded building mesh).
+fn sphere_mesh(_: &MeshSource) -> Result<MeshTriangles, String> {
+    let (nu, nv) = (24usize, 12usize);
+    let mut vertices = Vec::new();
+    for i in 0..=nv {
+        let th = std::f64::consts::PI * i as f64 / nv as f64;
+        for j in 0..nu {
+            let ph = std::f64::consts::TAU * j as f64 / nu as f64;
+            vertices.push([
+                6.0 * th.sin() * ph.cos(),
+                6.0 * th.sin() * ph.sin(),
+                6.0 * th.cos(),
+            ]);
+        }
+    }
+    let id = |i: usize, j: usize| (i * nu + j % nu) as u32;
+    let mut triangles = Vec::new();
+    for i in 0..nv {
+        for j in 0..nu {
+            triangles.push([id(i, j), id(i + 1, j), id(i, j + 1)]);
+            triangles.push([id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    Ok(MeshTriangles {
+        vertices,
+        triangles,
+    })
+}
+
+fn test_world() -> World {
+    let mut mover = obstacle(
+        "drone",
+        0.4,
+        ObstacleShape::Sphere { radius_m: 1.5 },
+        Vec3::zeros(),
+    );
+    mover.motion = Some(Motion {
+        waypoints: vec![
+            Vec3::new(120.0, 100.0, -30.0),
+            Vec3::new(120.0, 160.0, -30.0),
+        ],
+        speed_mps: 5.0,
+        looping: true,
+    });
+    let obstacles = vec![
+        obstacle(
+            "box",
+            0.6,
+            ObstacleShape::Box {
+                half_extents_m: Vec3::new(5.0, 8.0, 15.0),
+            },
+            Vec3::new(150.0, 60.0, -15.0),
+        ),
+        obstacle(
+            "ball",
+            0.5,
+            ObstacleShape::Sphere { radius_m: 4.0 },
+            Vec3::new(90.0, 140.0, -25.0),
+        ),
+        obstacle(
+            "mast",
+            0.3,
+            ObstacleShape::Cylinder {
+                radius_m: 0.4,
+                half_height_m: 20.0,
+            },
+            Vec3::new(60.0, 60.0, -20.0),
+        ),
+        obstacle(
+            "pill",
+            0.7,
+            ObstacleShape::Capsule {
+                radius_m: 1.0,
+                half_height_m: 5.0,
+            },
+            Vec3::new(180.0, 180.0, -20.0),
+        ),
+        obstacle(
+            "wire",
+            0.5,
+            ObstacleShape::Wire {
+                from_m: Vec3::new(0.0, -80.0, 0.0),
+                to_m: Vec3::new(0.0, 80.0, 0.0),
+                diameter_m: 0.012,
+            },
+            Vec3::new(100.0, 100.0, -35.0),
+        ),
+        obstacle(
+            "dome",
+            0.8,
+            ObstacleShape::Mesh(MeshSource {
+                path: "generated:sphere".into(),
+                scale: Vec3::repeat(1.0),
+                z_up: false,
+            }),
+            Vec3::new(60.0, 170.0, -10.0),
+        ),
+        mover,
+    ];
+    let s = scene(obstacles, Some(noisy_terrain(121, 2.0, 7)));
+    let mut w = World::build_with_meshes(&s, &sphere_mesh).expect("world builds");
+    w.set_time(3.3);
+    w
+}
+
+#[test]
+fn candidates_equal_per_sub_ray_casts() {
+    let world = test_world();
+    let sensor = rs400();
+    let beam = Beam::with_params(
+        &sensor,
+        BeamParams {
+            method: CastMethod::Candidates,
+            ..BeamParams::default()
+        },
+        1,
+    )
+    .unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
+    // Aim points: anywhere over the terrain, on the wire, and on the box's edges.
+    let mut fast = Vec::new();
+    let mut slow = Vec::new();
+    let (mut hits, mut misses, mut wire_hits, mut mixed) = (0, 0, 0, 0);
+    for i in 0..3000 {
+        let origin = Vec3::new(
+            rng.random_range(-50.0..250.0),
+            rng.random_range(-50.0..250.0),
+            rng.random_range(-80.0..-20.0),
+        );
+        let target = match i % 4 {
+            0 => Vec3::new(
+                rng.random_range(0.0..240.0),
+                rng.random_range(0.0..240.0),
+                rng.random_range(-40.0..0.0),
+            ),
+            1 => Vec3::new(
+                100.0 + rng.random_range(-0.02..0.02),
+                rng.random_range(30.0..170.0),
+                -35.0 + rng.random_range(-0.03..0.03),
+            ),
+            2 => Vec3::new(
+                145.0,
+                52.0 + rng.random_range(-0.05..0.05),
+                rng.random_range(-29.0..-1.0),
+            ),
+            _ => {
+                origin
+                    + Vec3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..0.3),
+                    )
+            }
+        };
+        let dir = (target - origin).normalize();
+        let (rays, central, reach) = beam.sub_rays(&origin, &dir);
+        cast_sub_rays(
+            &world,
+            &rays,
+            &central,
+            reach,
+            360.0,
+            CastMethod::Candidates,
+            &mut fast,
+        );
+        cast_sub_rays(
+            &world,
+            &rays,
+            &central,
+            reach,
+            360.0,
+            CastMethod::PerSubRay,
+            &mut slow,
+        );
+        assert_eq!(fast.len(), slow.len());
+        for (k, (f, s)) in fast.iter().zip(&slow).enumerate() {
+            match (f, s) {
+                (Some(f), Some(s)) => {
+                    assert_eq!(
+                        f.obstacle, s.obstacle,
+                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
+                    );
+                    assert_eq!(
+                        f.toi.to_bits(),
+                        s.toi.to_bits(),
+                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
+                    );
+                    assert!(
+                        (f.cos_incidence - s.cos_incidence).abs() < 2e-3,
+                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
+                    );
+                }
+                (None, None) => {}
+                _ => panic!("shot {i} sub-ray {k}: candidates {f:?}, per sub-ray {s:?}"),
+            }
+        }
+        let n = slow.iter().filter(|h| h.is_some()).count();
+        hits += n;
+        misses += slow.len() - n;
+        wire_hits += slow.iter().flatten().filter(|h| h.obstacle == 4).count();
+        if n > 0 && n < slow.len()
+            || slow
+                .iter()
+                .flatten()
+                .any(|h| slow.iter().flatten().any(|g| g.obstacle != h.obstacle))
+        {
+            mixed += 1;
+        }
+    }
+    // The comparison covered hits, misses, the wire and split footprints.
+    assert!(
+        hits > 20_000 && misses > 10_000,
+        "hits {hits}, misses {misses}"
+    );
+    assert!(wire_hits > 500, "wire sub-ray hits {wire_hits}");
+    assert!(mixed > 100, "split footprints {mixed}");
+}

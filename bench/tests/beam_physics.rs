@@ -1,0 +1,270 @@
+//! The RS400 beam model: footprint, range statistics, maximum range, wires, edges, seeds.
+
+mod beam_support;
+
+use beam_support::*;
+use skybench::beam::{Beam, BeamParams, footprint_diameter_m};
+use skybench::scene::model::*;
+use skybench::world::World;
+
+fn world_of(obstacles: Vec<Obstacle>) -> World {
+    World::build_with_meshes(&scene(obstacles, None), &|_| {
+        Err("no meshes in this test".into())
+    })
+    .expect("world builds")
+}
+
+/// A beam without pointing jitter, for deterministic geometry checks.
+fn steady(sensor: &Sensor) -> Beam {
+    Beam::with_params(
+        sensor,
+        BeamParams {
+            pointing_jitter_rad: 0.0,
+            ..BeamParams::default()
+        },
+        5,
+    )
+    .unwrap()
+}
+
+#[test]
+fn footprint_is_5_cm_at_100_m_and_18_cm_at_360_m() {
+    let s = rs400();
+    let d100 = footprint_diameter_m(&s, 100.0);
+    let d360 = footprint_diameter_m(&s, 360.0);
+    assert!((d100 - 0.05).abs() < 1e-3, "d(100 m) = {d100}");
+    assert!((d360 - 0.18).abs() < 1e-3, "d(360 m) = {d360}");
+    assert!((footprint_diameter_m(&s, 0.0) - s.aperture_m).abs() < 1e-12);
+    // The sub-rays really span that footprint: all inside it, the outer ring near its edge.
+    let beam = steady(&s);
+    let origin = Vec3::new(0.0, 0.0, -50.0);
+    let (rays, central, _) = beam.sub_rays(&origin, &Vec3::x());
+    for r in [100.0f32, 360.0] {
+        let c = central.point_at(r);
+        let spread = rays
+            .iter()
+            .map(|ray| {
+                // Where the sub-ray crosses the plane x = r (perpendicular to the axis).
+                let t = (c.x - ray.origin.x) / ray.dir.x;
+                (ray.point_at(t) - c).length() as f64
+            })
+            .fold(0.0, f64::max);
+        let half = footprint_diameter_m(&s, r as f64) / 2.0;
+        assert!(
+            spread <= half * 1.001 && spread >= 0.8 * half,
+            "spread {spread} vs radius {half} at {r} m"
+        );
+    }
+    let sum: f64 = beam.layout().iter().map(|l| l.weight).sum();
+    assert!((sum - 1.0).abs() < 1e-12 && beam.layout().len() == 37);
+}
+
+#[test]
+fn reported_range_is_unbiased_within_accuracy() {
+    for noise in [RangeNoise::Gaussian { sigma_m: 0.3 }, RangeNoise::Uniform] {
+        let mut s = rs400();
+        s.noise = noise;
+        let world = world_of(vec![wall("wall", 0.5, Vec3::new(100.5, 0.0, -50.0))]);
+        let mut beam = Beam::new(&s, 11).unwrap();
+        let n = 4000;
+        let mut sum = 0.0;
+        let mut sum_sq = 0.0;
+        for _ in 0..n {
+            let shot = beam.fire(&world, &Vec3::new(0.0, 0.0, -50.0), &north());
+            let r = shot
+                .reported_range_m
+                .expect("a 0.5 wall at 100 m is always detected");
+            let err = r - 100.0;
+            assert!(err.abs() <= 1.0 + 0.005, "error {err} beyond ±1 m");
+            assert_eq!((r * 100.0).round() / 100.0, r, "two decimals");
+            sum += err;
+            sum_sq += err * err;
+        }
+        let mean = sum / n as f64;
+        let sd = (sum_sq / n as f64 - mean * mean).sqrt();
+        assert!(mean.abs() < 0.05, "{noise:?}: bias {mean}");
+        assert!(sd > 0.2 && sd < 0.7, "{noise:?}: spread {sd}");
+    }
+}
+
+#[test]
+fn nothing_is_reported_beyond_max_range() {
+    let s = rs400();
+    let origin = Vec3::new(0.0, 0.0, -50.0);
+    let far = world_of(vec![wall("far", 0.9, Vec3::new(365.5, 0.0, -50.0))]);
+    let near = world_of(vec![wall("near", 0.9, Vec3::new(350.5, 0.0, -50.0))]);
+    let mut beam = Beam::new(&s, 3).unwrap();
+    for _ in 0..50 {
+        let shot = beam.fire(&far, &origin, &north());
+        assert_eq!(shot.reported_range_m, None);
+        assert!(shot.truth.is_none(), "the cast stops at 360 m");
+        let shot = beam.fire(&near, &origin, &north());
+        let r = shot.reported_range_m.expect("bright wall at 350 m");
+        assert!((r - 350.0).abs() <= 1.0 && r <= 360.0);
+    }
+    // A darker target reaches less far: ρ = 0.3 → 360·√(0.3/0.9) ≈ 207.8 m.
+    assert!((beam.max_range_for(0.3) - 207.846).abs() < 0.01);
+    for (x, seen) in [(200.0, true), (215.0, false)] {
+        let w = world_of(vec![wall("grey", 0.3, Vec3::new(x + 0.5, 0.0, -50.0))]);
+        let shot = beam.fire(&w, &origin, &north());
+        assert_eq!(shot.reported_range_m.is_some(), seen, "grey wall at {x} m");
+        let truth = shot.truth.expect("the beam touched the wall");
+        assert_eq!(truth.detected, seen);
+        assert_eq!(truth.obstacle_name, "grey");
+        assert!((truth.range_m - x).abs() < 0.01 && (truth.coverage - 1.0).abs() < 1e-9);
+    }
+}
+
+/// Detection probability of a 12 mm wire crossing the beam at `range`, beam aimed at its axis.
+fn wire_probability(range: f64, shots: usize) -> f64 {
+    let s = rs400();
+    let wire = obstacle(
+        "wire",
+        0.5,
+        ObstacleShape::Wire {
+            from_m: Vec3::new(0.0, -50.0, 0.0),
+            to_m: Vec3::new(0.0, 50.0, 0.0),
+            diameter_m: 0.012,
+        },
+        Vec3::new(range, 0.0, -50.0),
+    );
+    let world = world_of(vec![wire]);
+    let mut beam = Beam::new(&s, 99).unwrap();
+    let seen = (0..shots)
+        .filter(|_| {
+            beam.fire(&world, &Vec3::new(0.0, 0.0, -50.0), &north())
+                .reported_range_m
+                .is_some()
+        })
+        .count();
+    seen as f64 / shots as f64
+}
+
+#[test]
+fn thin_wire_is_seen_often_near_and_rarely_far() {
+    let ranges: Vec<f64> = (1..=10).map(|k| 30.0 * k as f64).collect();
+    let p: Vec<f64> = ranges.iter().map(|&r| wire_probability(r, 400)).collect();
+    eprintln!(
+        "wire detection: {:?}",
+        ranges.iter().zip(&p).collect::<Vec<_>>()
+    );
+    assert!(p[0] >= 0.95, "30 m: {}", p[0]);
+    assert!(p[9] <= 0.1, "300 m: {}", p[9]);
+    for w in p.windows(2) {
+        assert!(w[1] <= w[0] + 1e-9, "not monotone: {p:?}");
+    }
+    // Somewhere in between it is genuinely uncertain (the point of the model).
+    assert!(p.iter().any(|&x| x > 0.1 && x < 0.9), "{p:?}");
+}
+
+#[test]
+fn beam_on_an_edge_sees_half_and_the_first_strong_echo_wins() {
+    let s = rs400();
+    let beam = steady(&s);
+    let origin = Vec3::new(0.0, 0.0, -50.0);
+    // A box whose west face edge lies on the beam axis: it covers the east half (y ≥ 0).
+    let edge_box = |rho: f64, x: f64| {
+        obstacle(
+            "edge",
+            rho,
+            ObstacleShape::Box {
+                half_extents_m: Vec3::new(2.0, 10.0, 10.0),
+            },
+            Vec3::new(x + 2.0, 10.0, -50.0),
+        )
+    };
+    let bright = world_of(vec![
+        edge_box(0.9, 150.0),
+        wall("behind", 0.9, Vec3::new(170.5, 0.0, -50.0)),
+    ]);
+    let e = beam.cast(&bright, &origin, &Vec3::x());
+    let t = e.truth.expect("edge seen");
+    assert!(t.detected && t.obstacle_name == "edge", "{t:?}");
+    assert!((t.coverage - 0.5).abs() < 0.12, "coverage {}", t.coverage);
+    assert!(
+        (t.range_m - 150.0).abs() < 0.01,
+        "range of the covered part: {}",
+        t.range_m
+    );
+    // Half coverage halves the power: detected out to ≈ 360·√0.5 ≈ 255 m, not at 280 m.
+    let solo = |x: f64| {
+        beam.cast(&world_of(vec![edge_box(0.9, x)]), &origin, &Vec3::x())
+            .truth
+            .expect("touched")
+    };
+    assert!(solo(230.0).detected && !solo(280.0).detected);
+    // A dark edge is below threshold; the bright wall behind (its other half) is reported.
+    let dark = world_of(vec![
+        edge_box(0.1, 150.0),
+        wall("behind", 0.9, Vec3::new(170.5, 0.0, -50.0)),
+    ]);
+    let t = beam
+        .cast(&dark, &origin, &Vec3::x())
+        .truth
+        .expect("wall seen");
+    assert!(
+        t.detected && t.obstacle_name == "behind" && (t.range_m - 170.0).abs() < 0.01,
+        "{t:?}"
+    );
+    assert!((t.coverage - 0.5).abs() < 0.12);
+}
+
+#[test]
+fn same_seed_same_shots_other_seed_other_noise() {
+    let s = rs400();
+    let world = world_of(vec![wall("wall", 0.5, Vec3::new(80.5, 0.0, -50.0))]);
+    let run = |seed| {
+        let mut b = Beam::new(&s, seed).unwrap();
+        (0..200)
+            .map(|_| b.fire(&world, &Vec3::new(0.0, 0.0, -50.0), &north()))
+            .collect::<Vec<_>>()
+    };
+    let a = run(1);
+    assert_eq!(a, run(1));
+    let b = run(2);
+    assert_ne!(
+        a.iter().map(|s| s.reported_range_m).collect::<Vec<_>>(),
+        b.iter().map(|s| s.reported_range_m).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn moving_obstacle_is_found_where_it_is_at_time_t() {
+    let mut drone = obstacle(
+        "drone",
+        0.8,
+        ObstacleShape::Sphere { radius_m: 2.0 },
+        Vec3::zeros(),
+    );
+    drone.motion = Some(Motion {
+        waypoints: vec![
+            Vec3::new(100.0, -40.0, -50.0),
+            Vec3::new(100.0, 40.0, -50.0),
+        ],
+        speed_mps: 10.0,
+        looping: false,
+    });
+    let mut world = world_of(vec![drone]);
+    let beam = steady(&rs400());
+    let origin = Vec3::new(0.0, 0.0, -50.0);
+    assert!(
+        beam.cast(&world, &origin, &Vec3::x()).truth.is_none(),
+        "at t = 0 it is 40 m east"
+    );
+    world.set_time(4.0);
+    let t = beam
+        .cast(&world, &origin, &Vec3::x())
+        .truth
+        .expect("at t = 4 s it crosses the beam");
+    assert!(t.detected && (t.range_m - 98.0).abs() < 0.01, "{t:?}");
+    world.set_time(100.0);
+    assert!(
+        beam.cast(&world, &origin, &Vec3::x()).truth.is_none(),
+        "stopped at the last waypoint"
+    );
+    world.set_time(4.0);
+    assert!(
+        beam.cast(&world, &origin, &Vec3::x()).truth.is_some(),
+        "a pure function of t"
+    );
+}

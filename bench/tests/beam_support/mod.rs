@@ -1,0 +1,118 @@
+//! Shared helpers of the beam and world tests: an RS400 sensor per TAB. 1 and scenes built in Rust.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use nalgebra::UnitQuaternion;
+use skybench::scene::model::*;
+
+/// The Opti-Logic RS400 per TAB. 1: 0.5 mrad, ±1 m, 360 m; 37 sub-rays, 5 mm aperture (assumed).
+pub fn rs400() -> Sensor {
+    Sensor {
+        rate_hz: 10.0,
+        mount_alpha_rad: 0.0,
+        mount_beta_rad: 0.0,
+        lever_arm_m: Vec3::zeros(),
+        divergence_rad: 0.5e-3,
+        aperture_m: 0.005,
+        sub_rays: 37,
+        accuracy_m: 1.0,
+        max_range_m: 360.0,
+        noise: RangeNoise::Gaussian { sigma_m: 0.3 },
+        line: SerialLine {
+            baud: 9600,
+            data_bits: 8,
+            parity: Parity::None,
+            stop_bits: 1,
+            profile: None,
+        },
+    }
+}
+
+/// A static obstacle.
+pub fn obstacle(name: &str, reflectivity: f64, shape: ObstacleShape, at: Vec3) -> Obstacle {
+    Obstacle {
+        name: name.into(),
+        reflectivity,
+        shape,
+        pose: Placement::at(at),
+        motion: None,
+    }
+}
+
+/// A wall facing north-south travel: a thin box centred `at`, 40 m wide (east) and 40 m tall.
+pub fn wall(name: &str, reflectivity: f64, at: Vec3) -> Obstacle {
+    obstacle(
+        name,
+        reflectivity,
+        ObstacleShape::Box {
+            half_extents_m: Vec3::new(0.5, 20.0, 20.0),
+        },
+        at,
+    )
+}
+
+/// A scene with these obstacles and optional terrain, everything else default.
+pub fn scene(obstacles: Vec<Obstacle>, terrain: Option<Terrain>) -> Scene {
+    Scene {
+        name: "test".into(),
+        description: String::new(),
+        seed: 1,
+        origin: GeoOrigin {
+            lat_rad: 0.9,
+            lon_rad: 0.18,
+            alt_m: 80.0,
+        },
+        duration_s: 10.0,
+        vehicle: Vehicle {
+            position: Vec3::new(0.0, 0.0, -50.0),
+            heading_rad: 0.0,
+            airspeed_mps: 15.3,
+            airspeed_range_mps: (12.0, 20.0),
+            max_turn_rate_rps: 18f64.to_radians(),
+            climb_angle_limits_rad: (-0.2, 0.2),
+            turn_lag_s: 0.0,
+            hull: Hull::Sphere { radius_m: 1.0 },
+        },
+        sensor: rs400(),
+        obstacles,
+        terrain,
+        mission: Mission::default(),
+        manoeuvre: None,
+        wind: Wind::default(),
+        expect: Expect::default(),
+        base_dir: PathBuf::from("."),
+        source_path: None,
+    }
+}
+
+/// Level attitude heading north.
+pub fn north() -> UnitQuaternion<f64> {
+    UnitQuaternion::identity()
+}
+
+/// A seeded noisy terrain of `n`×`n` samples spaced `step` metres, corner at (0, 0).
+pub fn noisy_terrain(n: usize, step: f64, seed: u64) -> Terrain {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut heights = Vec::with_capacity(n * n);
+    for r in 0..n {
+        for c in 0..n {
+            let (x, y) = (r as f64 * step, c as f64 * step);
+            let h = 8.0 * (x / 90.0).sin() * (y / 70.0).cos()
+                + 3.0 * (x / 23.0 + y / 31.0).sin()
+                + rng.random::<f64>() * 0.8;
+            heights.push(h);
+        }
+    }
+    let size = (n - 1) as f64 * step;
+    Terrain {
+        name: "terrain".into(),
+        reflectivity: 0.3,
+        rows: n,
+        cols: n,
+        heights_m: heights,
+        size_m: (size, size),
+        corner: Vec3::zeros(),
+    }
+}
