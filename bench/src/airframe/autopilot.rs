@@ -14,6 +14,11 @@ use super::kinematics::{Airframe, AirframeConfig, AirframeState};
 /// (absorbs the airframe clock's snapping to its 10 ms grid).
 const SWITCH_EPS_S: f64 = 1e-6;
 
+/// The line-following length scale is L = LINE_SCALE·V_g/k: the linearised
+/// cross-track loop ë + k·ė + (2/3)·k·(V_g/L)·e = 0 then has the damping
+/// ζ = √(3·LINE_SCALE/8) ≈ 1.06 for 3 (no overshoot, fast settling).
+const LINE_SCALE: f64 = 3.0;
+
 /// Something the autopilot did, for logs, MAVLink MISSION_ITEM_REACHED and scoring.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AutopilotEvent {
@@ -49,7 +54,7 @@ pub enum AutopilotError {
 pub struct AutopilotConfig {
     /// Approach angle χ_∞ of the line-following law far from the leg, radians (60°).
     pub approach_angle_rad: f64,
-    /// Lower bound of the law's length scale L, metres; L = max(this, 4·V_g/k²).
+    /// Lower bound of the law's length scale L, metres; L = max(this, 3·V_g/k).
     pub min_line_scale_m: f64,
     /// Heading gain the airframe uses (must match [`AirframeConfig::heading_gain_per_s`]), 1/s.
     pub heading_gain_per_s: f64,
@@ -322,8 +327,7 @@ impl Autopilot {
             Leg::Line { .. } => match leg_geometry(&from, &target, &state.position) {
                 Some(g) => {
                     let v = state.ground_speed().max(1.0);
-                    let l = (4.0 * v / (self.heading_gain * self.heading_gain))
-                        .max(self.config.min_line_scale_m);
+                    let l = (LINE_SCALE * v / self.heading_gain).max(self.config.min_line_scale_m);
                     guidance::line_following_course(&g, self.config.approach_angle_rad, l)
                 }
                 None => course_to(&state.position, &target).unwrap_or_else(|| state.course_rad()),
