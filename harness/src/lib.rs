@@ -1,0 +1,4 @@
+//! `skybench-harness` library: the parts of the CLI that other binaries and tests reuse.
+
+pub mod evidence;
+pub mod plot;
