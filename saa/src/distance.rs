@@ -25,12 +25,21 @@
 //!   Each pass first takes the previous row's three neighbours for a whole row
 //!   (a loop the compiler vectorises) and then runs the one serial chain along
 //!   the row.
-//! - **Exact Euclidean**: Meijster, Roerdink & Hesselink's linear-time
-//!   separable algorithm on squared distances in `u32`: a column pass (done
-//!   as two row-by-row sweeps, so it reads memory in order and vectorises),
-//!   then per row the lower envelope of the parabolas `(x − i)² + g(i)²`.
-//!   The envelope is compared with integer function values, so it is exact;
-//!   only one integer division per parabola pushed.
+//! - **Exact Euclidean**: separable, on squared distances in cells². Phase 1
+//!   gives each cell g = the distance to the nearest obstacle in its column
+//!   (two row-by-row sweeps, in memory order, vectorised). Phase 2 needs, per
+//!   row, `d²(x) = min_i (x − i)² + g(i)²`, done one of two exact ways:
+//!   1. a *widening window* (the fast path): for k = 1, 2, … take
+//!      `min(g(x ± k)² + k²)` over the whole row in f32 (integers < 2²⁴, so
+//!      exact); once every value of the row is ≤ (k + 1)², no farther
+//!      column can lower any of them and the row is done. No data-dependent
+//!      branch, so it vectorises; with 1–5 % obstacles rows finish at k ≈ 5–15.
+//!   2. Meijster, Roerdink & Hesselink's linear-time lower envelope of the
+//!      parabolas `(x − i)² + g(i)²` in `u32` integers (integer comparisons,
+//!      one division per parabola pushed), for rows that would need a window
+//!      wider than 32, and for grids of 4096 rows or more.
+//!
+//!   Both are linear in the number of cells (the window is bounded by 32).
 //!
 //! # Incremental updates
 //!
@@ -403,17 +412,105 @@ pub fn euclidean_squared(
     rows: usize,
     cols: usize,
 ) -> Result<Vec<u32>, DistanceError> {
+    euclidean_squared_impl(occupied, rows, cols, rows < WINDOW_MAX_ROWS)
+}
+
+/// [`euclidean_squared`], with the windowed row pass allowed or not (tests
+/// run both paths on every grid).
+fn euclidean_squared_impl(
+    occupied: &[bool],
+    rows: usize,
+    cols: usize,
+    windowed: bool,
+) -> Result<Vec<u32>, DistanceError> {
     check_shape(occupied, rows, cols)?;
     let mut d = vec![0u32; rows * cols];
     if rows == 0 || cols == 0 {
         return Ok(d);
     }
+    if !occupied.iter().any(|&o| o) {
+        d.fill(INF_SQ);
+        return Ok(d);
+    }
     column_pass(occupied, &mut d, rows, cols);
     let mut scratch = RowScratch::new(cols);
+    // f32 holds every g² + k² exactly only while rows stay below 4096.
+    let windowed = windowed && rows < WINDOW_MAX_ROWS;
     for row in d.chunks_exact_mut(cols) {
-        scratch.envelope(row);
+        if !(windowed && scratch.window(row)) {
+            scratch.envelope(row);
+        }
     }
     Ok(d)
+}
+
+/// Widest window the fast row pass tries before handing the row to the envelope.
+const WINDOW_MAX_K: usize = 32;
+/// The fast row pass works in f32, exact for integers below 2²⁴.
+const WINDOW_MAX_ROWS: usize = 4096;
+
+/// `r[x] = min(r[x], a[x − k] + k², a[x + k] + k²)` over a row; returns max r.
+fn window_step(r: &mut [f32], a: &[f32], k: usize) -> f32 {
+    let n = r.len();
+    let kk = (k * k) as f32;
+    // Selects instead of f32::min/max: they compile to single minps/maxps
+    // (no NaN can occur here), which keeps the loops vectorised.
+    let lo = k.min(n.saturating_sub(k));
+    let hi = k.max(n.saturating_sub(k)).min(n);
+    let mut m = 0f32;
+    for x in 0..lo {
+        let v = a[x + k] + kk;
+        if v < r[x] {
+            r[x] = v;
+        }
+        m = if r[x] > m { r[x] } else { m };
+    }
+    if k < n.saturating_sub(k) {
+        // Both neighbours exist: the hot loop, in lanes of 8.
+        let mid = &mut r[k..n - k];
+        let left = &a[..n - 2 * k];
+        let right = &a[2 * k..];
+        let mut mv = [0f32; 8];
+        let mut oc = mid.chunks_exact_mut(8);
+        let mut lc = left.chunks_exact(8);
+        let mut rc = right.chunks_exact(8);
+        for ((o, l), rt) in (&mut oc).zip(&mut lc).zip(&mut rc) {
+            for j in 0..8 {
+                let (a1, a2) = (l[j] + kk, rt[j] + kk);
+                let v = if a1 < o[j] { a1 } else { o[j] };
+                let v = if a2 < v { a2 } else { v };
+                o[j] = v;
+                mv[j] = if v > mv[j] { v } else { mv[j] };
+            }
+        }
+        for ((o, l), rt) in oc
+            .into_remainder()
+            .iter_mut()
+            .zip(lc.remainder())
+            .zip(rc.remainder())
+        {
+            let (a1, a2) = (l + kk, rt + kk);
+            let v = if a1 < *o { a1 } else { *o };
+            let v = if a2 < v { a2 } else { v };
+            *o = v;
+            m = if v > m { v } else { m };
+        }
+        for v in mv {
+            m = if v > m { v } else { m };
+        }
+    } else {
+        for v in &r[lo..hi] {
+            m = if *v > m { *v } else { m };
+        }
+    }
+    for x in hi..n {
+        let v = a[x - k] + kk;
+        if v < r[x] {
+            r[x] = v;
+        }
+        m = if r[x] > m { r[x] } else { m };
+    }
+    m
 }
 
 /// Phase 1: distance to the nearest obstacle in the same column, as two sweeps
@@ -446,6 +543,10 @@ struct RowScratch {
     s: Vec<u32>,
     /// First column where each envelope parabola is the minimum.
     t: Vec<u32>,
+    /// g² as f32 for the windowed pass (+∞ without obstacle).
+    gf: Vec<f32>,
+    /// Running minimum of the windowed pass.
+    rf: Vec<f32>,
 }
 
 impl RowScratch {
@@ -454,7 +555,43 @@ impl RowScratch {
             gsq: vec![0; cols],
             s: vec![0; cols],
             t: vec![0; cols],
+            gf: vec![0.0; cols],
+            rf: vec![0.0; cols],
         }
+    }
+
+    /// Fast exact row pass for rows whose distances are all small: widens a
+    /// window k = 1, 2, … taking `min(g(x ± k)² + k²)`. Once every value in
+    /// the row is ≤ (k + 1)², no column farther than k can lower it, so the
+    /// row is exact. Loops over whole rows with no data-dependent branch
+    /// (vectorised), unlike the envelope's stack. Returns false, leaving the
+    /// row untouched, if the row needs a window wider than [`WINDOW_MAX_K`].
+    fn window(&mut self, row: &mut [u32]) -> bool {
+        let n = row.len();
+        let (gf, rf) = (&mut self.gf[..n], &mut self.rf[..n]);
+        let mut m = 0f32;
+        for ((a, r), &g) in gf.iter_mut().zip(rf.iter_mut()).zip(row.iter()) {
+            *a = if g == u32::MAX {
+                f32::INFINITY
+            } else {
+                (g as f32) * (g as f32)
+            };
+            *r = *a;
+            m = if *a > m { *a } else { m };
+        }
+        let mut k = 0usize;
+        while m > ((k + 1) * (k + 1)) as f32 {
+            k += 1;
+            if k > WINDOW_MAX_K || k >= n {
+                return false;
+            }
+            m = window_step(rf, gf, k);
+        }
+        for (o, &r) in row.iter_mut().zip(rf.iter()) {
+            // Finite integers below 2²⁴ here: the cast is exact.
+            *o = r as u32;
+        }
+        true
     }
 
     /// Phase 2 on one row: replaces column distances g by exact squared
@@ -839,6 +976,43 @@ mod tests {
                 let want = (r as i64 - 2).pow(2) + (c as i64 - 3).pow(2);
                 assert_eq!(d[r * 7 + c] as i64, want, "({r},{c})");
             }
+        }
+    }
+
+    #[test]
+    fn window_and_envelope_paths_agree_with_brute_force() {
+        // Cheap LCG: the unit tests take no dev-dependency.
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            (state >> 33) as u32
+        };
+        for case in 0..300 {
+            let rows = 1 + next() as usize % 70;
+            let cols = 1 + next() as usize % 70;
+            let per_mille = [0u32, 2, 10, 50, 300, 1000][case % 6];
+            let occ: Vec<bool> = (0..rows * cols)
+                .map(|_| next() % 1000 < per_mille)
+                .collect();
+            let obs: Vec<(i64, i64)> = (0..rows * cols)
+                .filter(|&i| occ[i])
+                .map(|i| ((i / cols) as i64, (i % cols) as i64))
+                .collect();
+            let want: Vec<u32> = (0..rows * cols)
+                .map(|i| {
+                    let (r, c) = ((i / cols) as i64, (i % cols) as i64);
+                    obs.iter()
+                        .map(|&(a, b)| ((r - a).pow(2) + (c - b).pow(2)) as u32)
+                        .min()
+                        .unwrap_or(INF_SQ)
+                })
+                .collect();
+            let env = euclidean_squared_impl(&occ, rows, cols, false).expect("envelope");
+            let win = euclidean_squared_impl(&occ, rows, cols, true).expect("window");
+            assert_eq!(env, want, "envelope, case {case}: {rows}×{cols}");
+            assert_eq!(win, want, "window, case {case}: {rows}×{cols}");
         }
     }
 
