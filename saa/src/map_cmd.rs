@@ -91,7 +91,15 @@ pub fn run(args: MapArgs) -> anyhow::Result<ExitCode> {
             .max_finite()
             .map_or_else(|| "inf (no obstacle)".to_string(), |m| format!("{m} cells"));
         println!("grid: {} ({rows} rows × {cols} cols)", args.grid.display());
-        println!("metric: {:?}", metric);
+        let label = match metric {
+            Metric::Chessboard => "chessboard".to_string(),
+            Metric::CityBlock => "city-block".to_string(),
+            Metric::Chamfer(w) => {
+                format!("chamfer {}/{} (distances in units of D1)", w.d1(), w.d2())
+            }
+            Metric::Euclidean => "exact Euclidean".to_string(),
+        };
+        println!("metric: {label}");
         println!("occupied cells: {}", grid.occupied_count());
         println!("max distance: {max}");
         println!("time: {:.3} ms", elapsed.as_secs_f64() * 1e3);
