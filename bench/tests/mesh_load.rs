@@ -103,7 +103,7 @@ fn write_glb(dir: &Path, translation: [f64; 3]) -> PathBuf {
                        "min": [0, 0, 0], "max": [1, 1, 0]}]
     });
     let mut j = serde_json::to_vec(&json).unwrap();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let total = 12 + 8 + j.len() + 8 + pos.len();

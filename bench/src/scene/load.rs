@@ -160,13 +160,13 @@ impl Cx<'_> {
             obstacles.push(ob);
         }
         let terrain = raw.terrain.as_ref().map(|t| self.terrain(t)).transpose()?;
-        if let (Some(t), Some(raw_t)) = (&terrain, &raw.terrain) {
-            if names.contains_key(&t.name) {
-                return Err(self.err(
-                    raw_t.span(),
-                    format!("terrain name `{}` is also an obstacle name", t.name),
-                ));
-            }
+        if let (Some(t), Some(raw_t)) = (&terrain, &raw.terrain)
+            && names.contains_key(&t.name)
+        {
+            return Err(self.err(
+                raw_t.span(),
+                format!("terrain name `{}` is also an obstacle name", t.name),
+            ));
         }
 
         let mut mission = Mission::default();

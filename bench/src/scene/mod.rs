@@ -35,12 +35,12 @@ fn strip_null(v: &mut serde_json::Value) {
             }
             if let Some(Value::Array(alts)) = map.get_mut("anyOf") {
                 alts.retain(|a| a.get("type").is_none_or(|t| t != "null"));
-                if alts.len() == 1 {
-                    if let Some(Value::Object(inner)) = alts.pop() {
-                        map.remove("anyOf");
-                        for (k, x) in inner {
-                            map.entry(k).or_insert(x);
-                        }
+                if alts.len() == 1
+                    && let Some(Value::Object(inner)) = alts.pop()
+                {
+                    map.remove("anyOf");
+                    for (k, x) in inner {
+                        map.entry(k).or_insert(x);
                     }
                 }
             }

@@ -198,7 +198,10 @@ pub struct Placement {
 impl Placement {
     /// A pure translation.
     pub fn at(translation: Vec3) -> Self {
-        Self { translation, rotation: UnitQuaternion::identity() }
+        Self {
+            translation,
+            rotation: UnitQuaternion::identity(),
+        }
     }
 }
 
@@ -328,7 +331,11 @@ pub struct Wind {
 
 impl Default for Wind {
     fn default() -> Self {
-        Self { mean: Vec3::zeros(), gust_sigma_mps: 0.0, gust_tau_s: 2.0 }
+        Self {
+            mean: Vec3::zeros(),
+            gust_sigma_mps: 0.0,
+            gust_tau_s: 2.0,
+        }
     }
 }
 
