@@ -511,8 +511,6 @@ fn set_message_interval_changes_the_attitude_rate_in_sim_time() {
             )]
         );
     };
-    // `run` borrows peer; re-create the closures around each phase.
-    drop(run);
     set(&mut peer, &mut link, 100_000.0);
     let mut t2 = 1000u32;
     let mut count = |link: &mut VehicleLink, peer: &common::Peer, secs: u32| {

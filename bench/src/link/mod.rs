@@ -221,6 +221,8 @@ pub struct LinkStats {
     pub mission_uploads: u64,
     /// Mission uploads abandoned or refused.
     pub mission_upload_failures: u64,
+    /// MISSION_SET_CURRENT for an item the mission does not have.
+    pub mission_set_current_rejected: u64,
     /// TIMESYNC replies that matched no request of ours.
     pub timesync_unmatched: u64,
     /// Sim time (ms, of the last tick) when the last valid message arrived.
@@ -807,16 +809,15 @@ impl VehicleLink {
                 self.events
                     .push(LinkEvent::Command(Command::MissionUploaded(Vec::new())));
             }
-            MavMessage::MISSION_SET_CURRENT(d) => {
-                if usize::from(d.seq) < self.mission.len() {
-                    self.set_mission_current(d.seq);
-                    self.mission_current_changed = true;
-                    self.events
-                        .push(LinkEvent::Command(Command::MissionSetCurrent {
-                            seq: d.seq,
-                        }));
-                }
+            MavMessage::MISSION_SET_CURRENT(d) if usize::from(d.seq) < self.mission.len() => {
+                self.set_mission_current(d.seq);
+                self.mission_current_changed = true;
+                self.events
+                    .push(LinkEvent::Command(Command::MissionSetCurrent {
+                        seq: d.seq,
+                    }));
             }
+            MavMessage::MISSION_SET_CURRENT(_) => self.stats.mission_set_current_rejected += 1,
             _ => {}
         }
     }
@@ -854,8 +855,8 @@ impl VehicleLink {
         match a.command {
             MavCmd::MAV_CMD_DO_CHANGE_SPEED => {
                 let kind = match a.p[0] {
-                    t if t == 0.0 => SpeedKind::Airspeed,
-                    t if t == 1.0 => SpeedKind::Groundspeed,
+                    0.0 => SpeedKind::Airspeed,
+                    1.0 => SpeedKind::Groundspeed,
                     _ => return MAV_RESULT_DENIED,
                 };
                 let s = f64::from(a.p[1]);
