@@ -94,6 +94,15 @@ pub fn max_frame_len(profile: &Profile) -> usize {
     Codec::new(profile).max_frame_len()
 }
 
+/// Asks for real-time (SCHED_FIFO) scheduling of the calling thread so that
+/// byte slots hold on a loaded machine; best effort, returns whether it was granted.
+pub fn request_realtime_priority() -> bool {
+    let param = nix::libc::sched_param { sched_priority: 10 };
+    // SAFETY: plain syscall on the calling thread (pid 0) with a valid parameter struct.
+    let rc = unsafe { nix::libc::sched_setscheduler(0, nix::libc::SCHED_FIFO, &param) };
+    rc == 0
+}
+
 /// A clock the pacer schedules against: time since its epoch, and sleeping until a time.
 pub trait Clock: Send + Sync {
     /// Time since the clock's epoch.
@@ -150,8 +159,8 @@ impl Clock for MonotonicClock {
             if rem > SPIN_WINDOW {
                 std::thread::sleep(rem - SPIN_WINDOW);
             } else {
-                // Yield rather than pure spin: the machine is shared.
-                std::thread::yield_now();
+                // Spin (not yield): on a loaded machine a yield can cost a whole timeslice.
+                std::hint::spin_loop();
             }
         }
     }

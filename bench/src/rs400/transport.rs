@@ -643,6 +643,11 @@ impl Worker {
 
     fn run(mut self) {
         let mut buf = [0u8; 4096];
+        if !super::line::request_realtime_priority() {
+            tracing::debug!(
+                "rs400 line runner: no real-time priority; pacing may jitter under load"
+            );
+        }
         self.refresh_link();
         while !self.shared.stop.load(Ordering::SeqCst) {
             self.refresh_link();
