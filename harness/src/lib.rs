@@ -2,4 +2,5 @@
 
 pub mod evidence;
 pub mod plot;
+pub mod runner;
 pub mod signals;

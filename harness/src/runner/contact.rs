@@ -1,0 +1,119 @@
+//! Collision detection for a run: the vehicle's hull (from the scene) tested
+//! against every obstacle of the world once per tick. A full clearance scorer
+//! is a separate concern; this only answers "is the hull touching anything".
+
+use parry3d::bounding_volume::BoundingVolume;
+use parry3d::query::intersection_test;
+use parry3d::shape::SharedShape;
+use skybench::airframe::AirframeState;
+use skybench::frames::pose_to_glam;
+use skybench::scene::Hull;
+use skybench::world::World;
+
+/// The hull as a parry shape in body axes (FRD, centred on the reference point).
+pub fn hull_shape(hull: &Hull) -> SharedShape {
+    // Degenerate sizes (rejected by the scene loader anyway) become a 1 cm ball, never a panic.
+    let pos = |v: f64| {
+        if v.is_finite() && v > 0.0 {
+            v as f32
+        } else {
+            0.01
+        }
+    };
+    match *hull {
+        Hull::Sphere { radius_m } => SharedShape::ball(pos(radius_m)),
+        Hull::Capsule {
+            radius_m,
+            half_length_m,
+        } => SharedShape::capsule_y(
+            if half_length_m.is_finite() {
+                half_length_m.max(0.0) as f32
+            } else {
+                0.0
+            },
+            pos(radius_m),
+        ),
+        Hull::Box { half_extents_m } => SharedShape::cuboid(
+            pos(half_extents_m.x),
+            pos(half_extents_m.y),
+            pos(half_extents_m.z),
+        ),
+    }
+}
+
+/// Tests a hull against a world.
+#[derive(Clone)]
+pub struct ContactTest {
+    hull: SharedShape,
+}
+
+impl std::fmt::Debug for ContactTest {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ContactTest").finish_non_exhaustive()
+    }
+}
+
+impl ContactTest {
+    /// A test for this hull.
+    pub fn new(hull: &Hull) -> Self {
+        Self {
+            hull: hull_shape(hull),
+        }
+    }
+
+    /// The name of an obstacle the hull intersects at `state`, if any (the
+    /// first in scene order). Pairs parry cannot test count as no contact.
+    pub fn first_contact(&self, world: &World, state: &AirframeState) -> Option<String> {
+        let pose = pose_to_glam(&state.position, &state.attitude());
+        let hull_aabb = self.hull.compute_aabb(&pose);
+        world.obstacles().find_map(|ob| {
+            // Cheap box test first: most obstacles are far away most of the time.
+            if !hull_aabb.intersects(&ob.shape.compute_aabb(&ob.pose)) {
+                return None;
+            }
+            match intersection_test(&pose, self.hull.as_ref(), &ob.pose, ob.shape) {
+                Ok(hit) if hit.intersecting => Some(ob.name.to_string()),
+                _ => None,
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skybench::scene::load_str;
+
+    fn scene(x: f64) -> skybench::scene::Scene {
+        let text = format!(
+            r#"
+name = "c"
+duration_s = 10
+[vehicle]
+position_m = [{x}, 0, -50]
+[[obstacles]]
+name = "tower"
+cylinder = {{ radius_m = 5, height_m = 80 }}
+position_m = [100, 0, -40]
+[[mission.waypoints]]
+position_m = [500, 0, -50]
+"#
+        );
+        load_str(&text, "test", std::path::Path::new(".")).expect("scene")
+    }
+
+    fn at(x: f64) -> Option<String> {
+        let s = scene(x);
+        let sim = skybench::sim::Simulation::new(&s, &Default::default()).expect("sim");
+        ContactTest::new(&s.vehicle.hull).first_contact(sim.world(), sim.state())
+    }
+
+    #[test]
+    fn hull_touching_the_tower_is_a_contact() {
+        // Tower surface at x = 95; the default hull is a 1 m ball.
+        assert_eq!(at(94.5).as_deref(), Some("tower"));
+        assert_eq!(at(100.0).as_deref(), Some("tower"));
+        assert_eq!(at(93.5), None);
+        assert_eq!(at(0.0), None);
+    }
+}

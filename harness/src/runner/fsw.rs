@@ -1,0 +1,446 @@
+//! Flight-software supervision: the command line with its placeholders, the
+//! child in its own process group, its output captured line by line, exit
+//! detection, and a stop that never leaves a process behind.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+/// Output lines kept in memory per run; older lines are dropped (and counted)
+/// so an FSW that floods its stdout cannot exhaust the bench's memory.
+pub const MAX_KEPT_LINES: usize = 20_000;
+/// Longest line kept, bytes (the rest is cut off).
+const MAX_LINE_BYTES: usize = 4096;
+/// Time the FSW gets between SIGTERM and SIGKILL.
+pub const TERM_GRACE: Duration = Duration::from_secs(2);
+
+/// Errors of starting the flight software.
+#[derive(Debug, thiserror::Error)]
+pub enum FswError {
+    /// The command line does not split into words (unbalanced quotes).
+    #[error("fsw command `{0}`: unbalanced quotes")]
+    Split(String),
+    /// The command line is empty.
+    #[error("fsw command is empty")]
+    Empty,
+    /// An unknown `{placeholder}`.
+    #[error(
+        "fsw command `{command}`: unknown placeholder `{{{name}}}` (known: rs400, baud, mavlink, scene)"
+    )]
+    Placeholder {
+        /// The command line.
+        command: String,
+        /// The placeholder's name.
+        name: String,
+    },
+    /// The program could not be started.
+    #[error("fsw: cannot start `{program}`: {source}")]
+    Spawn {
+        /// The program.
+        program: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The log file could not be created.
+    #[error("fsw log {path}: {source}")]
+    Log {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+/// Values substituted for `{rs400}`, `{baud}`, `{mavlink}` and `{scene}`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Placeholders {
+    /// Serial device the FSW opens (pty slave path).
+    pub rs400: String,
+    /// Baud of that line.
+    pub baud: String,
+    /// MAVLink address the FSW opens (the link's peer address).
+    pub mavlink: String,
+    /// Scene file path.
+    pub scene: String,
+}
+
+/// Splits `command` into words like a POSIX shell (quotes, backslashes; no
+/// expansion, no pipes) and substitutes the placeholders inside each word, so
+/// a substituted path with spaces stays one argument.
+pub fn expand_command(command: &str, p: &Placeholders) -> Result<Vec<String>, FswError> {
+    let words = shlex::split(command).ok_or_else(|| FswError::Split(command.to_string()))?;
+    if words.is_empty() {
+        return Err(FswError::Empty);
+    }
+    words
+        .iter()
+        .map(|w| {
+            substitute(w, p).map_err(|name| FswError::Placeholder {
+                command: command.to_string(),
+                name,
+            })
+        })
+        .collect()
+}
+
+/// Replaces every `{name}` in `word`; `{{` and `}}` stand for literal braces.
+fn substitute(word: &str, p: &Placeholders) -> Result<String, String> {
+    let mut out = String::with_capacity(word.len());
+    let mut rest = word;
+    while let Some(i) = rest.find(['{', '}']) {
+        out.push_str(&rest[..i]);
+        let tail = &rest[i..];
+        if tail.starts_with("{{") || tail.starts_with("}}") {
+            out.push_str(&tail[..1]);
+            rest = &tail[2..];
+            continue;
+        }
+        if tail.starts_with('}') {
+            out.push('}');
+            rest = &tail[1..];
+            continue;
+        }
+        let Some(end) = tail.find('}') else {
+            out.push_str(tail);
+            rest = "";
+            break;
+        };
+        let name = &tail[1..end];
+        out.push_str(match name {
+            "rs400" => &p.rs400,
+            "baud" => &p.baud,
+            "mavlink" => &p.mavlink,
+            "scene" => &p.scene,
+            other => return Err(other.to_string()),
+        });
+        rest = &tail[end + 1..];
+    }
+    out.push_str(rest);
+    Ok(out)
+}
+
+/// Which stream a line came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Stream {
+    /// Standard output.
+    Stdout,
+    /// Standard error.
+    Stderr,
+}
+
+/// One line the FSW printed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OutputLine {
+    /// Wall time since the FSW started, seconds.
+    pub wall_s: f64,
+    /// The stream.
+    pub stream: Stream,
+    /// The text (lossy UTF-8, without the newline).
+    pub text: String,
+}
+
+#[derive(Default)]
+struct Captured {
+    lines: std::collections::VecDeque<OutputLine>,
+    dropped: u64,
+    log: Option<std::fs::File>,
+}
+
+/// A running flight software.
+pub struct FswProcess {
+    child: Child,
+    pid: i32,
+    started: Instant,
+    captured: Arc<Mutex<Captured>>,
+    readers: Vec<JoinHandle<()>>,
+    status: Option<ExitStatus>,
+    argv: Vec<String>,
+}
+
+impl std::fmt::Debug for FswProcess {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FswProcess")
+            .field("pid", &self.pid)
+            .field("argv", &self.argv)
+            .field("status", &self.status)
+            .finish()
+    }
+}
+
+impl FswProcess {
+    /// Starts `argv` in a new process group (so a stop reaches its children
+    /// too), stdin closed, stdout/stderr captured; also appended to `log` if given.
+    pub fn spawn(argv: &[String], log: Option<&Path>) -> Result<FswProcess, FswError> {
+        use std::os::unix::process::CommandExt;
+        let (program, args) = argv.split_first().ok_or(FswError::Empty)?;
+        let log = log
+            .map(|path| {
+                std::fs::File::create(path).map_err(|source| FswError::Log {
+                    path: path.to_path_buf(),
+                    source,
+                })
+            })
+            .transpose()?;
+        let mut child = Command::new(program)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .process_group(0)
+            .spawn()
+            .map_err(|source| FswError::Spawn {
+                program: program.clone(),
+                source,
+            })?;
+        let pid = i32::try_from(child.id()).unwrap_or(i32::MAX);
+        let started = Instant::now();
+        let captured = Arc::new(Mutex::new(Captured {
+            log,
+            ..Captured::default()
+        }));
+        let mut readers = Vec::new();
+        if let Some(out) = child.stdout.take() {
+            readers.push(reader(out, Stream::Stdout, started, captured.clone()));
+        }
+        if let Some(err) = child.stderr.take() {
+            readers.push(reader(err, Stream::Stderr, started, captured.clone()));
+        }
+        Ok(FswProcess {
+            child,
+            pid,
+            started,
+            captured,
+            readers,
+            status: None,
+            argv: argv.to_vec(),
+        })
+    }
+
+    /// The command line as started.
+    pub fn argv(&self) -> &[String] {
+        &self.argv
+    }
+
+    /// Process id (also the process group id).
+    pub fn pid(&self) -> i32 {
+        self.pid
+    }
+
+    /// The exit status if the FSW has exited (never blocks).
+    pub fn try_exit(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            self.status = self.child.try_wait().ok().flatten();
+        }
+        self.status
+    }
+
+    /// Stops the FSW: SIGTERM to its process group, up to [`TERM_GRACE`] to
+    /// exit, then SIGKILL to the group. Returns its exit status. Idempotent.
+    pub fn stop(&mut self) -> Option<ExitStatus> {
+        use nix::sys::signal::{Signal, killpg};
+        use nix::unistd::Pid;
+        let group = Pid::from_raw(self.pid);
+        if self.try_exit().is_none() {
+            let _ = killpg(group, Signal::SIGTERM);
+            let deadline = Instant::now() + TERM_GRACE;
+            while self.try_exit().is_none() && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            if self.try_exit().is_none() {
+                let _ = killpg(group, Signal::SIGKILL);
+                self.status = self.child.wait().ok();
+            }
+        }
+        // Children it left in its group would keep our pipes open: end them too.
+        let _ = killpg(group, Signal::SIGKILL);
+        for h in self.readers.drain(..) {
+            let _ = h.join();
+        }
+        self.status
+    }
+
+    /// Every line kept so far, in arrival order.
+    pub fn output(&self) -> Vec<OutputLine> {
+        match self.captured.lock() {
+            Ok(c) => c.lines.iter().cloned().collect(),
+            Err(p) => p.into_inner().lines.iter().cloned().collect(),
+        }
+    }
+
+    /// The last `n` lines' text.
+    pub fn tail(&self, n: usize) -> Vec<String> {
+        let out = self.output();
+        let skip = out.len().saturating_sub(n);
+        out.into_iter().skip(skip).map(|l| l.text).collect()
+    }
+
+    /// Lines dropped because more than [`MAX_KEPT_LINES`] arrived.
+    pub fn dropped_lines(&self) -> u64 {
+        match self.captured.lock() {
+            Ok(c) => c.dropped,
+            Err(p) => p.into_inner().dropped,
+        }
+    }
+
+    /// Wall time since start.
+    pub fn elapsed(&self) -> Duration {
+        self.started.elapsed()
+    }
+}
+
+impl Drop for FswProcess {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn reader(
+    pipe: impl Read + Send + 'static,
+    stream: Stream,
+    started: Instant,
+    captured: Arc<Mutex<Captured>>,
+) -> JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut r = BufReader::new(pipe);
+        let mut buf = Vec::new();
+        loop {
+            buf.clear();
+            // Bounded read: a line without a newline cannot grow without limit.
+            match (&mut r)
+                .take(MAX_LINE_BYTES as u64)
+                .read_until(b'\n', &mut buf)
+            {
+                Ok(0) | Err(_) => break,
+                Ok(_) => {}
+            }
+            let text = String::from_utf8_lossy(&buf)
+                .trim_end_matches(['\n', '\r'])
+                .to_string();
+            let line = OutputLine {
+                wall_s: started.elapsed().as_secs_f64(),
+                stream,
+                text,
+            };
+            let mut c = match captured.lock() {
+                Ok(c) => c,
+                Err(p) => p.into_inner(),
+            };
+            if let Some(f) = c.log.as_mut() {
+                let tag = match stream {
+                    Stream::Stdout => "out",
+                    Stream::Stderr => "err",
+                };
+                let _ = writeln!(f, "{:10.3} {tag} {}", line.wall_s, line.text);
+            }
+            if c.lines.len() >= MAX_KEPT_LINES {
+                c.lines.pop_front();
+                c.dropped += 1;
+            }
+            c.lines.push_back(line);
+        }
+    })
+}
+
+/// A short human description of an exit status ("exit 3", "signal 9 (SIGKILL)").
+pub fn describe_exit(status: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    if let Some(code) = status.code() {
+        format!("exit {code}")
+    } else if let Some(sig) = status.signal() {
+        match nix::sys::signal::Signal::try_from(sig) {
+            Ok(s) => format!("signal {sig} ({})", s.as_str()),
+            Err(_) => format!("signal {sig}"),
+        }
+    } else {
+        "unknown exit".to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ph() -> Placeholders {
+        Placeholders {
+            rs400: "/dev/pts/9".into(),
+            baud: "9600".into(),
+            mavlink: "udpout:127.0.0.1:5000".into(),
+            scene: "/tmp/a b.toml".into(),
+        }
+    }
+
+    #[test]
+    fn placeholders_are_substituted_per_word() {
+        let argv = expand_command(
+            "saa fly --rs400 {rs400} --baud={baud} --mavlink '{mavlink}' {scene} '{{x}}'",
+            &ph(),
+        )
+        .expect("expand");
+        assert_eq!(
+            argv,
+            [
+                "saa",
+                "fly",
+                "--rs400",
+                "/dev/pts/9",
+                "--baud=9600",
+                "--mavlink",
+                "udpout:127.0.0.1:5000",
+                "/tmp/a b.toml",
+                "{x}"
+            ]
+        );
+    }
+
+    #[test]
+    fn bad_commands_are_refused() {
+        assert!(matches!(
+            expand_command("a {nope}", &ph()),
+            Err(FswError::Placeholder { .. })
+        ));
+        assert!(matches!(
+            expand_command("a 'b", &ph()),
+            Err(FswError::Split(_))
+        ));
+        assert!(matches!(expand_command("  ", &ph()), Err(FswError::Empty)));
+    }
+
+    #[test]
+    fn output_is_captured_and_stop_kills_the_group() {
+        let argv: Vec<String> = ["sh", "-c", "echo hello; echo oops >&2; sleep 30 & sleep 30"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let mut p = FswProcess::spawn(&argv, None).expect("spawn");
+        let t0 = Instant::now();
+        while p.output().len() < 2 && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert!(p.try_exit().is_none());
+        let status = p.stop().expect("status");
+        assert!(!status.success());
+        assert!(t0.elapsed() < Duration::from_secs(5), "stop took too long");
+        let texts: Vec<String> = p.output().into_iter().map(|l| l.text).collect();
+        assert!(texts.contains(&"hello".to_string()));
+        assert!(texts.contains(&"oops".to_string()));
+        // stop() joined the readers, so every holder of the pipes — including
+        // the background `sleep` — is dead (an orphan would keep them open).
+    }
+
+    #[test]
+    fn exit_codes_are_described() {
+        let mut p =
+            FswProcess::spawn(&["sh".into(), "-c".into(), "exit 3".into()], None).expect("spawn");
+        let t0 = Instant::now();
+        while p.try_exit().is_none() && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let s = p.try_exit().expect("exited");
+        assert_eq!(describe_exit(&s), "exit 3");
+    }
+}
