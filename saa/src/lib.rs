@@ -8,6 +8,7 @@
 pub mod astar;
 pub mod bezier;
 pub mod distance;
+pub mod fly;
 pub mod grid;
 pub mod gridio;
 pub mod pattern;

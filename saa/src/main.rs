@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod fly_cmd;
 mod map_cmd;
 mod path_cmd;
 
@@ -21,6 +22,8 @@ enum Command {
     Map(map_cmd::MapArgs),
     /// A* search on a text grid (`.` free, `#` obstacle, `S` start, `G` goal).
     Path(path_cmd::PathArgs),
+    /// The reference sense-and-avoid flight software (RS400 serial + MAVLink).
+    Fly(fly_cmd::FlyArgs),
 }
 
 fn main() -> ExitCode {
@@ -28,6 +31,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Map(args) => map_cmd::run(args),
         Command::Path(args) => path_cmd::run(args),
+        Command::Fly(args) => fly_cmd::run_cmd(args),
     };
     match result {
         Ok(code) => code,

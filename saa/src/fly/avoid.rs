@@ -1,0 +1,750 @@
+//! Avoidance decisions: the paper's TCAS-like `pattern` strategy (turn at the
+//! TAB. 5 category rate while obstacles are sensed, then a Bézier back to the
+//! waypoint that keeps the 2 s safety zone from every mapped point) and the
+//! `astar` strategy (replan on the occupancy map with the clearance cost of
+//! the distance transform, smoothed with Bézier sections). Both follow their
+//! curves by pure pursuit with velocity setpoints.
+//!
+//! Turn direction: away from the obstacle's side of the planned path (the
+//! sign of its lateral offset from the leg); when it lies within
+//! `side_deadband_m` of the path, toward the side with fewer mapped points
+//! within 300 m ahead; on a tie, to the right (χ increasing).
+
+use serde::Serialize;
+
+use crate::astar::{Costs, GridView, Heuristic, Options, Searcher};
+use crate::bezier::{ArcLengthTable, CubicBezier, Vec2};
+use crate::pattern::{self, Choice, Scenario, Side, TurnCategory};
+
+use super::history::Pose;
+use super::mapper::Mapper;
+
+/// Which strategy flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Strategy {
+    /// The paper's turn pattern and Bézier return.
+    Pattern,
+    /// A* on the occupancy map with clearance cost, smoothed with Bézier.
+    Astar,
+}
+
+/// Tunables of the avoider.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AvoidConfig {
+    /// Strategy.
+    pub strategy: Strategy,
+    /// Design safety time for plans, s (≥ the 2 s threshold, margin for the hull and noise).
+    pub safety_s: f64,
+    /// A return counts when its point lies within this distance of the path ahead, m.
+    pub corridor_m: f64,
+    /// Only returns closer than this trigger, m.
+    pub trigger_range_m: f64,
+    /// No new return in the corridor for this long ends the turn, s.
+    pub clear_s: f64,
+    /// Pure-pursuit look-ahead, s of flight (at least 20 m).
+    pub lookahead_s: f64,
+    /// Hand back to the mission this far (s of flight) before the end of a plan.
+    pub handback_s: f64,
+    /// Lateral offsets below this count as "on the path" for the side choice, m.
+    pub side_deadband_m: f64,
+    /// Abeam clearance of the pattern's abeam point, s of flight.
+    pub abeam_s: f64,
+    /// Vehicle's maximum turn rate, rad/s.
+    pub max_turn_rate: f64,
+}
+
+impl Default for AvoidConfig {
+    fn default() -> Self {
+        Self {
+            strategy: Strategy::Pattern,
+            safety_s: 2.6,
+            corridor_m: 45.0,
+            trigger_range_m: 360.0,
+            clear_s: 1.0,
+            lookahead_s: 1.6,
+            handback_s: 3.0,
+            side_deadband_m: 3.0,
+            abeam_s: pattern::ABEAM_CLEARANCE_S,
+            max_turn_rate: 18f64.to_radians(),
+        }
+    }
+}
+
+/// The current mission leg, in the horizontal plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leg {
+    /// Where the leg starts (previous waypoint, or the vehicle at mission start).
+    pub from: Vec2,
+    /// The current waypoint.
+    pub to: Vec2,
+    /// Altitude (NED z) of the waypoint.
+    pub z: f64,
+}
+
+impl Leg {
+    /// Unit direction of the leg (north if degenerate).
+    pub fn dir(&self) -> Vec2 {
+        let d = self.to - self.from;
+        let n = d.norm();
+        if n > 1e-6 {
+            d * (1.0 / n)
+        } else {
+            Vec2::new(1.0, 0.0)
+        }
+    }
+}
+
+/// What the avoider asks for this step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Output {
+    /// Let the bench's autopilot fly the mission (only acknowledge lockstep).
+    Mission,
+    /// Turn at this rate, keeping speed and altitude (yaw-rate setpoint).
+    TurnRate {
+        /// rad/s, positive right.
+        rate: f64,
+        /// NED vz, m/s.
+        vz: f64,
+    },
+    /// Fly this NED velocity (its course; the bench's course loop turns).
+    Velocity {
+        /// NED velocity, m/s.
+        v: [f64; 3],
+        /// Feed-forward yaw rate, rad/s.
+        yaw_rate: f64,
+    },
+}
+
+/// A decision worth logging.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum Event {
+    /// A return near the planned path.
+    Detection {
+        /// Time, s.
+        t_s: f64,
+        /// Range, m.
+        range_m: f64,
+        /// World point (NED).
+        point: [f64; 3],
+        /// Offset from the path, m (signed, right positive).
+        lateral_m: f64,
+    },
+    /// An avoidance turn begins (or its category changes).
+    Turn {
+        /// Time, s.
+        t_s: f64,
+        /// TAB. 5 category.
+        category: TurnCategory,
+        /// Turn rate, °/s.
+        rate_deg_s: f64,
+        /// Side.
+        side: Side,
+        /// Distance that set the category, m.
+        distance_m: f64,
+    },
+    /// A plan back to the waypoint.
+    Plan {
+        /// Time, s.
+        t_s: f64,
+        /// Strategy that planned.
+        strategy: Strategy,
+        /// Pattern choice (whole or two sections), if the pattern planned.
+        choice: Option<Choice>,
+        /// Bézier sections.
+        sections: usize,
+        /// Minimum distance to any mapped point, m.
+        min_distance_m: f64,
+        /// min_distance / V, s.
+        safety_time_s: f64,
+        /// Length, m.
+        length_m: f64,
+    },
+    /// A plan was tried and refused (too close, or no path); the turn goes on.
+    PlanRejected {
+        /// Time, s.
+        t_s: f64,
+        /// Why.
+        reason: String,
+    },
+    /// Control goes back to the mission.
+    Handback {
+        /// Time, s.
+        t_s: f64,
+        /// Where, NED.
+        position: [f64; 3],
+    },
+}
+
+/// A path of Bézier sections followed by arc length.
+#[derive(Debug, Clone)]
+pub struct FollowPath {
+    sections: Vec<(CubicBezier, ArcLengthTable)>,
+    total: f64,
+    progress: f64,
+}
+
+impl FollowPath {
+    /// A path from sections (degenerate sections are dropped).
+    pub fn new(sections: &[CubicBezier]) -> Option<Self> {
+        let mut v = Vec::new();
+        let mut total = 0.0;
+        for s in sections {
+            if let Ok(t) = ArcLengthTable::new(s, 64) {
+                total += t.length();
+                v.push((*s, t));
+            }
+        }
+        (!v.is_empty() && total > 0.0).then_some(Self {
+            sections: v,
+            total,
+            progress: 0.0,
+        })
+    }
+
+    /// Total length, m.
+    pub fn length(&self) -> f64 {
+        self.total
+    }
+
+    /// Point at arc length `s` (clamped).
+    pub fn point_at(&self, s: f64) -> Vec2 {
+        let mut s = s.clamp(0.0, self.total);
+        for (c, t) in &self.sections {
+            if s <= t.length() {
+                return c.point(t.t_at(s));
+            }
+            s -= t.length();
+        }
+        self.sections
+            .last()
+            .map_or(Vec2::new(0.0, 0.0), |(c, _)| c.point(1.0))
+    }
+
+    /// Points every `step` metres.
+    pub fn samples(&self, step: f64) -> Vec<Vec2> {
+        let n = (self.total / step.max(0.5)).ceil() as usize;
+        (0..=n)
+            .map(|i| self.point_at(i as f64 * self.total / n.max(1) as f64))
+            .collect()
+    }
+
+    /// Moves the progress to the closest point within the next `window` metres.
+    pub fn update_progress(&mut self, p: Vec2, window: f64) {
+        let mut best = (self.progress, f64::INFINITY);
+        let mut s = self.progress;
+        while s <= (self.progress + window).min(self.total) {
+            let d = self.point_at(s).dist(p);
+            if d < best.1 {
+                best = (s, d);
+            }
+            s += 1.0;
+        }
+        self.progress = best.0;
+    }
+
+    /// Remaining length, m.
+    pub fn remaining(&self) -> f64 {
+        self.total - self.progress
+    }
+
+    /// Progress, m.
+    pub fn progress(&self) -> f64 {
+        self.progress
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Phase {
+    Mission,
+    Turn {
+        side: Side,
+        category: TurnCategory,
+        last_sensed_s: f64,
+        obstacle: Vec2,
+    },
+    Follow {
+        path: FollowPath,
+    },
+}
+
+/// The decision maker.
+#[derive(Debug, Clone)]
+pub struct Avoider {
+    cfg: AvoidConfig,
+    phase: Phase,
+    speed: f64,
+}
+
+fn side_sign(s: Side) -> f64 {
+    match s {
+        Side::ChiIncreasing => 1.0,
+        Side::ChiDecreasing => -1.0,
+    }
+}
+
+/// Minimum distance from `samples` to the mapped points, m.
+pub fn min_distance_to_map(samples: &[Vec2], mapper: &Mapper) -> f64 {
+    samples
+        .iter()
+        .map(|q| mapper.nearest_point_distance(q.x, q.y))
+        .fold(f64::INFINITY, f64::min)
+}
+
+impl Avoider {
+    /// An avoider in the mission phase.
+    pub fn new(cfg: AvoidConfig) -> Self {
+        Self {
+            cfg,
+            phase: Phase::Mission,
+            speed: 15.0,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AvoidConfig {
+        &self.cfg
+    }
+
+    /// Whether the avoider currently commands the vehicle.
+    pub fn is_avoiding(&self) -> bool {
+        !matches!(self.phase, Phase::Mission)
+    }
+
+    /// Name of the phase (for logs).
+    pub fn phase_name(&self) -> &'static str {
+        match self.phase {
+            Phase::Mission => "mission",
+            Phase::Turn { .. } => "turn",
+            Phase::Follow { .. } => "follow",
+        }
+    }
+
+    /// The ahead distance and signed lateral offset of `p` from the path the
+    /// vehicle is flying: the active plan while following, else the course
+    /// line (while turning) or the mission leg.
+    fn path_offset(&self, pose: &Pose, leg: &Leg, p: Vec2) -> Option<(f64, f64)> {
+        let here = Vec2::new(pose.position[0], pose.position[1]);
+        match &self.phase {
+            Phase::Follow { path } => {
+                let samples: Vec<(f64, Vec2)> = {
+                    let mut v = Vec::new();
+                    let mut s = path.progress();
+                    while s <= path.length() {
+                        v.push((s - path.progress(), path.point_at(s)));
+                        s += 2.0;
+                    }
+                    v
+                };
+                let (ahead, q) = samples
+                    .iter()
+                    .min_by(|a, b| a.1.dist(p).total_cmp(&b.1.dist(p)))
+                    .copied()?;
+                let d = q.dist(p);
+                // Beyond the end, or behind us: not on the path.
+                if ahead <= 0.0 && (p - here).dot(Vec2::from_heading(pose.course())) < 0.0 {
+                    return None;
+                }
+                Some((ahead, d))
+            }
+            Phase::Turn { .. } => {
+                let u = Vec2::from_heading(pose.course());
+                let r = p - here;
+                Some((r.dot(u), -r.cross(u)))
+            }
+            Phase::Mission => {
+                let u = leg.dir();
+                let r = p - here;
+                let ahead = r.dot(u);
+                // Beyond the waypoint the path continues on the next leg, which the
+                // FSW does not know here; the straight extension is a fair proxy.
+                Some((ahead, -r.cross(u)))
+            }
+        }
+    }
+
+    /// A new return (world point `point`, range `range_m`) measured at `pose`.
+    pub fn on_return(
+        &mut self,
+        pose: &Pose,
+        point: [f64; 3],
+        range_m: f64,
+        leg: &Leg,
+        mapper: &Mapper,
+    ) -> Vec<Event> {
+        self.speed = pose.ground_speed().max(1.0);
+        let mut ev = Vec::new();
+        if range_m > self.cfg.trigger_range_m || !range_m.is_finite() {
+            return ev;
+        }
+        let p = Vec2::new(point[0], point[1]);
+        let Some((ahead, lateral)) = self.path_offset(pose, leg, p) else {
+            return ev;
+        };
+        if ahead <= 0.0 || lateral.abs() > self.cfg.corridor_m {
+            return ev;
+        }
+        ev.push(Event::Detection {
+            t_s: pose.t_s,
+            range_m,
+            point,
+            lateral_m: lateral,
+        });
+        let category = TurnCategory::from_distance(range_m).unwrap_or(TurnCategory::I);
+        match &mut self.phase {
+            Phase::Turn {
+                category: c,
+                last_sensed_s,
+                obstacle,
+                side,
+            } => {
+                *last_sensed_s = pose.t_s;
+                if category.turn_rate_deg_s() > c.turn_rate_deg_s() {
+                    *c = category;
+                    *obstacle = p;
+                    ev.push(Event::Turn {
+                        t_s: pose.t_s,
+                        category,
+                        rate_deg_s: category.turn_rate_deg_s(),
+                        side: *side,
+                        distance_m: range_m,
+                    });
+                }
+            }
+            _ => {
+                let side = self.choose_side(pose, leg, p, lateral, mapper);
+                ev.push(Event::Turn {
+                    t_s: pose.t_s,
+                    category,
+                    rate_deg_s: category.turn_rate_deg_s(),
+                    side,
+                    distance_m: range_m,
+                });
+                self.phase = Phase::Turn {
+                    side,
+                    category,
+                    last_sensed_s: pose.t_s,
+                    obstacle: p,
+                };
+            }
+        }
+        ev
+    }
+
+    fn choose_side(&self, pose: &Pose, leg: &Leg, p: Vec2, lateral: f64, mapper: &Mapper) -> Side {
+        // In Follow, keep turning the way the plan already avoids if unclear.
+        if lateral.abs() > self.cfg.side_deadband_m {
+            // Obstacle to the right (lateral > 0) → turn left (χ decreasing).
+            return if lateral > 0.0 {
+                Side::ChiDecreasing
+            } else {
+                Side::ChiIncreasing
+            };
+        }
+        let here = Vec2::new(pose.position[0], pose.position[1]);
+        let u = match self.phase {
+            Phase::Mission => leg.dir(),
+            _ => Vec2::from_heading(pose.course()),
+        };
+        let (mut left, mut right) = (0usize, 0usize);
+        for q in mapper.points() {
+            let r = Vec2::new(q[0], q[1]) - here;
+            if r.norm() > 300.0 || r.dot(u) < 0.0 {
+                continue;
+            }
+            if -r.cross(u) > 0.0 {
+                right += 1;
+            } else {
+                left += 1;
+            }
+        }
+        let _ = p;
+        if right > left {
+            Side::ChiDecreasing
+        } else {
+            Side::ChiIncreasing
+        }
+    }
+
+    /// One control step at `pose`: returns what to command and the events.
+    pub fn step(&mut self, pose: &Pose, leg: &Leg, mapper: &Mapper) -> (Output, Vec<Event>) {
+        self.speed = pose.ground_speed().max(1.0);
+        let mut ev = Vec::new();
+        let here = Vec2::new(pose.position[0], pose.position[1]);
+        let vz = ((pose.position[2] - leg.z) * -0.2).clamp(-2.0, 2.0);
+        // Replace a finished plan or decide to plan.
+        let mut next: Option<Phase> = None;
+        if let Phase::Turn {
+            side,
+            last_sensed_s,
+            obstacle,
+            ..
+        } = self.phase
+            && pose.t_s - last_sensed_s >= self.cfg.clear_s
+        {
+            match self.plan(pose, leg, side, obstacle, mapper) {
+                Ok((path, e)) => {
+                    ev.push(e);
+                    next = Some(Phase::Follow { path });
+                }
+                Err(reason) => {
+                    // Try again after another clear interval; keep turning meanwhile.
+                    if let Phase::Turn { last_sensed_s, .. } = &mut self.phase {
+                        *last_sensed_s = pose.t_s;
+                    }
+                    ev.push(Event::PlanRejected {
+                        t_s: pose.t_s,
+                        reason,
+                    });
+                }
+            }
+        }
+        match &mut self.phase {
+            Phase::Mission | Phase::Turn { .. } => {}
+            Phase::Follow { path } => {
+                path.update_progress(here, 60.0);
+                if path.remaining() <= self.cfg.handback_s * self.speed {
+                    ev.push(Event::Handback {
+                        t_s: pose.t_s,
+                        position: pose.position,
+                    });
+                    next = Some(Phase::Mission);
+                }
+            }
+        }
+        if let Some(n) = next {
+            self.phase = n;
+        }
+        match &self.phase {
+            Phase::Follow { path } => {
+                let look = (self.cfg.lookahead_s * self.speed).max(20.0);
+                let target = path.point_at(path.progress() + look);
+                let d = target - here;
+                let bearing = d.heading();
+                let eta = wrap_pi(bearing - pose.course());
+                let yaw_rate = (2.0 * self.speed * eta.sin() / look)
+                    .clamp(-self.cfg.max_turn_rate, self.cfg.max_turn_rate);
+                let u = Vec2::from_heading(bearing);
+                (
+                    Output::Velocity {
+                        v: [u.x * self.speed, u.y * self.speed, vz],
+                        yaw_rate,
+                    },
+                    ev,
+                )
+            }
+            Phase::Turn { side, category, .. } => (
+                Output::TurnRate {
+                    rate: side_sign(*side) * category.turn_rate_rad_s(),
+                    vz,
+                },
+                ev,
+            ),
+            Phase::Mission => (Output::Mission, ev),
+        }
+    }
+
+    /// Plans the way back (strategy-specific) and checks it against the map.
+    fn plan(
+        &self,
+        pose: &Pose,
+        leg: &Leg,
+        side: Side,
+        obstacle: Vec2,
+        mapper: &Mapper,
+    ) -> Result<(FollowPath, Event), String> {
+        match self.cfg.strategy {
+            Strategy::Pattern => self.plan_pattern(pose, leg, side, obstacle, mapper),
+            Strategy::Astar => self.plan_astar(pose, leg, mapper),
+        }
+    }
+
+    fn plan_pattern(
+        &self,
+        pose: &Pose,
+        leg: &Leg,
+        side: Side,
+        obstacle: Vec2,
+        mapper: &Mapper,
+    ) -> Result<(FollowPath, Event), String> {
+        let v = self.speed;
+        let here = Vec2::new(pose.position[0], pose.position[1]);
+        let u = leg.dir();
+        // The critical point: among mapped points between us and the waypoint,
+        // the one reaching farthest toward the avoidance side (the obstacle's
+        // edge), so the abeam point clears the whole obstacle seen so far.
+        let sign = side_sign(side);
+        let n = u.perp() * sign;
+        let mut critical = obstacle;
+        let mut best = (obstacle - leg.from).dot(n);
+        for q in mapper.points() {
+            let qv = Vec2::new(q[0], q[1]);
+            let along = (qv - here).dot(u);
+            let to_wp = (leg.to - qv).dot(u);
+            if along < -50.0 || to_wp < -50.0 {
+                continue;
+            }
+            let off = (qv - leg.from).dot(n);
+            if off > best && off.abs() < 400.0 {
+                best = off;
+                critical = qv;
+            }
+        }
+        let mut last_reason = String::new();
+        for factor in [1.0, 1.4, 2.0] {
+            let mut sc = Scenario::new(here, pose.course(), critical, leg.to, v);
+            sc.leg_heading_rad = u.heading();
+            sc.side = side;
+            sc.abeam_clearance_m = self.cfg.abeam_s * v * factor;
+            let plan = match pattern::plan(&sc) {
+                Ok(p) => p,
+                Err(e) => {
+                    last_reason = e.to_string();
+                    continue;
+                }
+            };
+            // Fly the rest of the turn too: it is part of the path.
+            let Some(path) = FollowPath::new(&plan.sections) else {
+                last_reason = "degenerate plan".into();
+                continue;
+            };
+            let mut samples = vec![here, plan.turn_end];
+            samples.extend(path.samples(3.0));
+            let d = min_distance_to_map(&samples, mapper).min(plan.min_distance_m);
+            let t = d / v;
+            if t >= self.cfg.safety_s {
+                return Ok((
+                    path,
+                    Event::Plan {
+                        t_s: pose.t_s,
+                        strategy: Strategy::Pattern,
+                        choice: Some(plan.choice),
+                        sections: plan.sections.len(),
+                        min_distance_m: d,
+                        safety_time_s: t,
+                        length_m: plan.length_m,
+                    },
+                ));
+            }
+            last_reason = format!(
+                "{:?} plan passes {d:.1} m ({t:.2} s) from a mapped point, below {:.1} s",
+                plan.choice, self.cfg.safety_s
+            );
+        }
+        Err(last_reason)
+    }
+
+    fn plan_astar(
+        &self,
+        pose: &Pose,
+        leg: &Leg,
+        mapper: &Mapper,
+    ) -> Result<(FollowPath, Event), String> {
+        let v = self.speed;
+        let g = mapper.grid();
+        let res = g.resolution();
+        let (rows, cols) = (g.rows(), g.cols());
+        let safe = self.cfg.safety_s * v;
+        // Blocked within the hard safety radius; a cost that falls off up to
+        // twice that radius keeps the path well clear where it can.
+        let sq = mapper.edt().squared_distances();
+        let mut blocked = vec![false; rows * cols];
+        let mut penalty = vec![0f32; rows * cols];
+        for (i, d2) in sq.iter().enumerate() {
+            let d = if *d2 == u32::MAX {
+                f64::INFINITY
+            } else {
+                f64::from(*d2).sqrt() * res
+            };
+            if let (Some(b), Some(p)) = (blocked.get_mut(i), penalty.get_mut(i)) {
+                *b = d < safe;
+                if d < 2.0 * safe {
+                    *p = (40.0 * (2.0 * safe - d) / safe) as f32;
+                }
+            }
+        }
+        let here = Vec2::new(pose.position[0], pose.position[1]);
+        // Start a little ahead: the aircraft cannot turn on the spot.
+        let start_pt = here + Vec2::from_heading(pose.course()) * (v * 1.0);
+        let start = g
+            .world_to_cell(start_pt.x, start_pt.y)
+            .ok_or("start outside the map")?;
+        let goal = g
+            .world_to_cell(leg.to.x, leg.to.y)
+            .ok_or("waypoint outside the map")?;
+        for c in [start, goal] {
+            if let Some(b) = blocked.get_mut(c.0 * cols + c.1) {
+                *b = false;
+            }
+        }
+        let view = GridView::new(rows, cols, &blocked)
+            .map_err(|e| e.to_string())?
+            .with_clearance(&penalty)
+            .map_err(|e| e.to_string())?;
+        let mut searcher = Searcher::new();
+        let opts = Options {
+            heuristic: Heuristic::Octile,
+            costs: Costs::default(),
+            ..Default::default()
+        };
+        let result = searcher
+            .search(&view, start, goal, &opts)
+            .map_err(|e| e.to_string())?
+            .path
+            .ok_or("no path on the map")?;
+        // Cells → world points, thinned to every ~40 m.
+        let mut pts: Vec<Vec2> = vec![here];
+        let step = (40.0 / res).max(1.0) as usize;
+        for (i, (r, c)) in result.cells.iter().enumerate() {
+            if (i % step == 0 || i + 1 == result.cells.len())
+                && let Some([x, y]) = g.cell_center(*r, *c)
+            {
+                pts.push(Vec2::new(x, y));
+            }
+        }
+        if let Some(last) = pts.last_mut() {
+            *last = leg.to;
+        }
+        let kappa = self.cfg.max_turn_rate / v;
+        let mut sections = Vec::new();
+        let mut heading = pose.course();
+        for w in pts.windows(2) {
+            let (a, b) = match w {
+                [a, b] => (*a, *b),
+                _ => continue,
+            };
+            if a.dist(b) < 1.0 {
+                continue;
+            }
+            let end_heading = (b - a).heading();
+            if let Ok(pc) = CubicBezier::from_pose(a, heading, b, Some(end_heading), kappa) {
+                heading = end_heading;
+                sections.push(pc.curve);
+            }
+        }
+        let path = FollowPath::new(&sections).ok_or("degenerate A* path")?;
+        let d = min_distance_to_map(&path.samples(3.0), mapper);
+        let t = d / v;
+        if t < pattern::SAFETY_THRESHOLD_S {
+            return Err(format!(
+                "A* path passes {d:.1} m ({t:.2} s) from a mapped point"
+            ));
+        }
+        Ok((
+            path.clone(),
+            Event::Plan {
+                t_s: pose.t_s,
+                strategy: Strategy::Astar,
+                choice: None,
+                sections: sections.len(),
+                min_distance_m: d,
+                safety_time_s: t,
+                length_m: path.length(),
+            },
+        ))
+    }
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
