@@ -202,6 +202,30 @@ fn sensor_rate_500_hz() {
 }
 
 #[test]
+fn sensor_rate_the_line_cannot_carry() {
+    // 200 Hz of 15-byte frames is 30 000 bit/s at 10 bits per byte: not on 9600 baud.
+    let text = with("[sensor]\nrate_hz = 200\n");
+    expect_err(&text, 8, 11, "9600");
+    let e = load_str(&text, "t.toml", &data_dir())
+        .unwrap_err()
+        .message();
+    assert!(
+        e.contains("30000") || e.contains("30 000") || e.contains("30,000"),
+        "{e}"
+    );
+    // The same rate on a line fast enough loads.
+    let fast = with("[sensor]\nrate_hz = 200\n[sensor.line]\nbaud = 115200\n");
+    assert_eq!(
+        load_str(&fast, "t.toml", &data_dir())
+            .unwrap()
+            .sensor
+            .line
+            .baud,
+        115200
+    );
+}
+
+#[test]
 fn zero_sub_rays() {
     expect_err(
         &with("[sensor]\nsub_rays = 0\n"),

@@ -12,6 +12,7 @@ use nalgebra::UnitQuaternion;
 use super::error::SceneError;
 use super::model::*;
 use super::raw::*;
+use crate::rs400::{Profile, check_line_capacity, max_frame_len};
 
 /// Default airspeed: 55 km/h, the P 200's average speed.
 pub const DEFAULT_AIRSPEED_MPS: f64 = 55.0 / 3.6;
@@ -429,6 +430,49 @@ impl Cx<'_> {
         Ok(Vec3::from(a))
     }
 
+    /// Completes the line from the protocol profile (the scene's own
+    /// `[sensor.line]` keys win over the profile's serial settings) and
+    /// refuses a sensor rate the line cannot carry, with the numbers.
+    fn line_with_profile(
+        &self,
+        s: &RawSensor,
+        mut line: SerialLine,
+        rate_hz: f64,
+    ) -> R<SerialLine> {
+        let raw = s.line.as_ref();
+        let profile_span = raw
+            .and_then(|l| l.profile.as_ref())
+            .map(|p| p.span())
+            .unwrap_or(0..0);
+        let profile = Profile::load(line.profile.as_deref())
+            .map_err(|e| self.err(profile_span.clone(), format!("sensor.line.profile: {e}")))?;
+        let from_profile = profile.serial_line();
+        if raw.is_none_or(|l| l.baud.is_none()) {
+            line.baud = from_profile.baud;
+        }
+        if raw.is_none_or(|l| l.data_bits.is_none()) {
+            line.data_bits = from_profile.data_bits;
+        }
+        if raw.is_none_or(|l| l.parity.is_none()) {
+            line.parity = from_profile.parity;
+        }
+        if raw.is_none_or(|l| l.stop_bits.is_none()) {
+            line.stop_bits = from_profile.stop_bits;
+        }
+        let frame_len = max_frame_len(&profile.with_line(&line));
+        if let Err(e) = check_line_capacity(rate_hz, frame_len, &line) {
+            // Point at the rate when the scene sets it, else at the baud, else the profile.
+            let span = s
+                .rate_hz
+                .as_ref()
+                .map(|v| v.span())
+                .or_else(|| raw.and_then(|l| l.baud.as_ref()).map(|b| b.span()))
+                .unwrap_or(profile_span);
+            return Err(self.err(span, format!("sensor.rate_hz: {e}")));
+        }
+        Ok(line)
+    }
+
     fn sensor(&self, s: Option<&RawSensor>) -> R<Sensor> {
         let empty;
         let s = match s {
@@ -532,6 +576,7 @@ impl Cx<'_> {
                 },
             },
         };
+        let line = self.line_with_profile(s, line, rate_hz)?;
         Ok(Sensor {
             rate_hz,
             mount_alpha_rad: self
