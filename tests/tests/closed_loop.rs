@@ -1,0 +1,222 @@
+//! End-to-end closed loops: the runner in-process, the test flight software as
+//! a real separate process over a real pty and UDP.
+
+use std::time::Duration;
+
+use skybench::scene::{Scene, load_str};
+use skybench_e2e::{open_field_scene, tower_ahead_scene};
+use skybench_harness::runner::{EndReason, FswSpec, RunConfig, RunOutcome, run};
+
+fn scene(text: &str) -> Scene {
+    load_str(text, "e2e", std::path::Path::new(".")).expect("scene")
+}
+
+fn fsw(args: &str) -> Option<FswSpec> {
+    Some(FswSpec {
+        command: format!(
+            "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} {args}",
+            env!("CARGO_BIN_EXE_test_fsw")
+        ),
+        log: None,
+    })
+}
+
+fn lockstep(args: &str) -> RunConfig {
+    RunConfig {
+        fsw: fsw(args),
+        ..RunConfig::default()
+    }
+}
+
+/// Mean turn rate (deg/s) between sim times a and b from the pose stream.
+fn turn_rate_dps(o: &RunOutcome, a: f64, b: f64) -> f64 {
+    let at = |t: f64| {
+        o.poses
+            .iter()
+            .find(|(us, _)| *us as f64 / 1e6 >= t)
+            .map(|(_, p)| p.heading_deg)
+            .expect("pose")
+    };
+    // Unwrap through every tick so a crossing of ±180° does not count as a jump.
+    let mut total = 0.0;
+    let mut prev: Option<f64> = None;
+    for (us, p) in &o.poses {
+        let t = *us as f64 / 1e6;
+        if t < a || t > b {
+            continue;
+        }
+        if let Some(q) = prev {
+            total += (p.heading_deg - q + 540.0).rem_euclid(360.0) - 180.0;
+        }
+        prev = Some(p.heading_deg);
+    }
+    let _ = at(a);
+    total / (b - a)
+}
+
+/// Frames the test FSW reports it decoded (its last status line).
+fn fsw_frames(o: &RunOutcome) -> u64 {
+    o.fsw_output_tail
+        .iter()
+        .rev()
+        .find_map(|l| {
+            l.split_whitespace()
+                .find_map(|w| w.strip_prefix("frames="))
+                .and_then(|n| n.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+#[test]
+fn yaw_rate_is_followed_and_the_mission_resumes_after_the_setpoints_stop() {
+    let s = scene(&open_field_scene(150.0));
+    let o = run(&s, &lockstep("--mode turn --t1 2 --t2 6 --rate-dps 10")).expect("run");
+    let link = o.link_stats.as_ref().expect("link");
+    assert_eq!(o.reason, EndReason::MissionComplete, "{o:#?}");
+    assert_eq!(o.waypoints_reached, [0, 1]);
+    assert_eq!(link.mission_downloads, 1, "the FSW fetched the mission");
+    assert!(
+        link.setpoints_accepted >= 290,
+        "{}",
+        link.setpoints_accepted
+    );
+    assert!(
+        fsw_frames(&o) > 100,
+        "the FSW decoded range frames: {:?}",
+        o.fsw_output_tail
+    );
+    // Setpoints from 2 s, applied one tick later; the 0.3 s turn lag settles by ~4 s.
+    let r = turn_rate_dps(&o, 4.0, 8.0);
+    assert!((r - 10.0).abs() < 0.5, "turn rate {r} °/s, commanded 10");
+    // 1 s after the last setpoint (t = 8 s) the autopilot has the vehicle again.
+    assert!(
+        (o.offboard_time_s - 7.0).abs() < 0.1,
+        "offboard {} s",
+        o.offboard_time_s
+    );
+    assert_eq!(o.fsw_exit.as_deref(), Some("signal 15 (SIGTERM)"));
+}
+
+#[test]
+fn a_yaw_rate_above_the_limit_is_clamped_to_18_degrees_per_second() {
+    let s = scene(&open_field_scene(10.0));
+    let o = run(&s, &lockstep("--mode turn --t1 1 --t2 20 --rate-dps 40")).expect("run");
+    assert_eq!(o.reason, EndReason::Duration);
+    let r = turn_rate_dps(&o, 3.0, 9.0);
+    assert!(
+        r <= 18.0 + 1e-6 && r > 17.5,
+        "turn rate {r} °/s with 40 commanded"
+    );
+}
+
+#[test]
+fn lockstep_runs_repeat_byte_for_byte() {
+    let s = scene(&open_field_scene(25.0));
+    let cfg = lockstep("--mode turn --t1 3 --t2 4 --rate-dps 15");
+    let a = run(&s, &cfg).expect("run a");
+    let b = run(&s, &cfg).expect("run b");
+    assert_eq!(a.reason, EndReason::Duration);
+    let poses = |o: &RunOutcome| serde_json::to_vec(&o.poses).expect("json");
+    let shots = |o: &RunOutcome| serde_json::to_vec(&o.shots).expect("json");
+    assert!(a.shots.len() >= 500 && a.poses.len() >= 1250);
+    assert!(
+        a.shots.iter().any(|s| s.truth_range_m.is_some()),
+        "the tower is seen in the turn"
+    );
+    assert!(poses(&a) == poses(&b), "pose streams differ");
+    assert!(shots(&a) == shots(&b), "truth streams differ");
+}
+
+#[test]
+fn a_flight_software_that_stops_answering_is_stalled_within_the_watchdog() {
+    let s = scene(&open_field_scene(60.0));
+    let cfg = RunConfig {
+        stall_timeout: Duration::from_secs(1),
+        ..lockstep("--mode hang --t1 2")
+    };
+    let o = run(&s, &cfg).expect("run");
+    assert_eq!(o.reason, EndReason::FswStalled);
+    assert!(
+        (o.sim_time_s - 2.0).abs() < 0.05,
+        "stalled at {}",
+        o.sim_time_s
+    );
+    assert!(o.wall_time_s < 3.0, "wall {}", o.wall_time_s);
+    assert!(o.reason.is_failure());
+}
+
+#[test]
+fn crash_exit_garbage_and_never_connect_end_in_clear_verdicts() {
+    let s = scene(&open_field_scene(8.0));
+    let crash = run(&s, &lockstep("--mode crash-at-start")).expect("run");
+    assert_eq!(crash.reason, EndReason::FswCrashed);
+    assert_eq!(crash.fsw_exit.as_deref(), Some("exit 3"));
+    assert_eq!(crash.exit_code(), 1);
+
+    let exit = run(&s, &lockstep("--mode exit-mid --t1 3")).expect("run");
+    assert_eq!(exit.reason, EndReason::FswExitedEarly);
+    assert_eq!(exit.fsw_exit.as_deref(), Some("exit 0"));
+    assert!((exit.sim_time_s - 3.0).abs() < 0.05, "{}", exit.sim_time_s);
+
+    let garbage = run(&s, &lockstep("--mode garbage")).expect("run");
+    assert_eq!(garbage.reason, EndReason::Duration, "{garbage:#?}");
+    let link = garbage.link_stats.as_ref().expect("link");
+    assert!(link.garbage_bytes > 1000, "{}", link.garbage_bytes);
+    assert!(
+        garbage.device_stats.garbage_bytes > 1000,
+        "{:?}",
+        garbage.device_stats
+    );
+    assert_eq!(garbage.exit_code(), 0);
+
+    let cfg = RunConfig {
+        connect_timeout: Duration::from_millis(800),
+        ..lockstep("--mode never-connect")
+    };
+    let never = run(&s, &cfg).expect("run");
+    assert_eq!(never.reason, EndReason::FswNeverConnected);
+    assert_eq!(never.sim_time_s, 0.0);
+}
+
+#[test]
+fn flying_straight_into_a_tower_is_a_collision() {
+    let s = scene(&tower_ahead_scene());
+    let o = run(&s, &lockstep("--mode straight")).expect("run");
+    assert_eq!(o.reason, EndReason::Collision, "{o:#?}");
+    let (t, name) = o.collision.clone().expect("collision");
+    assert_eq!(name, "tower");
+    // Tower face at x = 195, hull radius 1 m, 15 m/s from x = 0.
+    assert!((t - 194.0 / 15.0).abs() < 0.5, "hit at {t}");
+}
+
+#[test]
+fn real_time_factor_of_a_120_s_lockstep_run() {
+    let s = scene(
+        r#"
+name = "e2e-rtf"
+seed = 11
+duration_s = 120
+[vehicle]
+position_m = [0, 0, -50]
+[[obstacles]]
+name = "tower"
+cylinder = { radius_m = 10, height_m = 100 }
+position_m = [900, 0, -50]
+[[mission.waypoints]]
+position_m = [400, 300, -50]
+[[mission.waypoints]]
+position_m = [3000, 300, -50]
+"#,
+    );
+    let o = run(&s, &lockstep("--mode follow-mission")).expect("run");
+    assert_eq!(o.reason, EndReason::Duration, "{o:#?}");
+    assert!((o.sim_time_s - 120.0).abs() < 1e-9);
+    println!(
+        "real-time factor, 120 s lockstep with test_fsw: {:.0}× ({:.3} s wall, {} ticks, {} shots)",
+        o.real_time_factor,
+        o.wall_time_s,
+        o.poses.len(),
+        o.shots.len()
+    );
+    assert!(o.real_time_factor > 1.0);
+}
