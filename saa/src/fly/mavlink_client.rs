@@ -223,6 +223,7 @@ pub struct MavClient {
     attitude: [f64; 3],
     geo: Option<GeoRef>,
     last_global: Option<(u32, f64, f64, f64, f64)>,
+    last_local: Option<VehicleState>,
     /// UDP datagrams read but not yet scanned (each is framed on its own).
     datagrams: Vec<Vec<u8>>,
 }
@@ -292,6 +293,7 @@ impl MavClient {
             geo: None,
             last_global: None,
             datagrams: Vec::new(),
+            last_local: None,
         })
     }
 
@@ -574,6 +576,7 @@ impl MavClient {
                     f64::from(d.alt) * 1e-3,
                     f64::from(d.relative_alt) * 1e-3,
                 ));
+                self.try_geo();
                 stamp(d.time_boot_ms, out);
             }
             MavMessage::LOCAL_POSITION_NED(d) => {
@@ -583,12 +586,8 @@ impl MavClient {
                     velocity: [f64::from(d.vx), f64::from(d.vy), f64::from(d.vz)],
                     attitude: self.attitude,
                 };
-                if self.geo.is_none()
-                    && let Some((t, lat, lon, alt, rel)) = self.last_global
-                    && t == d.time_boot_ms
-                {
-                    self.geo = Some(GeoRef::from_pair(lat, lon, alt, rel, s.position));
-                }
+                self.last_local = Some(s);
+                self.try_geo();
                 stamp(d.time_boot_ms, out);
                 out.states.push(s);
             }
@@ -653,6 +652,19 @@ impl MavClient {
                 }
             }
             _ => {}
+        }
+    }
+
+    /// Derives the geodetic reference once a GLOBAL and a LOCAL sample of the
+    /// same instant are in (they arrive in either order).
+    fn try_geo(&mut self) {
+        if self.geo.is_some() {
+            return;
+        }
+        if let (Some((t, lat, lon, alt, rel)), Some(l)) = (self.last_global, self.last_local)
+            && t == l.time_boot_ms
+        {
+            self.geo = Some(GeoRef::from_pair(lat, lon, alt, rel, l.position));
         }
     }
 
