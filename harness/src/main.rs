@@ -23,6 +23,10 @@ enum Command {
     Sim(cmd::sim::SimArgs),
     /// Decode and print RS400 frames arriving on a serial device.
     Listen(cmd::listen::ListenArgs),
+    /// Closed-loop run with a flight software (lockstep or realtime).
+    Run(cmd::run::RunArgs),
+    /// Real-time bench without a flight software: RS400 line (and MAVLink) for an external one.
+    Serve(cmd::serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +35,8 @@ fn main() -> ExitCode {
         Command::Scene(c) => cmd::scene::run(c),
         Command::Sim(a) => cmd::sim::run(a),
         Command::Listen(a) => cmd::listen::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Serve(a) => cmd::serve::run(a),
     };
     match result {
         Ok(code) => code,

@@ -86,6 +86,8 @@ pub struct RunConfig {
     pub scene_path: Option<PathBuf>,
     /// Keep the MAVLink raw log (for evidence).
     pub raw_log: bool,
+    /// End the run when the mission is complete (`serve` keeps flying).
+    pub stop_on_mission_complete: bool,
 }
 
 impl Default for RunConfig {
@@ -103,6 +105,7 @@ impl Default for RunConfig {
             offboard_timeout_s: 1.0,
             scene_path: None,
             raw_log: false,
+            stop_on_mission_complete: true,
         }
     }
 }
@@ -566,9 +569,12 @@ pub fn run_observed(
     line = line.start()?;
     let mut t: SimTimeUs = 0;
     if p.reason.is_none() {
+        // The FSW may have opened the line just now: see it before frame 0.
+        line.refresh();
         let adv = sim.advance_to(0);
         on_advance(adv, &mut p, &mut line, link.as_mut(), &sim);
     }
+    let keep_flying = !cfg.stop_on_mission_complete;
     while p.reason.is_none() {
         // Realtime: the state of time t leaves when the wall clock reaches t.
         if cfg.clock == ClockMode::Realtime {
@@ -678,6 +684,9 @@ pub fn run_observed(
         t = (t + cfg.tick_us).min(end_us.max(t + 1));
         let adv = sim.advance_to(t);
         on_advance(adv, &mut p, &mut line, link.as_mut(), &sim);
+        if keep_flying && p.reason == Some(EndReason::MissionComplete) {
+            p.reason = None;
+        }
     }
     let wall_time_s = started.elapsed().as_secs_f64();
 

@@ -1,0 +1,201 @@
+//! `skybench run`: a closed-loop run of a scene with a flight software
+//! (lockstep by default), a summary, and the outcome as JSON.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context;
+use skybench::scene;
+use skybench_harness::runner::{self, ClockMode, FswSpec, Rs400Port, RunConfig, RunOutcome};
+use skybench_harness::signals;
+
+/// Clock mode on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Clock {
+    /// Paced to the wall clock (a real flight computer).
+    Realtime,
+    /// The bench waits for the FSW's answer to each state (deterministic, fast).
+    Lockstep,
+}
+
+/// Arguments of `skybench run`.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Scene file (TOML).
+    pub scene: PathBuf,
+    /// Flight software command line; placeholders {rs400} {baud} {mavlink} {scene}
+    /// (default: the bundled `saa fly` next to skybench).
+    #[arg(long)]
+    pub fsw: Option<String>,
+    /// Clock mode.
+    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
+    pub clock: Clock,
+    /// MAVLink address the bench opens (default: udpin on 127.0.0.1, ephemeral port).
+    #[arg(long)]
+    pub mavlink: Option<String>,
+    /// Write the outcome as JSON (without the pose and shot streams unless --json-full).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Include the pose and shot streams in --json.
+    #[arg(long)]
+    pub json_full: bool,
+    /// Lockstep watchdog: seconds to wait for one answer before "stalled".
+    #[arg(long, default_value_t = 5.0)]
+    pub stall_timeout: f64,
+    /// Seconds to wait for the FSW's first MAVLink message.
+    #[arg(long, default_value_t = 10.0)]
+    pub connect_timeout: f64,
+    /// Sim seconds without setpoints before the autopilot returns to the mission.
+    #[arg(long, default_value_t = 1.0)]
+    pub offboard_timeout: f64,
+    /// Simulated duration, seconds (default: the scene's).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Also write the FSW's output to this file.
+    #[arg(long)]
+    pub fsw_log: Option<PathBuf>,
+}
+
+/// The default FSW: `saa fly` in the directory of the running skybench.
+fn default_fsw() -> anyhow::Result<String> {
+    let dir = runner::closed_loop::exe_dir().unwrap_or_else(|| PathBuf::from("."));
+    let saa = dir.join("saa");
+    if !saa.is_file() {
+        anyhow::bail!(
+            "no --fsw given and the bundled flight software was not found at {} — pass --fsw CMD",
+            saa.display()
+        );
+    }
+    let quoted = shlex::try_quote(&saa.to_string_lossy())
+        .map(|q| q.into_owned())
+        .unwrap_or_else(|_| saa.display().to_string());
+    Ok(format!(
+        "{quoted} fly --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}}"
+    ))
+}
+
+fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
+    if !(s.is_finite() && s > 0.0 && s < 1e6) {
+        anyhow::bail!("--{what} {s}: expected a positive number of seconds");
+    }
+    Ok(Duration::from_secs_f64(s))
+}
+
+/// Runs `skybench run`.
+pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
+    let scene = match scene::load_file(&a.scene) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let command = match &a.fsw {
+        Some(c) => c.clone(),
+        None => default_fsw()?,
+    };
+    signals::install().context("installing the Ctrl-C handler")?;
+    let cfg = RunConfig {
+        clock: match a.clock {
+            Clock::Realtime => ClockMode::Realtime,
+            Clock::Lockstep => ClockMode::Lockstep,
+        },
+        fsw: Some(FswSpec {
+            command,
+            log: a.fsw_log.clone(),
+        }),
+        mavlink: Some(
+            a.mavlink
+                .clone()
+                .unwrap_or_else(|| runner::closed_loop::DEFAULT_MAVLINK.to_string()),
+        ),
+        rs400: Rs400Port::Pty { link: None },
+        duration_s: a.duration,
+        stall_timeout: seconds("stall-timeout", a.stall_timeout)?,
+        connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
+        offboard_timeout_s: seconds("offboard-timeout", a.offboard_timeout)?.as_secs_f64(),
+        scene_path: Some(a.scene.clone()),
+        ..RunConfig::default()
+    };
+    let outcome = match runner::run(&scene, &cfg) {
+        Ok(o) => o,
+        Err(
+            e @ (runner::RunError::Sim(_)
+            | runner::RunError::Profile(_)
+            | runner::RunError::Device(_)),
+        ) => {
+            eprintln!("{}: {e}", a.scene.display());
+            return Ok(ExitCode::from(2));
+        }
+        Err(e) => return Err(e).context(format!("{}: cannot run", a.scene.display())),
+    };
+    print_summary(&outcome);
+    if let Some(path) = &a.json {
+        write_json(path, &outcome, a.json_full)?;
+    }
+    Ok(ExitCode::from(outcome.exit_code()))
+}
+
+/// Writes the outcome as pretty JSON; the bulky streams only if `full`.
+pub fn write_json(path: &Path, o: &RunOutcome, full: bool) -> anyhow::Result<()> {
+    let mut v = serde_json::to_value(o)?;
+    if !full && let Some(m) = v.as_object_mut() {
+        m.remove("poses");
+        m.remove("shots");
+    }
+    let text = serde_json::to_string_pretty(&v)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// Prints the run's summary on stdout.
+pub fn print_summary(o: &RunOutcome) {
+    println!("run {} ({:?})", o.scene, o.clock);
+    println!("  end:        {}", o.reason.describe());
+    println!(
+        "  sim time:   {:.2} s   wall: {:.2} s   real-time factor: {:.1}x",
+        o.sim_time_s, o.wall_time_s, o.real_time_factor
+    );
+    println!("  waypoints:  {:?}", o.waypoints_reached);
+    println!(
+        "  offboard:   {:.2} s following setpoints",
+        o.offboard_time_s
+    );
+    match &o.collision {
+        Some((t, name)) => println!("  collision:  {name} at {t:.2} s"),
+        None => println!("  collision:  none"),
+    }
+    if let Some(e) = &o.fsw_exit {
+        println!("  fsw:        {e}");
+    }
+    if let Some(l) = &o.link_stats {
+        let n_in: u64 = l.messages_in.values().sum();
+        let n_out: u64 = l.messages_out.values().sum();
+        println!(
+            "  mavlink:    {n_in} in, {n_out} out, {} setpoints ({} rejected), {} mission downloads, \
+             {} garbage bytes, {} bad CRC, {} unknown ids",
+            l.setpoints_accepted,
+            l.setpoints_rejected,
+            l.mission_downloads,
+            l.garbage_bytes,
+            l.bad_crc,
+            l.unknown_ids
+        );
+    }
+    let d = &o.device_stats;
+    println!(
+        "  rs400:      {} frames ({} no-target), {} host commands, {} garbage bytes, {} bytes dropped, {} line errors",
+        d.frames_sent,
+        d.no_target_frames,
+        d.host_commands,
+        d.garbage_bytes,
+        d.bytes_dropped,
+        d.line_errors
+    );
+    if o.reason.is_failure() && !o.fsw_output_tail.is_empty() {
+        println!("  fsw output (last lines):");
+        for l in o.fsw_output_tail.iter().rev().take(10).rev() {
+            println!("    | {l}");
+        }
+    }
+}

@@ -1,0 +1,155 @@
+//! `skybench serve`: the bench in real time without a flight software of its
+//! own — the RS400 line on a pty or a real port, optionally the vehicle link —
+//! for a real flight computer or a hand-started FSW.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use skybench::rs400::transport::LinkState;
+use skybench::scene;
+use skybench_harness::runner::{
+    self, ClockMode, Observer, Ready, Rs400Port, RunConfig, RunError, Status,
+};
+use skybench_harness::signals;
+
+/// Arguments of `skybench serve`.
+#[derive(clap::Args)]
+pub struct ServeArgs {
+    /// Scene file (TOML).
+    pub scene: PathBuf,
+    /// `pty` for a new pseudo-terminal, or a serial device path.
+    #[arg(long, default_value = "pty")]
+    pub rs400: String,
+    /// Keep a stable symlink to the pty's slave here.
+    #[arg(long)]
+    pub link: Option<PathBuf>,
+    /// Baud (default: the scene's line).
+    #[arg(long)]
+    pub baud: Option<u32>,
+    /// Open the MAVLink vehicle link at this address (else the internal autopilot flies the mission).
+    #[arg(long)]
+    pub mavlink: Option<String>,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Print the frame timing report at the end.
+    #[arg(long)]
+    pub stats: bool,
+}
+
+/// Prints where to connect, then a status line on stderr about twice a second.
+struct Console {
+    last: Option<Instant>,
+}
+
+impl Observer for Console {
+    fn ready(&mut self, info: &Ready) {
+        println!("rs400: {} ({} baud)", info.rs400_path.display(), info.baud);
+        if let Some(peer) = &info.mavlink_peer {
+            println!("mavlink: {peer}");
+        }
+        let _ = std::io::stdout().flush();
+    }
+
+    fn status(&mut self, s: &Status) {
+        if self.last.is_some_and(|t| t.elapsed().as_millis() < 500) {
+            return;
+        }
+        self.last = Some(Instant::now());
+        let line = match s.line {
+            LinkState::Connected => "connected",
+            LinkState::NoReader => "no reader",
+            LinkState::Disconnected => "disconnected",
+        };
+        let d = &s.device;
+        eprint!(
+            "\rt={:8.1}s frames={} no-target={} host-cmds={} line-errors={} line={line}{}   ",
+            s.sim_time_s,
+            d.frames_sent,
+            d.no_target_frames,
+            d.host_commands,
+            d.line_errors,
+            if s.mavlink_connected {
+                if s.offboard {
+                    " mavlink=offboard"
+                } else {
+                    " mavlink=auto"
+                }
+            } else {
+                ""
+            }
+        );
+        let _ = std::io::stderr().flush();
+    }
+}
+
+/// Runs `skybench serve`.
+pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
+    let scene = match scene::load_file(&a.scene) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    if let Some(d) = a.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        anyhow::bail!("--duration {d}: expected a positive number of seconds");
+    }
+    signals::install().context("installing the Ctrl-C handler")?;
+    let cfg = RunConfig {
+        clock: ClockMode::Realtime,
+        fsw: None,
+        mavlink: a.mavlink.clone(),
+        rs400: if a.rs400 == "pty" {
+            Rs400Port::Pty {
+                link: a.link.clone(),
+            }
+        } else {
+            Rs400Port::Serial(PathBuf::from(&a.rs400))
+        },
+        baud: a.baud,
+        // Until Ctrl-C: about 30 years of sim time.
+        duration_s: Some(a.duration.unwrap_or(1e9)),
+        stop_on_mission_complete: false,
+        scene_path: Some(a.scene.clone()),
+        ..RunConfig::default()
+    };
+    let outcome = match runner::run_observed(&scene, &cfg, &mut Console { last: None }) {
+        Ok(o) => o,
+        Err(e @ (RunError::Sim(_) | RunError::Profile(_) | RunError::Device(_))) => {
+            eprintln!("{}: {e}", a.scene.display());
+            return Ok(ExitCode::from(2));
+        }
+        Err(e) => return Err(e).context(format!("{}: cannot serve", a.scene.display())),
+    };
+    eprintln!();
+    super::run::print_summary(&outcome);
+    if a.stats
+        && let Some(t) = &outcome.line_timing
+    {
+        println!("frame timing ({} frames, {} bytes):", t.frames, t.bytes);
+        println!(
+            "  deviation of bytes from their slot: mean {:.1} µs, max {:.1} µs (p99 ≤ max)",
+            t.mean_deviation_ns / 1e3,
+            t.max_deviation_ns as f64 / 1e3
+        );
+        println!(
+            "  frame start after due: max {:.1} µs",
+            t.max_start_late_ns as f64 / 1e3
+        );
+        match t.effective_baud {
+            Some(b) => println!(
+                "  effective baud: {b:.1} ({:+.2} % of {})",
+                (b / f64::from(t.baud) - 1.0) * 100.0,
+                t.baud
+            ),
+            None => println!("  effective baud: n/a (nothing paced)"),
+        }
+    }
+    Ok(ExitCode::from(outcome.exit_code()))
+}
