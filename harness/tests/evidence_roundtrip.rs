@@ -419,19 +419,7 @@ fn a_file_cut_off_mid_run_reads_up_to_its_last_complete_chunk()
     drop(w);
 
     // Where the complete chunks end, per the mcap crate's own linear reader.
-    let mut chunk_ends = Vec::new();
-    let mut pos = 8usize; // after the magic
-    for rec in mcap::read::LinearReader::new_with_options(
-        &on_disk,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    )? {
-        let Ok(rec) = rec else { break };
-        let len = record_len(&on_disk, pos).ok_or("record header")?;
-        pos += 9 + len;
-        if matches!(rec, mcap::records::Record::Chunk { .. }) {
-            chunk_ends.push(pos);
-        }
-    }
+    let chunk_ends = chunk_ends(&on_disk)?;
     assert!(
         chunk_ends.len() >= 5,
         "only {} chunks flushed",
@@ -487,6 +475,24 @@ fn a_file_cut_off_mid_run_reads_up_to_its_last_complete_chunk()
     Ok(())
 }
 
+/// End offsets of the complete chunk records of `bytes`, per the mcap crate's linear reader.
+fn chunk_ends(bytes: &[u8]) -> Result<Vec<usize>, Box<dyn std::error::Error>> {
+    let mut ends = Vec::new();
+    let mut pos = 8usize; // after the magic
+    for rec in mcap::read::LinearReader::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )? {
+        let Ok(rec) = rec else { break };
+        let len = record_len(bytes, pos).ok_or("record header")?;
+        pos += 9 + len;
+        if matches!(rec, mcap::records::Record::Chunk { .. }) {
+            ends.push(pos);
+        }
+    }
+    Ok(ends)
+}
+
 /// Length field of the record starting at `pos` (after its opcode byte).
 fn record_len(buf: &[u8], pos: usize) -> Option<usize> {
     let b: [u8; 8] = buf.get(pos + 1..pos + 9)?.try_into().ok()?;
@@ -523,6 +529,34 @@ fn damaged_files_are_reported_not_misread() -> Result<(), Box<dyn std::error::Er
             assert!(message.contains("damaged"), "{message}")
         }
         Ok(_) => panic!("a tampered attachment read as clean evidence"),
+        Err(e) => panic!("unexpected error {e}"),
+    }
+
+    // A flipped byte inside a chunk in the middle of a finalised file: damage, not truncation.
+    let path = temp_path("damaged_chunk.mcap");
+    let opts = EvidenceOptions {
+        chunk_bytes: 16 * 1024,
+        sync_each_chunk: false,
+        ..Default::default()
+    };
+    let mut w = EvidenceWriter::create_with_options(&path, opts)?;
+    write_everything(&mut w, 2000)?;
+    w.finish()?;
+    let mut bytes = std::fs::read(&path)?;
+    let ends = chunk_ends(&bytes)?;
+    assert!(ends.len() >= 4);
+    let k = ends.len() / 2;
+    let mid = (ends[k] + ends[k + 1]) / 2;
+    bytes[mid] ^= 0x55;
+    std::fs::write(&path, &bytes)?;
+    match read_evidence(&path) {
+        Err(EvidenceError::NotEvidence { message, .. }) => {
+            assert!(message.contains("damaged"), "{message}")
+        }
+        Ok(ev) => panic!(
+            "damaged chunk read as evidence (truncated = {})",
+            ev.truncated
+        ),
         Err(e) => panic!("unexpected error {e}"),
     }
     Ok(())
