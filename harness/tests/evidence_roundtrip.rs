@@ -593,3 +593,48 @@ fn bad_geometry_names_the_obstacle_and_file() -> Result<(), Box<dyn std::error::
     assert_eq!(read_evidence(&path)?.poses.len(), 1);
     Ok(())
 }
+
+#[test]
+fn chunks_close_at_256_kib_or_one_sim_second() -> Result<(), Box<dyn std::error::Error>> {
+    // Size bound: ~2 MB of truth records within one sim-millisecond.
+    let path = temp_path("chunk_size.mcap");
+    let mut w = EvidenceWriter::create(&path)?;
+    let blob = "x".repeat(1000);
+    for i in 0..2000u64 {
+        w.shot_truth(i / 1000, &serde_json::json!({"i": i, "pad": blob}))?;
+    }
+    w.finish()?;
+    let bytes = std::fs::read(&path)?;
+    let summary = mcap::Summary::read(&bytes)?.ok_or("no summary")?;
+    let sizes: Vec<u64> = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| c.uncompressed_size)
+        .collect();
+    assert!(sizes.len() >= 7, "{sizes:?}");
+    // Never past the 256 KiB target (no single record is that large).
+    assert!(sizes.iter().all(|&s| s <= 256 * 1024), "{sizes:?}");
+
+    // Span bound: a slow 1 Hz stream for 10 s still closes a chunk once it would span more
+    // than one sim second (here every second message).
+    let path = temp_path("chunk_span.mcap");
+    let mut w = EvidenceWriter::create(&path)?;
+    for s in 0..=10u64 {
+        w.vehicle_pose(s * 1_000_000, [s as f64, 0.0, -50.0], [0.0, 0.0, 0.0, 1.0])?;
+    }
+    w.finish()?;
+    let bytes = std::fs::read(&path)?;
+    let summary = mcap::Summary::read(&bytes)?.ok_or("no summary")?;
+    for c in &summary.chunk_indexes {
+        assert!(
+            c.message_end_time - c.message_start_time <= 1_000_000_000,
+            "{c:?}"
+        );
+    }
+    assert!(
+        summary.chunk_indexes.len() >= 5,
+        "{}",
+        summary.chunk_indexes.len()
+    );
+    Ok(())
+}

@@ -22,9 +22,10 @@ use super::{EvidenceError, Topic, util};
 /// Tuning of an [`EvidenceWriter`]; the defaults are what runs use.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvidenceOptions {
-    /// Close a chunk once this many uncompressed bytes are in it (default 256 KiB).
+    /// Close a chunk before a record would take it past this many uncompressed bytes
+    /// (default 256 KiB).
     pub chunk_bytes: u64,
-    /// Close a chunk once it spans this much sim time, µs (default 1 s), so a slow run
+    /// Close a chunk before it would span more than this much sim time, µs (default 1 s), so a slow run
     /// still reaches the disk often.
     pub chunk_span_us: u64,
     /// `fdatasync` the file after every chunk (default true). Off only for benchmarks and
@@ -225,12 +226,24 @@ impl EvidenceWriter {
             .add_channel(schema_id, topic.name(), &message_encoding, &BTreeMap::new())
             .map_err(channel_err)?;
         self.slots[topic as usize].id = Some(id);
+        // Schema and channel records go into the open chunk: count them against its size.
+        self.chunk_bytes += (data.len() + name.len() + topic.name().len() + 64) as u64;
         Ok(id)
     }
 
-    /// Writes `self.buf` as one message on `topic` at `t_ns`, closing the chunk when due.
+    /// Writes `self.buf` as one message on `topic` at `t_ns`, first closing the open chunk
+    /// if the message would push it past the size target or the sim-time span.
     fn write_buf(&mut self, topic: Topic, t_ns: u64) -> Result<(), EvidenceError> {
         let channel_id = self.channel(topic)?;
+        let len = self.buf.len() as u64 + MESSAGE_OVERHEAD;
+        let span_ns = self.options.chunk_span_us.saturating_mul(1000);
+        let over_size = self.chunk_bytes > 0 && self.chunk_bytes + len > self.options.chunk_bytes;
+        let over_span = self
+            .chunk_start_ns
+            .is_some_and(|s| t_ns.saturating_sub(s) > span_ns);
+        if over_size || over_span {
+            self.flush()?;
+        }
         let slot = &mut self.slots[topic as usize];
         let header = MessageHeader {
             channel_id,
@@ -242,17 +255,12 @@ impl EvidenceWriter {
         let err = self.write_err("message");
         let buf = std::mem::take(&mut self.buf);
         let result = self.writer()?.write_to_known_channel(&header, &buf);
-        let len = buf.len() as u64;
         self.buf = buf;
         result.map_err(err)?;
         self.messages += 1;
         self.last_ns = self.last_ns.max(t_ns);
-        self.chunk_bytes += len + MESSAGE_OVERHEAD;
-        let start = *self.chunk_start_ns.get_or_insert(t_ns);
-        let span_ns = self.options.chunk_span_us.saturating_mul(1000);
-        if self.chunk_bytes >= self.options.chunk_bytes || t_ns.saturating_sub(start) >= span_ns {
-            self.flush()?;
-        }
+        self.chunk_bytes += len;
+        self.chunk_start_ns.get_or_insert(t_ns);
         Ok(())
     }
 
