@@ -15,7 +15,6 @@
 use std::path::{Path, PathBuf};
 
 use parry3d::math::Vector;
-use parry3d::query::PointQuery;
 use skybench::scene::{Hull, Scene, load_file};
 use skybench::world::World;
 use skybench_harness::runner::{ClockMode, EndReason, FswSpec, RunConfig, RunOutcome, run};
