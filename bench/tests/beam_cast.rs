@@ -163,25 +163,9 @@ fn candidates_equal_per_sub_ray_casts() {
             }
         };
         let dir = (target - origin).normalize();
-        let (rays, central, reach) = beam.sub_rays(&origin, &dir);
-        cast_sub_rays(
-            &world,
-            &rays,
-            &central,
-            reach,
-            360.0,
-            CastMethod::Candidates,
-            &mut fast,
-        );
-        cast_sub_rays(
-            &world,
-            &rays,
-            &central,
-            reach,
-            360.0,
-            CastMethod::PerSubRay,
-            &mut slow,
-        );
+        let bundle = beam.sub_rays(&origin, &dir);
+        cast_sub_rays(&world, &bundle, 360.0, CastMethod::Candidates, &mut fast);
+        cast_sub_rays(&world, &bundle, 360.0, CastMethod::PerSubRay, &mut slow);
         assert_eq!(fast.len(), slow.len());
         for (k, (f, s)) in fast.iter().zip(&slow).enumerate() {
             match (f, s) {

@@ -38,7 +38,8 @@ fn footprint_is_5_cm_at_100_m_and_18_cm_at_360_m() {
     // The sub-rays really span that footprint: all inside it, the outer ring near its edge.
     let beam = steady(&s);
     let origin = Vec3::new(0.0, 0.0, -50.0);
-    let (rays, central, _) = beam.sub_rays(&origin, &Vec3::x());
+    let bundle = beam.sub_rays(&origin, &Vec3::x());
+    let (rays, central) = (&bundle.rays, bundle.central);
     for r in [100.0f32, 360.0] {
         let c = central.point_at(r);
         let spread = rays

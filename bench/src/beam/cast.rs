@@ -14,7 +14,7 @@
 
 use std::cell::{Cell, RefCell};
 
-use parry3d::math::{Real, Vector};
+use parry3d::math::{Pose, Real, Vector};
 use parry3d::partitioning::BvhNode;
 use parry3d::query::Ray;
 
@@ -41,20 +41,32 @@ pub enum CastMethod {
     PerSubRay,
 }
 
-/// Casts `rays` (unit directions) up to `max_toi`, writing each ray's first hit into `out`.
-///
-/// `central` is the beam axis and `reach` a bound on how far any sub-ray point at
-/// parameter t ≤ `max_toi` lies from the axis point at the same t.
+/// The sub-rays of one shot and the bounds the candidate method relies on.
+#[derive(Debug, Clone)]
+pub struct Bundle {
+    /// Sub-rays, unit directions, world frame.
+    pub rays: Vec<Ray>,
+    /// The beam axis, unit direction.
+    pub central: Ray,
+    /// Bound on how far a sub-ray point at parameter t ≤ max range lies from the
+    /// axis point at the same t, metres (with slack for f32 rounding).
+    pub reach: f32,
+    /// Largest |origin_k − origin| over the sub-rays, metres.
+    pub offset: f32,
+    /// Largest |dir_k − dir| over the sub-rays.
+    pub tilt: f32,
+}
+
+/// Casts the bundle's rays up to `max_toi`, writing each ray's first hit into `out`.
 pub fn cast_sub_rays(
     world: &World,
-    rays: &[Ray],
-    central: &Ray,
-    reach: f32,
+    bundle: &Bundle,
     max_toi: f32,
     method: CastMethod,
     out: &mut Vec<Option<SubHit>>,
 ) {
     out.clear();
+    let rays = &bundle.rays;
     match method {
         CastMethod::PerSubRay => {
             out.extend(rays.iter().map(|ray| {
@@ -65,7 +77,7 @@ pub fn cast_sub_rays(
                 })
             }));
         }
-        CastMethod::Candidates => candidates(world, rays, central, reach, max_toi, out),
+        CastMethod::Candidates => candidates(world, bundle, max_toi, out),
     }
 }
 
@@ -106,14 +118,8 @@ fn fat_entry(node: &BvhNode, origin: Vector, inv: Vector, reach: f32) -> f32 {
 }
 
 /// The candidate method (see the module docs).
-fn candidates(
-    world: &World,
-    rays: &[Ray],
-    central: &Ray,
-    reach: f32,
-    max_toi: f32,
-    out: &mut Vec<Option<SubHit>>,
-) {
+fn candidates(world: &World, bundle: &Bundle, max_toi: f32, out: &mut Vec<Option<SubHit>>) {
+    let (rays, central, reach) = (&bundle.rays, &bundle.central, bundle.reach);
     let best = RefCell::new(vec![
         Best {
             toi: max_toi,
@@ -142,8 +148,19 @@ fn candidates(
             if let Some(mesh) = co.shape().as_trimesh() {
                 let mut local = local.borrow_mut();
                 local.clear();
-                local.extend(rays.iter().map(|r| r.inverse_transform_by(pose)));
-                let lc = central.inverse_transform_by(pose);
+                // Terrain and most meshes sit at the identity pose, where parry's
+                // inverse transform returns the ray unchanged (up to the sign of a zero).
+                let identity = *pose == Pose::IDENTITY;
+                if identity {
+                    local.extend_from_slice(rays);
+                } else {
+                    local.extend(rays.iter().map(|r| r.inverse_transform_by(pose)));
+                }
+                let lc = if identity {
+                    *central
+                } else {
+                    central.inverse_transform_by(pose)
+                };
                 let linv = inv_dir(lc.dir);
                 let _ = mesh.bvh().find_best(
                     bound.get(),
@@ -151,6 +168,16 @@ fn candidates(
                     |tri_id, _| {
                         let before = bound.get();
                         let tri = mesh.triangle(tri_id);
+                        if beam_misses_triangle(
+                            &lc,
+                            bundle.offset,
+                            bundle.tilt,
+                            tri.a,
+                            tri.b,
+                            tri.c,
+                        ) {
+                            return None;
+                        }
                         let ab = tri.b - tri.a;
                         let ac = tri.c - tri.a;
                         let n = ab.cross(ac);
@@ -197,33 +224,74 @@ fn candidates(
         },
     );
     out.clear();
+    // Footprints mostly land on one or two triangles: reuse the last normal.
+    let mut last_normal: Option<(u32, u32, Vector)> = None;
     for (k, b) in best.into_inner().into_iter().enumerate() {
         // Parry's composite cast keeps a hit only strictly before max_toi.
-        let hit = (b.collider != u32::MAX && b.toi < max_toi)
-            .then_some(())
-            .and_then(|_| {
-                let (obstacle, co) = world.leaf(b.collider)?;
-                let ray = rays.get(k)?;
-                let cos_incidence = if b.triangle != u32::MAX
-                    && let Some(mesh) = co.shape().as_trimesh()
-                {
+        if b.collider == u32::MAX || b.toi >= max_toi {
+            out.push(None);
+            continue;
+        }
+        let (Some((obstacle, co)), Some(ray)) = (world.leaf(b.collider), rays.get(k)) else {
+            out.push(None);
+            continue;
+        };
+        let cos_incidence = match last_normal {
+            Some((c, t, n)) if c == b.collider && t == b.triangle => n.dot(ray.dir).abs(),
+            _ => match co.shape().as_trimesh() {
+                Some(mesh) if b.triangle != u32::MAX => {
                     let tri = mesh.triangle(b.triangle);
                     let n = (tri.b - tri.a).cross(tri.c - tri.a).normalize_or_zero();
                     let world_n = co.position().rotation * n;
+                    last_normal = Some((b.collider, b.triangle, world_n));
                     world_n.dot(ray.dir).abs()
-                } else {
-                    hit_normal(co.shape(), co.position(), ray, b.toi)
-                        .dot(ray.dir)
-                        .abs()
-                };
-                Some(SubHit {
-                    obstacle,
-                    toi: b.toi,
-                    cos_incidence,
-                })
-            });
-        out.push(hit);
+                }
+                _ => hit_normal(co.shape(), co.position(), ray, b.toi)
+                    .dot(ray.dir)
+                    .abs(),
+            },
+        };
+        out.push(Some(SubHit {
+            obstacle,
+            toi: b.toi,
+            cos_incidence,
+        }));
     }
+}
+
+/// True when no line of the bundle can cross the triangle: two of its edges see
+/// every sub-ray line on opposite sides.
+///
+/// The side of a line (o, d) relative to edge e = b − a is s = d·(e × (a − o)); for
+/// a sub-ray (o + δo, d + δd) with |d + δd| = 1 it moves by at most
+/// |δd|·|e × (a − o)| + |e|·|δo|. Where |s| exceeds that bound (with slack for
+/// rounding) the side is the same for every sub-ray; a line crosses the triangle
+/// only if all three sides agree.
+#[inline(always)]
+fn beam_misses_triangle(
+    axis: &Ray,
+    offset: f32,
+    tilt: f32,
+    a: Vector,
+    b: Vector,
+    c: Vector,
+) -> bool {
+    let side = |p: Vector, q: Vector| -> i8 {
+        let e = q - p;
+        let ep = e.cross(p - axis.origin);
+        let s = axis.dir.dot(ep);
+        let len_ep = ep.length();
+        let bound = (tilt * len_ep + e.length() * offset) * 1.01 + 1e-5 * (len_ep + e.length());
+        if s > bound {
+            1
+        } else if s < -bound {
+            -1
+        } else {
+            0
+        }
+    };
+    let (s1, s2, s3) = (side(a, b), side(b, c), side(c, a));
+    s1 * s2 < 0 || s2 * s3 < 0 || s1 * s3 < 0
 }
 
 /// Parry 0.31's `local_ray_intersection_with_triangle` (time of impact only), with the

@@ -57,6 +57,10 @@ pub struct SubRay {
     pub phi: f64,
     /// Share of the transmitted power; all weights of a layout sum to 1.
     pub weight: f64,
+    /// ρ·cos φ (precomputed: a shot needs no trigonometry).
+    pub u: f64,
+    /// ρ·sin φ.
+    pub v: f64,
 }
 
 /// Deterministic layout of `n` sub-rays (at least 1): a centre ray plus hexagonal
@@ -78,6 +82,8 @@ pub fn sub_ray_layout(n: usize) -> Vec<SubRay> {
         rho: 0.0,
         phi: 0.0,
         weight: std::f64::consts::PI * 0.25,
+        u: 0.0,
+        v: 0.0,
     });
     let mut left = n - 1;
     for k in 1..=rings {
@@ -98,6 +104,8 @@ pub fn sub_ray_layout(n: usize) -> Vec<SubRay> {
                 rho,
                 phi,
                 weight: intensity * area_each,
+                u: rho * phi.cos(),
+                v: rho * phi.sin(),
             });
         }
     }

@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 
-pub use cast::{CastMethod, SubHit};
+pub use cast::{Bundle, CastMethod, SubHit};
 pub use geometry::{
     SubRay, beam_ray, footprint_diameter_m, mount_direction_body, range_to_world_point,
     sub_ray_layout,
@@ -267,52 +267,54 @@ impl Beam {
         }
     }
 
-    /// The sub-rays of a beam from `origin` along unit `dir` (world, glam f32), and
-    /// the bound on their lateral reach from the axis within the maximum range.
-    pub fn sub_rays(&self, origin: &Vec3, dir: &Vec3) -> (Vec<Ray>, Ray, f32) {
+    /// The sub-rays of a beam from `origin` along unit `dir` (world, glam f32) and
+    /// the bounds on their spread that the candidate cast relies on.
+    pub fn sub_rays(&self, origin: &Vec3, dir: &Vec3) -> Bundle {
         let (e1, e2) = geometry::perpendicular_basis(dir);
         let half_a = 0.5 * self.sensor.aperture_m;
         let half_tan = (0.5 * self.sensor.divergence_rad).tan();
         let central = Ray::new(frames::to_glam(origin), frames::to_glam(dir).normalize());
-        let mut reach = 0.0f32;
-        let max_toi = self.sensor.max_range_m as f32;
+        let (mut offset, mut tilt) = (0.0f32, 0.0f32);
         let rays: Vec<Ray> = self
             .layout
             .iter()
             .map(|s| {
-                let (sin, cos) = s.phi.sin_cos();
                 // Origin offset radial, direction offset tangential: the skew rays'
                 // envelope is the hyperboloid d(R) = √(a² + (Rθ)²).
-                let radial = e1 * cos + e2 * sin;
-                let tangential = e2 * cos - e1 * sin;
-                let o = origin + radial * (half_a * s.rho);
-                let d = (dir + tangential * (half_tan * s.rho)).normalize();
+                let radial = e1 * s.u + e2 * s.v;
+                let tangential = e2 * s.u - e1 * s.v;
+                let o = origin + radial * half_a;
+                let d = (dir + tangential * half_tan).normalize();
                 let ray = Ray::new(frames::to_glam(&o), frames::to_glam(&d).normalize());
-                let r = (ray.origin - central.origin).length()
-                    + max_toi * (ray.dir - central.dir).length();
-                reach = reach.max(r);
+                offset = offset.max((ray.origin - central.origin).length());
+                tilt = tilt.max((ray.dir - central.dir).length());
                 ray
             })
             .collect();
+        let max_toi = self.sensor.max_range_m as f32;
         // Slack for f32 rounding of the box tests (far above it at 360 m).
-        let reach = reach * 1.01 + 1e-3 + max_toi * 1e-6;
-        (rays, central, reach)
+        let reach = (offset + max_toi * tilt) * 1.01 + 1e-3 + max_toi * 1e-6;
+        Bundle {
+            rays,
+            central,
+            reach,
+            offset: offset * 1.01 + 1e-6,
+            tilt: tilt * 1.01 + 1e-7,
+        }
     }
 
     /// Casts the beam from `origin` along `dir` without jitter or noise: the physics of one shot.
     pub fn cast(&self, world: &World, origin: &Vec3, dir: &Vec3) -> Echo {
         let mut hits = Vec::with_capacity(self.layout.len());
-        let (rays, central, reach) = self.sub_rays(origin, dir);
+        let bundle = self.sub_rays(origin, dir);
         cast::cast_sub_rays(
             world,
-            &rays,
-            &central,
-            reach,
+            &bundle,
             self.sensor.max_range_m as f32,
             self.params.method,
             &mut hits,
         );
-        self.detect(world, &rays, &hits)
+        self.detect(world, &bundle.rays, &hits)
     }
 
     /// Groups sub-ray hits into echoes and applies the threshold.

@@ -371,13 +371,12 @@ impl World {
     /// [`World::cast_ray`] on a glam ray; the range is in units of `ray.dir`.
     pub(crate) fn cast_glam_ray(&self, ray: &Ray, max_toi: f32) -> Option<RayHit> {
         let qp = self.query_pipeline();
-        let (handle, toi) = qp.cast_ray(ray, max_toi, true)?;
+        let (handle, hit) = qp.cast_ray_and_get_normal(ray, max_toi, true)?;
         let co = self.colliders.get(handle)?;
-        let normal = hit_normal(co.shape(), co.position(), ray, toi);
         Some(RayHit {
             obstacle: co.user_data as usize,
-            range_m: toi as f64,
-            normal: frames::from_glam(normal),
+            range_m: hit.time_of_impact as f64,
+            normal: frames::from_glam(hit.normal),
         })
     }
 }
@@ -492,7 +491,11 @@ fn obstacle_shape(
         } => {
             let axis = to_m - from_m;
             let len = axis.norm();
-            if len.is_nan() || len <= 0.0 || !len.is_finite() || !from_m.iter().all(|c| c.is_finite()) {
+            if len.is_nan()
+                || len <= 0.0
+                || !len.is_finite()
+                || !from_m.iter().all(|c| c.is_finite())
+            {
                 return Err(bad("wire ends must be finite and distinct".into()));
             }
             // A capsule, not a cylinder: parry casts rays on capsules analytically,

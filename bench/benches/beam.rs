@@ -1,0 +1,143 @@
+//! Criterion bench: RS400 beam shots per second over a 1,002,528-triangle terrain.
+//!
+//! Three numbers side by side, all on the same shots (a vehicle circling 40–65 m
+//! above a noisy 709 × 709-sample terrain, beam 10° down, so nearly every beam
+//! hits at ≈ 200–300 m): one parry ray per shot (the central ray alone),
+//! every one of the 37 sub-rays cast alone through rapier's query pipeline, and
+//! the candidate method (one fat traversal per shot). Run with
+//! `cargo bench -p skybench --bench beam -- --warm-up-time 1 --measurement-time 3`.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use nalgebra::UnitQuaternion;
+use parry3d::query::{Ray, RayCast};
+use skybench::beam::{Beam, BeamParams, CastMethod};
+use skybench::frames::{body_to_world, to_glam};
+use skybench::scene::model::Vec3;
+use skybench::world::World;
+
+#[path = "../tests/beam_support/mod.rs"]
+mod beam_support;
+
+/// Samples per side: 2·708² = 1,002,528 triangles.
+const SIDE: usize = 709;
+/// Sample spacing, metres.
+const STEP: f64 = 1.5;
+
+/// Vehicle poses along the flight, in scan order: a 300 m-radius circle round the
+/// terrain's centre at 15 m/s, 100 shots a second, 40–65 m above the ground.
+fn poses(n: usize) -> Vec<(Vec3, UnitQuaternion<f64>)> {
+    let centre = 0.5 * (SIDE - 1) as f64 * STEP;
+    let (radius, speed) = (300.0, 15.0);
+    (0..n)
+        .map(|i| {
+            let t = i as f64 * 0.01;
+            let phi = speed / radius * t;
+            let pos = Vec3::new(
+                centre + radius * phi.cos(),
+                centre + radius * phi.sin(),
+                -55.0,
+            );
+            // Clockwise seen from above: the course is the radius angle + 90°.
+            (
+                pos,
+                body_to_world(phi + std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+            )
+        })
+        .collect()
+}
+
+/// Beam origins and directions for the poses.
+fn flight(beam: &Beam, n: usize) -> Vec<(Vec3, Vec3)> {
+    poses(n)
+        .iter()
+        .map(|(p, q)| skybench::beam::beam_ray(p, q, beam.sensor()))
+        .collect()
+}
+
+fn bench_beam(c: &mut Criterion) {
+    let mut sensor = beam_support::rs400();
+    sensor.mount_alpha_rad = -10f64.to_radians();
+    let terrain = beam_support::noisy_terrain(SIDE, STEP, 3);
+    let scene = beam_support::scene(vec![], Some(terrain));
+    let world =
+        World::build_with_meshes(&scene, &|_| Err("no meshes".into())).expect("terrain world");
+    let fast = Beam::with_params(
+        &sensor,
+        BeamParams {
+            method: CastMethod::Candidates,
+            ..BeamParams::default()
+        },
+        1,
+    )
+    .expect("beam");
+    let slow = Beam::with_params(
+        &sensor,
+        BeamParams {
+            method: CastMethod::PerSubRay,
+            ..BeamParams::default()
+        },
+        1,
+    )
+    .expect("beam");
+    let shots = flight(&fast, 20_000);
+    let mesh_view = world.obstacles().next().expect("terrain");
+    let mesh = mesh_view.shape.as_trimesh().expect("terrain is a trimesh");
+    eprintln!(
+        "terrain: {} triangles, {} sub-rays",
+        mesh.indices().len(),
+        fast.layout().len()
+    );
+    let hit = shots
+        .iter()
+        .step_by(50)
+        .filter(|(o, d)| fast.cast(&world, o, d).truth.is_some())
+        .count();
+    eprintln!(
+        "shots touching terrain: {:.0} %",
+        100.0 * hit as f64 / (shots.len() / 50) as f64
+    );
+
+    let mut g = c.benchmark_group("beam");
+    g.throughput(Throughput::Elements(1));
+    let mut i = 0usize;
+    g.bench_function("single_parry_ray", |b| {
+        b.iter(|| {
+            i = (i + 1) % shots.len();
+            let (o, d) = &shots[i];
+            let ray = Ray::new(to_glam(o), to_glam(d));
+            black_box(mesh.cast_local_ray(&ray, 360.0, true))
+        })
+    });
+    let mut i = 0usize;
+    g.bench_function("shot_per_sub_ray", |b| {
+        b.iter(|| {
+            i = (i + 1) % shots.len();
+            let (o, d) = &shots[i];
+            black_box(slow.cast(&world, o, d))
+        })
+    });
+    let mut i = 0usize;
+    g.bench_function("shot_candidates", |b| {
+        b.iter(|| {
+            i = (i + 1) % shots.len();
+            let (o, d) = &shots[i];
+            black_box(fast.cast(&world, o, d))
+        })
+    });
+    let mut beam = Beam::new(&sensor, 7).expect("beam");
+    let path = poses(20_000);
+    let mut i = 0usize;
+    g.bench_function("fire_candidates", |b| {
+        b.iter(|| {
+            i = (i + 1) % path.len();
+            let (pos, q) = &path[i];
+            black_box(beam.fire(&world, pos, q))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_beam);
+criterion_main!(benches);
