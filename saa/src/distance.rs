@@ -33,7 +33,8 @@
 //!      `min(g(x ± k)² + k²)` over the whole row in f32 (integers < 2²⁴, so
 //!      exact); once every value of the row is ≤ (k + 1)², no farther
 //!      column can lower any of them and the row is done. No data-dependent
-//!      branch, so it vectorises; with 1–5 % obstacles rows finish at k ≈ 5–15.
+//!      branch, so it vectorises; each block of 64 cells stops at its own k
+//!      (≈ 5–15 with 1–5 % obstacles).
 //!   2. Meijster, Roerdink & Hesselink's linear-time lower envelope of the
 //!      parabolas `(x − i)² + g(i)²` in `u32` integers (integer comparisons,
 //!      one division per parabola pushed), for rows that would need a window
@@ -449,66 +450,42 @@ const WINDOW_MAX_K: usize = 32;
 /// The fast row pass works in f32, exact for integers below 2²⁴.
 const WINDOW_MAX_ROWS: usize = 4096;
 
-/// `r[x] = min(r[x], a[x − k] + k², a[x + k] + k²)` over a row; returns max r.
-fn window_step(r: &mut [f32], a: &[f32], k: usize) -> f32 {
-    let n = r.len();
-    let kk = (k * k) as f32;
+/// Cells per block of the windowed pass: each block stops widening at its own k.
+const WINDOW_BLOCK: usize = 64;
+
+/// One window step on a block: `r[j] = min(r[j], left[j] + k², right[j] + k²)`,
+/// where `left`/`right` are g² shifted by ∓k; returns max r.
+fn window_step(r: &mut [f32], left: &[f32], right: &[f32], kk: f32) -> f32 {
     // Selects instead of f32::min/max: they compile to single minps/maxps
-    // (no NaN can occur here), which keeps the loops vectorised.
-    let lo = k.min(n.saturating_sub(k));
-    let hi = k.max(n.saturating_sub(k)).min(n);
-    let mut m = 0f32;
-    for x in 0..lo {
-        let v = a[x + k] + kk;
-        if v < r[x] {
-            r[x] = v;
-        }
-        m = if r[x] > m { r[x] } else { m };
-    }
-    if k < n.saturating_sub(k) {
-        // Both neighbours exist: the hot loop, in lanes of 8.
-        let mid = &mut r[k..n - k];
-        let left = &a[..n - 2 * k];
-        let right = &a[2 * k..];
-        let mut mv = [0f32; 8];
-        let mut oc = mid.chunks_exact_mut(8);
-        let mut lc = left.chunks_exact(8);
-        let mut rc = right.chunks_exact(8);
-        for ((o, l), rt) in (&mut oc).zip(&mut lc).zip(&mut rc) {
-            for j in 0..8 {
-                let (a1, a2) = (l[j] + kk, rt[j] + kk);
-                let v = if a1 < o[j] { a1 } else { o[j] };
-                let v = if a2 < v { a2 } else { v };
-                o[j] = v;
-                mv[j] = if v > mv[j] { v } else { mv[j] };
-            }
-        }
-        for ((o, l), rt) in oc
-            .into_remainder()
-            .iter_mut()
-            .zip(lc.remainder())
-            .zip(rc.remainder())
-        {
-            let (a1, a2) = (l + kk, rt + kk);
-            let v = if a1 < *o { a1 } else { *o };
+    // (no NaN can occur here), which keeps the loop vectorised.
+    let mut mv = [0f32; 8];
+    let mut oc = r.chunks_exact_mut(8);
+    let mut lc = left.chunks_exact(8);
+    let mut rc = right.chunks_exact(8);
+    for ((o, l), rt) in (&mut oc).zip(&mut lc).zip(&mut rc) {
+        for j in 0..8 {
+            let (a1, a2) = (l[j] + kk, rt[j] + kk);
+            let v = if a1 < o[j] { a1 } else { o[j] };
             let v = if a2 < v { a2 } else { v };
-            *o = v;
-            m = if v > m { v } else { m };
-        }
-        for v in mv {
-            m = if v > m { v } else { m };
-        }
-    } else {
-        for v in &r[lo..hi] {
-            m = if *v > m { *v } else { m };
+            o[j] = v;
+            mv[j] = if v > mv[j] { v } else { mv[j] };
         }
     }
-    for x in hi..n {
-        let v = a[x - k] + kk;
-        if v < r[x] {
-            r[x] = v;
-        }
-        m = if r[x] > m { r[x] } else { m };
+    let mut m = 0f32;
+    for ((o, l), rt) in oc
+        .into_remainder()
+        .iter_mut()
+        .zip(lc.remainder())
+        .zip(rc.remainder())
+    {
+        let (a1, a2) = (l + kk, rt + kk);
+        let v = if a1 < *o { a1 } else { *o };
+        let v = if a2 < v { a2 } else { v };
+        *o = v;
+        m = if v > m { v } else { m };
+    }
+    for v in mv {
+        m = if v > m { v } else { m };
     }
     m
 }
@@ -543,7 +520,8 @@ struct RowScratch {
     s: Vec<u32>,
     /// First column where each envelope parabola is the minimum.
     t: Vec<u32>,
-    /// g² as f32 for the windowed pass (+∞ without obstacle).
+    /// g² as f32 for the windowed pass, +∞ without obstacle and in the
+    /// [`WINDOW_MAX_K`] padding cells on each side.
     gf: Vec<f32>,
     /// Running minimum of the windowed pass.
     rf: Vec<f32>,
@@ -555,37 +533,45 @@ impl RowScratch {
             gsq: vec![0; cols],
             s: vec![0; cols],
             t: vec![0; cols],
-            gf: vec![0.0; cols],
+            gf: vec![f32::INFINITY; cols + 2 * WINDOW_MAX_K],
             rf: vec![0.0; cols],
         }
     }
 
-    /// Fast exact row pass for rows whose distances are all small: widens a
-    /// window k = 1, 2, … taking `min(g(x ± k)² + k²)`. Once every value in
-    /// the row is ≤ (k + 1)², no column farther than k can lower it, so the
-    /// row is exact. Loops over whole rows with no data-dependent branch
-    /// (vectorised), unlike the envelope's stack. Returns false, leaving the
-    /// row untouched, if the row needs a window wider than [`WINDOW_MAX_K`].
+    /// Fast exact row pass for rows whose distances are all small: per block
+    /// of [`WINDOW_BLOCK`] cells, widens a window k = 1, 2, … taking
+    /// `min(g(x ± k)² + k²)`. Once every value of the block is ≤ (k + 1)², no
+    /// column farther than k can lower it, so the block is exact. The loops
+    /// have no data-dependent branch (vectorised), unlike the envelope's stack;
+    /// g² is padded with +∞ on both sides so the edges need no special case.
+    /// Returns false, leaving the row untouched, if some block needs a window
+    /// wider than [`WINDOW_MAX_K`].
     fn window(&mut self, row: &mut [u32]) -> bool {
+        const P: usize = WINDOW_MAX_K;
         let n = row.len();
-        let (gf, rf) = (&mut self.gf[..n], &mut self.rf[..n]);
-        let mut m = 0f32;
-        for ((a, r), &g) in gf.iter_mut().zip(rf.iter_mut()).zip(row.iter()) {
+        let (gp, rf) = (&mut self.gf[..n + 2 * P], &mut self.rf[..n]);
+        for (a, &g) in gp[P..P + n].iter_mut().zip(row.iter()) {
             *a = if g == u32::MAX {
                 f32::INFINITY
             } else {
                 (g as f32) * (g as f32)
             };
-            *r = *a;
-            m = if *a > m { *a } else { m };
         }
-        let mut k = 0usize;
-        while m > ((k + 1) * (k + 1)) as f32 {
-            k += 1;
-            if k > WINDOW_MAX_K || k >= n {
-                return false;
+        rf.copy_from_slice(&gp[P..P + n]);
+        for (bi, blk) in rf.chunks_mut(WINDOW_BLOCK).enumerate() {
+            let b0 = bi * WINDOW_BLOCK;
+            let len = blk.len();
+            let mut m = blk.iter().fold(0f32, |m, &v| if v > m { v } else { m });
+            let mut k = 0usize;
+            while m > ((k + 1) * (k + 1)) as f32 {
+                k += 1;
+                if k > P {
+                    return false;
+                }
+                let left = &gp[P + b0 - k..P + b0 - k + len];
+                let right = &gp[P + b0 + k..P + b0 + k + len];
+                m = window_step(blk, left, right, (k * k) as f32);
             }
-            m = window_step(rf, gf, k);
         }
         for (o, &r) in row.iter_mut().zip(rf.iter()) {
             // Finite integers below 2²⁴ here: the cast is exact.
