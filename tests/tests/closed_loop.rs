@@ -220,3 +220,26 @@ position_m = [3000, 300, -50]
     );
     assert!(o.real_time_factor > 1.0);
 }
+
+#[test]
+fn a_run_is_recorded_as_evidence() {
+    let text = open_field_scene(6.0);
+    let dir = std::env::temp_dir().join(format!("skybench-e2e-record-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let scene_path = dir.join("scene.toml");
+    std::fs::write(&scene_path, &text).expect("scene");
+    let cfg = RunConfig {
+        raw_log: true,
+        ..lockstep("--mode turn --t1 1 --t2 2")
+    };
+    let s = scene(&text);
+    let o = run(&s, &cfg).expect("run");
+    assert!(!o.mavlink_raw.is_empty() && !o.fsw_output.is_empty());
+    let mcap = dir.join("run.mcap");
+    skybench_harness::runner::record::write_evidence(&mcap, &scene_path, &s, &o).expect("record");
+    let ev = skybench_harness::evidence::read_evidence(&mcap).expect("read");
+    assert_eq!(ev.poses.len(), o.poses.len());
+    assert_eq!(ev.truth.len(), o.shots.len());
+    assert!(ev.attachments.contains_key("scene.toml"));
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -34,6 +34,9 @@ pub struct RunArgs {
     /// MAVLink address the bench opens (default: udpin on 127.0.0.1, ephemeral port).
     #[arg(long)]
     pub mavlink: Option<String>,
+    /// Write the run's evidence (MCAP: poses, truth, beams, MAVLink both ways, FSW log, scene, metadata).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
     /// Write the outcome as JSON (without the pose and shot streams unless --json-full).
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -116,6 +119,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
         offboard_timeout_s: seconds("offboard-timeout", a.offboard_timeout)?.as_secs_f64(),
         scene_path: Some(a.scene.clone()),
+        raw_log: a.record.is_some(),
         ..RunConfig::default()
     };
     let outcome = match runner::run(&scene, &cfg) {
@@ -131,6 +135,11 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         Err(e) => return Err(e).context(format!("{}: cannot run", a.scene.display())),
     };
     print_summary(&outcome);
+    if let Some(path) = &a.record {
+        let summary = runner::record::write_evidence(path, &a.scene, &scene, &outcome)
+            .with_context(|| format!("{}: writing evidence", path.display()))?;
+        println!("  evidence:   {} ({summary:?})", path.display());
+    }
     if let Some(path) = &a.json {
         write_json(path, &outcome, a.json_full)?;
     }

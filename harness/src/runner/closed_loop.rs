@@ -10,7 +10,7 @@ use serde::Serialize;
 use skybench::airframe::{Autopilot, AutopilotEvent};
 use skybench::frames::{Geodetic, geodetic_to_ned};
 use skybench::link::{
-    Command, FlightMode, LinkConfig, LinkError, LinkEvent, LinkStats, VehicleLink,
+    Command, FlightMode, LinkConfig, LinkError, LinkEvent, LinkStats, RawRecord, VehicleLink,
 };
 use skybench::rs400::transport::{
     LineRunner, LinkState, MeasurementSource, Transport, TransportError,
@@ -24,7 +24,7 @@ use skybench::sim::{
 };
 
 use super::contact::ContactTest;
-use super::fsw::{FswError, FswProcess, Placeholders, describe_exit, expand_command};
+use super::fsw::{FswError, FswProcess, OutputLine, Placeholders, describe_exit, expand_command};
 use super::offboard::Offboard;
 use super::vehicle::{mission_from_items, mission_items, seconds, telemetry};
 use crate::signals;
@@ -242,6 +242,12 @@ pub struct RunOutcome {
     pub poses: Vec<(SimTimeUs, PoseRecord)>,
     /// Every shot with its truth.
     pub shots: Vec<ShotRecord>,
+    /// MAVLink traffic both ways (only with `RunConfig::raw_log`; for evidence).
+    #[serde(skip)]
+    pub mavlink_raw: Vec<RawRecord>,
+    /// Every FSW output line kept (for evidence).
+    #[serde(skip)]
+    pub fsw_output: Vec<OutputLine>,
 }
 
 impl RunOutcome {
@@ -431,6 +437,7 @@ struct Progress {
     poses: Vec<(SimTimeUs, PoseRecord)>,
     shots: Vec<ShotRecord>,
     offboard_ticks: u64,
+    raw: Vec<RawRecord>,
 }
 
 /// Runs `scene` with `cfg`, reporting to `obs`.
@@ -534,6 +541,7 @@ pub fn run_observed(
         poses: Vec::new(),
         shots: Vec::new(),
         offboard_ticks: 0,
+        raw: Vec::new(),
     };
     let contact = ContactTest::new(&scene.vehicle.hull);
     let mut offboard = Offboard::new(cfg.offboard_timeout_s);
@@ -628,6 +636,11 @@ pub fn run_observed(
                 }
             }
         }
+        if cfg.raw_log
+            && let Some(l) = link.as_mut()
+        {
+            p.raw.extend(l.drain_raw_log());
+        }
         if let Some(rate) = line.host(t) {
             sim.set_shot_rate(rate);
         }
@@ -716,6 +729,8 @@ pub fn run_observed(
         offboard_time_s: seconds(p.offboard_ticks * cfg.tick_us),
         poses: p.poses,
         shots: p.shots,
+        mavlink_raw: p.raw,
+        fsw_output: fsw.as_ref().map(|f| f.output()).unwrap_or_default(),
     })
 }
 

@@ -7,6 +7,7 @@ pub mod closed_loop;
 pub mod contact;
 pub mod fsw;
 pub mod offboard;
+pub mod record;
 pub mod vehicle;
 
 pub use closed_loop::{
