@@ -638,3 +638,42 @@ fn chunks_close_at_256_kib_or_one_sim_second() -> Result<(), Box<dyn std::error:
     );
     Ok(())
 }
+
+#[test]
+fn scene_and_meshes_attach_under_scene_relative_names() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = temp_path("scene_dir");
+    std::fs::create_dir_all(dir.join("meshes"))?;
+    let scene = dir.join("fig5.toml");
+    let mesh = dir.join("meshes").join("tower.obj");
+    std::fs::write(&scene, b"name = \"fig5\"\n")?;
+    std::fs::write(&mesh, b"v 0 0 0\n")?;
+    let path = temp_path("with_scene.mcap");
+    let mut w = EvidenceWriter::create(&path)?;
+    let names = w.attach_scene(&scene, std::slice::from_ref(&mesh))?;
+    assert_eq!(names[0].0, "fig5.toml");
+    assert_eq!(names[1].0, "meshes/tower.obj");
+    assert_eq!(names[1].1, sha256_hex(b"v 0 0 0\n"));
+    // A missing mesh is an error naming both files.
+    let missing = dir.join("meshes").join("gone.stl");
+    let err = w
+        .attach_scene(&scene, &[missing])
+        .err()
+        .ok_or("missing mesh attached")?
+        .to_string();
+    assert!(
+        err.contains("gone.stl") && err.contains("with_scene.mcap"),
+        "{err}"
+    );
+    w.finish()?;
+    let ev = read_evidence(&path)?;
+    let att = ev.attachments.get("meshes/tower.obj").ok_or("no mesh")?;
+    assert_eq!(
+        (att.media_type.as_str(), att.data.as_slice()),
+        ("model/obj", &b"v 0 0 0\n"[..])
+    );
+    assert_eq!(
+        ev.metadata.get("skybench.attachments").map(|m| m.len()),
+        Some(2)
+    );
+    Ok(())
+}

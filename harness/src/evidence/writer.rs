@@ -364,6 +364,45 @@ impl EvidenceWriter {
         self.attach(name, media_type_for(path), &bytes)
     }
 
+    /// Attaches a scene file and the meshes it uses so the run can be rebuilt from the
+    /// evidence alone: the scene under its file name, each mesh under its path relative to
+    /// the scene's directory (its file name if it lies elsewhere). Returns the attachment
+    /// names with their SHA-256, scene first.
+    pub fn attach_scene(
+        &mut self,
+        scene_path: &Path,
+        mesh_paths: &[PathBuf],
+    ) -> Result<Vec<(String, String)>, EvidenceError> {
+        let file_name = |p: &Path| {
+            p.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scene".into())
+        };
+        let scene_dir = scene_path.parent().unwrap_or(Path::new(""));
+        let mut out = Vec::with_capacity(1 + mesh_paths.len());
+        let name = file_name(scene_path);
+        out.push((name.clone(), self.attach_file(scene_path, &name)?));
+        for mesh in mesh_paths {
+            let rel = match mesh.strip_prefix(scene_dir) {
+                Ok(rel) if !scene_dir.as_os_str().is_empty() => {
+                    // Forward slashes: the names must mean the same on every host.
+                    let parts: Vec<String> = rel
+                        .components()
+                        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                        .collect();
+                    parts.join("/")
+                }
+                _ if mesh.is_relative() && scene_dir.as_os_str().is_empty() => {
+                    mesh.to_string_lossy().replace('\\', "/")
+                }
+                _ => file_name(mesh),
+            };
+            let sha = self.attach_file(mesh, &rel)?;
+            out.push((rel, sha));
+        }
+        Ok(out)
+    }
+
     /// Bytes on the RS400 serial line → `/rs400/raw`.
     pub fn rs400_bytes(
         &mut self,
