@@ -102,6 +102,43 @@ fn inv_dir(dir: Vector) -> Vector {
     })
 }
 
+/// The beam axis prepared for box tests against boxes grown by the reach.
+#[derive(Clone, Copy)]
+struct FatRay {
+    /// origin + reach: subtracted from a box's mins (the grown box starts at mins − reach).
+    lo: glam::Vec3A,
+    /// origin − reach: subtracted from a box's maxs.
+    hi: glam::Vec3A,
+    inv: glam::Vec3A,
+}
+
+impl FatRay {
+    fn new(ray: &Ray, reach: f32) -> Self {
+        let o = glam::Vec3A::from(ray.origin);
+        let r = glam::Vec3A::splat(reach);
+        Self {
+            lo: o + r,
+            hi: o - r,
+            inv: glam::Vec3A::from(inv_dir(ray.dir)),
+        }
+    }
+
+    /// Entry parameter into the grown box, `f32::MAX` on a miss (SIMD, conservative:
+    /// rounding is covered by the slack in the reach).
+    #[inline(always)]
+    fn entry(&self, node: &BvhNode) -> f32 {
+        let t1 = (glam::Vec3A::from(node.mins()) - self.lo) * self.inv;
+        let t2 = (glam::Vec3A::from(node.maxs()) - self.hi) * self.inv;
+        let tmin = t1.min(t2).max_element();
+        let tmax = t1.max(t2).min_element();
+        if tmax >= tmin && tmax >= 0.0 {
+            tmin
+        } else {
+            f32::MAX
+        }
+    }
+}
+
 /// Entry parameter of the ray into the node's box grown by `reach`, or `f32::MAX` on a miss.
 #[inline]
 fn fat_entry(node: &BvhNode, origin: Vector, inv: Vector, reach: f32) -> f32 {
@@ -135,12 +172,12 @@ fn candidates(world: &World, bundle: &Bundle, max_toi: f32, out: &mut Vec<Option
         bound.set(m);
     };
     let qp = world.query_pipeline();
-    let inv = inv_dir(central.dir);
+    let fat = FatRay::new(central, reach);
     let mut local = Vec::with_capacity(rays.len());
     let local = RefCell::new(&mut local);
     let _ = qp.bvh.find_best(
         max_toi,
-        |node: &BvhNode, _| fat_entry(node, central.origin, inv, reach),
+        |node: &BvhNode, _| fat.entry(node),
         |leaf, _| {
             let before = bound.get();
             let (_, co) = world.leaf(leaf)?;
@@ -161,10 +198,10 @@ fn candidates(world: &World, bundle: &Bundle, max_toi: f32, out: &mut Vec<Option
                 } else {
                     central.inverse_transform_by(pose)
                 };
-                let linv = inv_dir(lc.dir);
+                let lfat = FatRay::new(&lc, reach);
                 let _ = mesh.bvh().find_best(
                     bound.get(),
-                    |node: &BvhNode, _| fat_entry(node, lc.origin, linv, reach),
+                    |node: &BvhNode, _| lfat.entry(node),
                     |tri_id, _| {
                         let before = bound.get();
                         let tri = mesh.triangle(tri_id);

@@ -284,7 +284,7 @@ impl Beam {
                 let radial = e1 * s.u + e2 * s.v;
                 let tangential = e2 * s.u - e1 * s.v;
                 let o = origin + radial * half_a;
-                let d = (dir + tangential * half_tan).normalize();
+                let d = dir + tangential * half_tan;
                 let ray = Ray::new(frames::to_glam(&o), frames::to_glam(&d).normalize());
                 offset = offset.max((ray.origin - central.origin).length());
                 tilt = tilt.max((ray.dir - central.dir).length());
