@@ -212,6 +212,79 @@ pub struct PacerStats {
     pub paced_bits: u64,
     /// Sum over paced frames of (last byte written − frame start), ns.
     pub paced_span_ns: u64,
+    /// Distribution of byte lateness, for percentiles (constant memory, so a
+    /// soak of hours costs nothing).
+    #[serde(skip)]
+    pub deviations: DeviationHistogram,
+}
+
+/// Histogram of byte lateness: 1 µs bins up to 1 ms, 10 µs bins up to 20 ms,
+/// then one overflow bin. Percentiles are exact to the bin width.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeviationHistogram {
+    bins: Vec<u32>,
+    overflow: u64,
+    total: u64,
+}
+
+/// Fine bins (1 µs) below 1 ms.
+const FINE_BINS: u64 = 1_000;
+/// Coarse bins (10 µs) from 1 ms to 20 ms.
+const COARSE_BINS: u64 = 1_900;
+
+impl Default for DeviationHistogram {
+    fn default() -> Self {
+        Self {
+            bins: vec![0; (FINE_BINS + COARSE_BINS) as usize],
+            overflow: 0,
+            total: 0,
+        }
+    }
+}
+
+impl DeviationHistogram {
+    /// Adds one lateness sample, ns.
+    pub fn record(&mut self, ns: u64) {
+        self.total += 1;
+        let us = ns / 1_000;
+        let bin = if us < FINE_BINS {
+            us
+        } else {
+            FINE_BINS + (us - FINE_BINS) / 10
+        };
+        match self.bins.get_mut(bin as usize) {
+            Some(b) => *b = b.saturating_add(1),
+            None => self.overflow += 1,
+        }
+    }
+
+    /// Samples recorded.
+    pub fn count(&self) -> u64 {
+        self.total
+    }
+
+    /// The `q`-quantile (0–1) as the upper edge of its bin, ns; `None` when
+    /// empty or when it falls in the overflow bin (≥ 20 ms).
+    pub fn quantile_ns(&self, q: f64) -> Option<u64> {
+        if self.total == 0 || !(0.0..=1.0).contains(&q) {
+            return None;
+        }
+        let rank = ((q * self.total as f64).ceil() as u64).max(1);
+        let mut seen = 0u64;
+        for (i, &c) in self.bins.iter().enumerate() {
+            seen += u64::from(c);
+            if seen >= rank {
+                let i = i as u64;
+                let upper_us = if i < FINE_BINS {
+                    i + 1
+                } else {
+                    FINE_BINS + (i - FINE_BINS + 1) * 10
+                };
+                return Some(upper_us * 1_000);
+            }
+        }
+        None
+    }
 }
 
 impl PacerStats {
@@ -323,6 +396,7 @@ impl Pacer {
                 let dev_ns = u64::try_from(dev.as_nanos()).unwrap_or(u64::MAX);
                 self.stats.max_deviation_ns = self.stats.max_deviation_ns.max(dev_ns);
                 self.stats.sum_deviation_ns = self.stats.sum_deviation_ns.saturating_add(dev_ns);
+                self.stats.deviations.record(dev_ns);
                 if let Some(d) = self.deviations.as_mut() {
                     d.push(u32::try_from(dev_ns).unwrap_or(u32::MAX));
                 }
@@ -341,6 +415,22 @@ impl Pacer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn deviation_histogram_quantiles() {
+        let mut h = DeviationHistogram::default();
+        assert_eq!(h.quantile_ns(0.5), None);
+        for us in 0..100u64 {
+            h.record(us * 1_000 + 500);
+        }
+        h.record(5_000_000); // one 5 ms outlier: a coarse bin
+        assert_eq!(h.count(), 101);
+        assert_eq!(h.quantile_ns(0.5), Some(51_000));
+        assert_eq!(h.quantile_ns(0.99), Some(100_000));
+        assert_eq!(h.quantile_ns(1.0), Some(5_010_000));
+        h.record(60_000_000);
+        assert_eq!(h.quantile_ns(1.0), None, "overflow has no upper edge");
+    }
 
     fn line(baud: u32) -> SerialLine {
         SerialLine {

@@ -133,10 +133,14 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         && let Some(t) = &outcome.line_timing
     {
         println!("frame timing ({} frames, {} bytes):", t.frames, t.bytes);
+        let us =
+            |ns: Option<u64>| ns.map_or("n/a".to_string(), |n| format!("{:.0} µs", n as f64 / 1e3));
         println!(
-            "  deviation of bytes from their slot: mean {:.1} µs, max {:.1} µs (p99 ≤ max)",
-            t.mean_deviation_ns / 1e3,
-            t.max_deviation_ns as f64 / 1e3
+            "  deviation of bytes from their slot: p50 ≤ {}, p99 ≤ {}, max {:.1} µs, mean {:.1} µs",
+            us(t.p50_deviation_ns),
+            us(t.p99_deviation_ns),
+            t.max_deviation_ns as f64 / 1e3,
+            t.mean_deviation_ns / 1e3
         );
         println!(
             "  frame start after due: max {:.1} µs",

@@ -199,6 +199,10 @@ pub struct LineTiming {
     pub effective_baud: Option<f64>,
     /// Mean lateness of a byte after its slot, ns.
     pub mean_deviation_ns: f64,
+    /// Median lateness of a byte after its slot, ns (to 1 µs below 1 ms).
+    pub p50_deviation_ns: Option<u64>,
+    /// 99th-percentile lateness of a byte after its slot, ns.
+    pub p99_deviation_ns: Option<u64>,
     /// Largest lateness of a byte after its slot, ns.
     pub max_deviation_ns: u64,
     /// Largest delay of a frame's start after its due time, ns.
@@ -248,6 +252,29 @@ pub struct RunOutcome {
     /// Every FSW output line kept (for evidence).
     #[serde(skip)]
     pub fsw_output: Vec<OutputLine>,
+    /// Bytes on the RS400 line both ways (only with `RunConfig::raw_log`, lockstep; for evidence).
+    #[serde(skip)]
+    pub rs400_raw: Vec<WireChunk>,
+}
+
+/// Which way bytes went on the RS400 line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum WireDirection {
+    /// Device to flight software (range frames, replies).
+    ToFsw,
+    /// Flight software to device (host commands).
+    FromFsw,
+}
+
+/// Bytes written to or read from the RS400 line at one sim time.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct WireChunk {
+    /// Sim time, µs.
+    pub t_us: SimTimeUs,
+    /// Direction.
+    pub direction: WireDirection,
+    /// The bytes as written or read.
+    pub bytes: Vec<u8>,
 }
 
 impl RunOutcome {
@@ -335,20 +362,24 @@ impl Line {
     }
 
     /// Lockstep: host bytes that arrived are applied at `now_us`; returns a new rate, if any.
-    fn host(&mut self, now_us: SimTimeUs) -> Option<f64> {
+    fn host(&mut self, now_us: SimTimeUs, wire: Option<&mut Vec<WireChunk>>) -> Option<f64> {
         let Line::Direct { transport, device } = self else {
             return None;
         };
         let before = device.rate_hz();
         let mut buf = [0u8; 1024];
+        let mut wire = wire;
         // Bounded: a flood cannot keep the loop here forever.
         for _ in 0..64 {
             let n = transport.read(&mut buf);
             if n == 0 {
                 break;
             }
-            let reply = device.on_host_bytes(now_us, buf.get(..n).unwrap_or(&[]));
+            let got = buf.get(..n).unwrap_or(&[]);
+            record_wire(&mut wire, now_us, WireDirection::FromFsw, got);
+            let reply = device.on_host_bytes(now_us, got);
             if !reply.is_empty() {
+                record_wire(&mut wire, now_us, WireDirection::ToFsw, &reply);
                 write_counted(transport, device, &reply);
             }
         }
@@ -357,10 +388,12 @@ impl Line {
     }
 
     /// A shot's measurement at `t_us`.
-    fn shot(&mut self, t_us: SimTimeUs, range_m: Option<f64>) {
+    fn shot(&mut self, t_us: SimTimeUs, range_m: Option<f64>, wire: Option<&mut Vec<WireChunk>>) {
         match self {
             Line::Direct { transport, device } => {
                 if let Some(frame) = device.measurement(t_us, range_m) {
+                    let mut wire = wire;
+                    record_wire(&mut wire, t_us, WireDirection::ToFsw, &frame);
                     write_counted(transport, device, &frame);
                 }
             }
@@ -411,12 +444,30 @@ impl Line {
                     } else {
                         0.0
                     },
+                    p50_deviation_ns: p.deviations.quantile_ns(0.5),
+                    p99_deviation_ns: p.deviations.quantile_ns(0.99),
                     max_deviation_ns: p.max_deviation_ns,
                     max_start_late_ns: s.max_start_late_ns,
                 };
                 (s.device, Some(timing))
             }
         }
+    }
+}
+
+/// Keeps a copy of line bytes for the evidence when recording is on.
+fn record_wire(
+    wire: &mut Option<&mut Vec<WireChunk>>,
+    t_us: SimTimeUs,
+    direction: WireDirection,
+    bytes: &[u8],
+) {
+    if let Some(w) = wire.as_deref_mut() {
+        w.push(WireChunk {
+            t_us,
+            direction,
+            bytes: bytes.to_vec(),
+        });
     }
 }
 
@@ -438,6 +489,8 @@ struct Progress {
     shots: Vec<ShotRecord>,
     offboard_ticks: u64,
     raw: Vec<RawRecord>,
+    /// RS400 line bytes, when recording (`RunConfig::raw_log`).
+    wire: Option<Vec<WireChunk>>,
 }
 
 /// Runs `scene` with `cfg`, reporting to `obs`.
@@ -542,6 +595,7 @@ pub fn run_observed(
         shots: Vec::new(),
         offboard_ticks: 0,
         raw: Vec::new(),
+        wire: cfg.raw_log.then(Vec::new),
     };
     let contact = ContactTest::new(&scene.vehicle.hull);
     let mut offboard = Offboard::new(cfg.offboard_timeout_s);
@@ -641,7 +695,7 @@ pub fn run_observed(
         {
             p.raw.extend(l.drain_raw_log());
         }
-        if let Some(rate) = line.host(t) {
+        if let Some(rate) = line.host(t, p.wire.as_mut()) {
             sim.set_shot_rate(rate);
         }
         p.poses.push((t, PoseRecord::of(sim.state())));
@@ -731,6 +785,7 @@ pub fn run_observed(
         shots: p.shots,
         mavlink_raw: p.raw,
         fsw_output: fsw.as_ref().map(|f| f.output()).unwrap_or_default(),
+        rs400_raw: p.wire.unwrap_or_default(),
     })
 }
 
@@ -755,7 +810,7 @@ fn on_advance(
     sim: &Simulation,
 ) {
     for (t_us, state, shot) in &adv.shots {
-        line.shot(*t_us, shot.reported_range_m);
+        line.shot(*t_us, shot.reported_range_m, p.wire.as_mut());
         let index = p.shots.len() as u64;
         p.shots.push(ShotRecord::new(index, *t_us, state, shot));
     }
