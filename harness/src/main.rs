@@ -23,6 +23,8 @@ enum Command {
     Sim(cmd::sim::SimArgs),
     /// Decode and print RS400 frames arriving on a serial device.
     Listen(cmd::listen::ListenArgs),
+    /// Reproduce the paper's figures and tables (FIG. 5/6, 8, 11/12, 14/15, TAB. 2–4) into a directory.
+    Paper(cmd::paper::PaperArgs),
     /// Closed-loop run with a flight software (lockstep or realtime).
     Run(cmd::run::RunArgs),
     /// Real-time bench without a flight software: RS400 line (and MAVLink) for an external one.
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
         Command::Scene(c) => cmd::scene::run(c),
         Command::Sim(a) => cmd::sim::run(a),
         Command::Listen(a) => cmd::listen::run(a),
+        Command::Paper(a) => cmd::paper::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Serve(a) => cmd::serve::run(a),
     };

@@ -1,6 +1,7 @@
 //! One module per subcommand of `skybench`.
 
 pub mod listen;
+pub mod paper;
 pub mod run;
 pub mod scene;
 pub mod serve;

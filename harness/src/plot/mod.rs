@@ -4,9 +4,11 @@
 //! Drawing goes through `plotters` so the same code renders both formats;
 //! this module only decides what goes on the page.
 
+mod grid_image;
 mod series;
 mod top_view;
 
+pub use grid_image::{GreyMaps, GreyPanel, draw_grey_maps, equal_scale};
 pub use series::{Series, Threshold, TimePlot, draw_time_plot};
 pub use top_view::{
     BeamLine, Footprint, TopView, draw_top_view, footprint_of, footprint_with_mesh,
