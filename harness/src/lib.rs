@@ -4,4 +4,5 @@ pub mod evidence;
 pub mod paper;
 pub mod plot;
 pub mod runner;
+pub mod score;
 pub mod signals;
