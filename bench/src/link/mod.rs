@@ -591,6 +591,23 @@ impl VehicleLink {
         std::mem::take(&mut self.events)
     }
 
+    /// Handles `bytes` as if just received — one datagram, or the next piece of a
+    /// byte stream — exactly as [`Self::poll`] does, and returns the accepted
+    /// events. For fuzzing (`fuzz/`) and socket-free tests.
+    pub fn ingest(&mut self, bytes: &[u8], datagram: bool) -> Vec<LinkEvent> {
+        if datagram {
+            self.scan(bytes, true);
+        } else {
+            let mut buf = std::mem::take(&mut self.rx_stream);
+            buf.extend_from_slice(bytes);
+            let used = self.scan_prefix(&buf);
+            buf.drain(..used);
+            self.rx_stream = buf;
+        }
+        self.transport.flush();
+        std::mem::take(&mut self.events)
+    }
+
     /// Frames one datagram; a trailing partial frame is garbage.
     fn scan(&mut self, bytes: &[u8], datagram: bool) {
         let used = self.scan_prefix(bytes);
