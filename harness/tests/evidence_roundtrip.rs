@@ -677,3 +677,60 @@ fn scene_and_meshes_attach_under_scene_relative_names() -> Result<(), Box<dyn st
     );
     Ok(())
 }
+
+#[test]
+fn every_bundled_scene_converts_writes_and_attaches() -> Result<(), Box<dyn std::error::Error>> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+    let mut files = Vec::new();
+    for sub in ["paper", "extra"] {
+        let Ok(dir) = std::fs::read_dir(root.join(sub)) else {
+            continue;
+        };
+        for e in dir.flatten() {
+            if e.path().extension().is_some_and(|x| x == "toml") {
+                files.push(e.path());
+            }
+        }
+    }
+    files.sort();
+    let mut converted = 0;
+    for file in files {
+        let scene = match skybench::scene::load_file(&file) {
+            Ok(s) => s,
+            // Scene files are others' work in progress; this test is about the conversion.
+            Err(_) => continue,
+        };
+        let conv = skybench_harness::evidence::convert_scene(&scene);
+        assert!(
+            conv.skipped.is_empty(),
+            "{}: {:?}",
+            file.display(),
+            conv.skipped
+        );
+        let name = format!("scene-{}.mcap", scene.name);
+        let path = temp_path(&name);
+        let mut w = EvidenceWriter::create(&path)?;
+        let attached = w.attach_scene(&file, &conv.mesh_paths)?;
+        assert_eq!(attached.len(), 1 + conv.mesh_paths.len());
+        w.scene(0, &conv.geometry)?;
+        w.finish()?;
+        let ev = read_evidence(&path)?;
+        assert_eq!(
+            ev.message_counts.get("/scene").copied(),
+            Some(1),
+            "{}",
+            file.display()
+        );
+        assert_eq!(ev.attachments.len(), attached.len());
+        let expected = scene.obstacles.len() + usize::from(scene.terrain.is_some());
+        assert_eq!(
+            conv.geometry.obstacles.len(),
+            expected,
+            "{}",
+            file.display()
+        );
+        converted += 1;
+    }
+    assert!(converted >= 1, "no bundled scene loaded");
+    Ok(())
+}

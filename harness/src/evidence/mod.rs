@@ -11,6 +11,7 @@
 //! `world_ned` under Foxglove's z-up `world` root. The full contract — topics, schemas,
 //! metadata keys, durability — is `docs/evidence.md`.
 
+mod from_scene;
 mod reader;
 mod scene;
 mod types;
@@ -23,6 +24,7 @@ use std::path::PathBuf;
 use foxglove::Encode;
 use foxglove::messages::{FrameTransform, Log, PoseInFrame, SceneUpdate};
 
+pub use from_scene::{ConvertedScene, convert_scene};
 pub use reader::{EvidenceAttachment, EvidenceFile, LogLine, PoseSample, Stamped, read_evidence};
 pub use scene::{FRAME_VEHICLE, FRAME_WORLD, FRAME_WORLD_NED};
 pub use types::{
