@@ -200,9 +200,18 @@ pub(crate) fn reproduce() -> Result<AStarResult, PaperError> {
                 } else {
                     "differs".to_string()
                 };
+                let v = |r: &TableRow| {
+                    [r.f, r.g, r.h]
+                        .iter()
+                        .map(|x| x.map_or_else(|| "-".to_string(), |x| x.to_string()))
+                        .collect::<Vec<_>>()
+                        .join("/")
+                };
                 differences.push(format!(
-                    "{name} node {}: ours f/g/h {:?}/{:?}/{:?}, paper {:?}/{:?}/{:?} — {why}",
-                    o.node, o.f, o.g, o.h, pp.f, pp.g, pp.h
+                    "{name} node {}: ours f/g/h {}, paper {} — {why}",
+                    o.node,
+                    v(o),
+                    v(pp)
                 ));
             }
         }

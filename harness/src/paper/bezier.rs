@@ -473,3 +473,44 @@ fn clip_named(pts: &[(f64, f64, String)], x: (f64, f64), y: (f64, f64)) -> Vec<(
         .cloned()
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case(figure: &str, file: &str) -> BezierCase {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/paper");
+        plan_case(figure, &dir.join(file)).expect("paper scene plans")
+    }
+
+    #[test]
+    fn drawn_turn_arc_ends_at_the_planners_turn_end() {
+        for (fig, file) in [
+            ("FIG. 14", "fig14-short.toml"),
+            ("FIG. 15", "fig15-long.toml"),
+        ] {
+            let c = case(fig, file);
+            let arc = turn_arc(&c);
+            // The last computed arc point (before the appended Q itself).
+            let end = arc[arc.len() - 2];
+            let d = (end.0 - c.turn_end[0]).hypot(end.1 - c.turn_end[1]);
+            assert!(d < 0.5, "{fig}: arc ends {d:.3} m from Q");
+            assert_eq!(arc[0], (c.turn_start[0], c.turn_start[1]));
+        }
+    }
+
+    #[test]
+    fn closest_point_is_at_the_minimum_distance() {
+        let c = case("FIG. 14", "fig14-short.toml");
+        for cand in [&c.whole, &c.two] {
+            let d = (cand.closest_point[0] - c.obstacle[0])
+                .hypot(cand.closest_point[1] - c.obstacle[1]);
+            assert!(
+                (d - cand.min_distance_m).abs() < 1e-6,
+                "{d} vs {}",
+                cand.min_distance_m
+            );
+        }
+        assert!(c.whole.min_distance_m < c.two.min_distance_m);
+    }
+}

@@ -184,8 +184,9 @@ fn maps(s: &mut String, r: &PaperReport) {
     }
     let _ = writeln!(
         s,
-        "  paper: \"unlike the Chessboard and City-Block metric, the Euclidean metric does not show \
-         overvaluation in the resulting shade\"."
+        "  paper (§4.1.1): \"Unlike the representation by means of the Chessboard metric and \
+         City-Block metric, the Euclidean metric do not show overvaluation in the resulting shade \
+         from the transformation.\""
     );
     let find = |name: &str| m.metrics.iter().find(|x| x.metric == name);
     if let (Some(c), Some(b)) = (find("chessboard"), find("city-block")) {
