@@ -289,6 +289,7 @@ fn render<DB: DrawingBackend>(
         "whole flight (x_g right, y_g up, equal scale)",
         (x0 - pad, x1 + pad),
         (y0 - pad, y1 + pad),
+        SeriesLabelPosition::UpperLeft,
     )?;
     let (px, py) = (c.obstacle[0], c.obstacle[1]);
     panel(
@@ -298,6 +299,8 @@ fn render<DB: DrawingBackend>(
         "near the obstacle P: minimum distances and the 2 s safety zone",
         (px - 150.0, px + 150.0),
         (py - 40.0, py + 100.0),
+        // Below the curves, where the zoom is empty; up top it would hide A.
+        SeriesLabelPosition::LowerLeft,
     )?;
     root.present().map_err(e)?;
     Ok(())
@@ -310,6 +313,7 @@ fn panel<DB: DrawingBackend>(
     title: &str,
     x: (f64, f64),
     y: (f64, f64),
+    legend_at: SeriesLabelPosition,
 ) -> Result<(), PlotError> {
     let e = |x| crate::plot::draw_err(path, x);
     let build = |x: (f64, f64), y: (f64, f64)| {
@@ -461,7 +465,7 @@ fn panel<DB: DrawingBackend>(
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(legend_at)
         .draw()
         .map_err(e)?;
     Ok(())
