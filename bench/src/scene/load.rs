@@ -25,9 +25,22 @@ pub const DEFAULT_ALT_M: f64 = 84.0;
 
 /// Reads and loads a scene file; mesh and terrain files resolve against its directory.
 pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+    let bytes = std::fs::read(path).map_err(|source| SceneError::Read {
         path: path.to_path_buf(),
         source,
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        // Binary or mis-encoded input: name the line and column of the first
+        // bad byte (the text before it is valid, so its offsets hold in the lossy copy).
+        let at = e.utf8_error().valid_up_to();
+        let byte = e.as_bytes().get(at).copied().unwrap_or(0);
+        let lossy = String::from_utf8_lossy(e.as_bytes());
+        SceneError::at(
+            &path.display().to_string(),
+            &lossy,
+            at..at + 1,
+            format!("not UTF-8 text: byte 0x{byte:02x} at offset {at} (a scene is a UTF-8 TOML file)"),
+        )
     })?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let base = if base.as_os_str().is_empty() {
@@ -53,6 +66,9 @@ pub fn load_str(text: &str, origin_name: &str, base_dir: &Path) -> Result<Scene,
     })?;
     cx.scene(raw)
 }
+
+mod faults;
+pub use faults::{FAULT_PRESETS, default_mix};
 
 /// Conversion context: the text for locating errors, the base for files.
 struct Cx<'a> {
@@ -278,6 +294,7 @@ impl Cx<'_> {
             manoeuvre,
             wind,
             expect,
+            faults: self.faults(raw.faults.as_ref())?,
             base_dir: self.base.to_path_buf(),
             source_path: None,
         })
@@ -609,6 +626,11 @@ impl Cx<'_> {
         let path = self.base.join(p.v());
         if path.is_file() {
             Ok(path)
+        } else if path.is_dir() {
+            Err(self.err(
+                p.span(),
+                format!("{key}: {} is a directory, not a file", path.display()),
+            ))
         } else {
             Err(self.err(
                 p.span(),
