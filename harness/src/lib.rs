@@ -6,3 +6,4 @@ pub mod plot;
 pub mod runner;
 pub mod score;
 pub mod signals;
+pub mod suite;

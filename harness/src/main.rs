@@ -27,6 +27,8 @@ enum Command {
     Paper(cmd::paper::PaperArgs),
     /// Closed-loop run with a flight software (lockstep or realtime).
     Run(cmd::run::RunArgs),
+    /// Every scene under the paths, closed-loop and in parallel: summary, JUnit, JSON, evidence.
+    Suite(cmd::suite::SuiteArgs),
     /// Real-time bench without a flight software: RS400 line (and MAVLink) for an external one.
     Serve(cmd::serve::ServeArgs),
 }
@@ -39,6 +41,7 @@ fn main() -> ExitCode {
         Command::Listen(a) => cmd::listen::run(a),
         Command::Paper(a) => cmd::paper::run(a),
         Command::Run(a) => cmd::run::run(a),
+        Command::Suite(a) => cmd::suite::run(a),
         Command::Serve(a) => cmd::serve::run(a),
     };
     match result {

@@ -6,3 +6,4 @@ pub mod run;
 pub mod scene;
 pub mod serve;
 pub mod sim;
+pub mod suite;

@@ -61,7 +61,7 @@ pub struct RunArgs {
 }
 
 /// The default FSW: `saa fly` in the directory of the running skybench.
-fn default_fsw() -> anyhow::Result<String> {
+pub fn default_fsw() -> anyhow::Result<String> {
     let dir = runner::closed_loop::exe_dir().unwrap_or_else(|| PathBuf::from("."));
     let saa = dir.join("saa");
     if !saa.is_file() {
@@ -78,7 +78,7 @@ fn default_fsw() -> anyhow::Result<String> {
     ))
 }
 
-fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
+pub fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
     if !(s.is_finite() && s > 0.0 && s < 1e6) {
         anyhow::bail!("--{what} {s}: expected a positive number of seconds");
     }
@@ -124,26 +124,79 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     };
     let outcome = match runner::run(&scene, &cfg) {
         Ok(o) => o,
-        Err(
-            e @ (runner::RunError::Sim(_)
-            | runner::RunError::Profile(_)
-            | runner::RunError::Device(_)),
-        ) => {
-            eprintln!("{}: {e}", a.scene.display());
-            return Ok(ExitCode::from(2));
+        Err(e) => {
+            // Every attempt leaves evidence, even one that could not fly.
+            if let Some(path) = &a.record
+                && let Err(w) = runner::record::write_error_evidence(
+                    path,
+                    &a.scene,
+                    Some(&scene),
+                    cfg.clock,
+                    &e.to_string(),
+                )
+            {
+                eprintln!("{w}");
+            }
+            return match e {
+                runner::RunError::Sim(_)
+                | runner::RunError::Profile(_)
+                | runner::RunError::Device(_) => {
+                    eprintln!("{}: {e}", a.scene.display());
+                    Ok(ExitCode::from(2))
+                }
+                e => Err(e).context(format!("{}: cannot run", a.scene.display())),
+            };
         }
-        Err(e) => return Err(e).context(format!("{}: cannot run", a.scene.display())),
     };
     print_summary(&outcome);
+    let judged = runner::record::judge(&scene, &outcome);
+    match &judged {
+        Ok(j) => print_verdict(&j.verdict),
+        Err(e) => println!("  verdict:    not computed: {e}"),
+    }
     if let Some(path) = &a.record {
-        let summary = runner::record::write_evidence(path, &a.scene, &scene, &outcome)
-            .with_context(|| format!("{}: writing evidence", path.display()))?;
-        println!("  evidence:   {} ({summary:?})", path.display());
+        let summary = runner::record::write_evidence_judged(
+            path,
+            &a.scene,
+            &scene,
+            &outcome,
+            &judged,
+            &Default::default(),
+        )
+        .with_context(|| format!("{}: writing evidence", path.display()))?;
+        println!(
+            "  evidence:   {} ({} messages, {} chunks, {} attachments, {} bytes)",
+            path.display(),
+            summary.messages,
+            summary.chunks,
+            summary.attachments,
+            summary.bytes
+        );
     }
     if let Some(path) = &a.json {
         write_json(path, &outcome, a.json_full)?;
     }
-    Ok(ExitCode::from(outcome.exit_code()))
+    // A clean end that fails the scene's [expect] is still a failed run.
+    let code = match (outcome.exit_code(), &judged) {
+        (0, Ok(j)) if !j.verdict.passed => 1,
+        (c, _) => c,
+    };
+    Ok(ExitCode::from(code))
+}
+
+/// Prints the verdict: pass/fail and every failed criterion with value and threshold.
+pub fn print_verdict(v: &skybench_harness::score::Verdict) {
+    println!(
+        "  verdict:    {}",
+        match v.outcome {
+            skybench_harness::score::Outcome::Passed => "PASS",
+            skybench_harness::score::Outcome::Failed => "FAIL",
+            skybench_harness::score::Outcome::CouldNotRun => "COULD NOT RUN",
+        }
+    );
+    for c in v.failed() {
+        println!("    ✗ {c}");
+    }
 }
 
 /// Writes the outcome as pretty JSON; the bulky streams only if `full`.

@@ -756,6 +756,11 @@ pub fn run_observed(
         }
     }
     let wall_time_s = started.elapsed().as_secs_f64();
+    // A run that ended inside the last advance (mission complete) has not sampled the pose
+    // of its end time yet; the scorer needs it (the waypoint is reached there).
+    if p.poses.last().is_some_and(|(last, _)| *last < t) {
+        p.poses.push((t, PoseRecord::of(sim.state())));
+    }
 
     let fsw_status = fsw.as_mut().and_then(|f| f.stop());
     let (device_stats, line_timing) = line.finish(line_settings.baud);

@@ -1,41 +1,344 @@
-//! Evidence of a finished run (`skybench run --record FILE`): the outcome's
-//! streams written to an MCAP file with the evidence writer.
+//! Evidence of a finished run (`skybench run --record FILE`, every scene of a suite): the
+//! outcome's streams, the score and the verdict written to one MCAP file with the evidence
+//! writer. Also the pieces `skybench score` re-uses: [`judge`] (score and verdict of an
+//! outcome), [`run_facts`] and the [`VerdictRecord`] stored on `/score/verdict`.
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
+use serde::{Deserialize, Serialize};
 use skybench::frames::body_to_world;
 use skybench::link::Direction as LinkDirection;
-use skybench::scene::Scene;
+use skybench::rs400::{Decoder, Profile, Reading};
+use skybench::scene::{ObstacleShape, Scene};
 
-use super::closed_loop::RunOutcome;
+use super::closed_loop::{ClockMode, EndReason, RunOutcome, WireDirection};
 use super::fsw::Stream;
 use crate::evidence::{
-    Direction, EvidenceError, EvidenceSummary, EvidenceWriter, LogLevel, RunMetadata,
+    Direction, EvidenceError, EvidenceSummary, EvidenceWriter, GeomPose, LogLevel,
+    ObstacleGeometry, RunMetadata, SceneGeometry, ShapeGeometry,
+};
+use crate::score::{
+    PoseSample, ReachedWaypoint, RunFacts, Score, ScoreError, ScoredRun, Scorer, Verdict,
 };
 
-/// Writes poses, shot truth and beams, the MAVLink raw log, the FSW's output
-/// (`log`, at sim time ≈ wall time × real-time factor), the scene file as an
-/// attachment, metadata and the outcome as the verdict.
+/// Metadata key (under `extra.`) naming the attachment that holds the scene file.
+pub const SCENE_ATTACHMENT_KEY: &str = "scene_attachment";
+
+/// A scored and judged run.
+#[derive(Debug, Clone)]
+pub struct Judged {
+    /// Score and per-tick clearance records.
+    pub scored: ScoredRun,
+    /// The verdict against the scene's `[expect]`.
+    pub verdict: Verdict,
+    /// The runner facts the score was computed with.
+    pub facts: RunFacts,
+}
+
+/// The `/score/verdict` record: verdict, score and the runner facts (so `skybench score`
+/// can recompute the same judgement from the poses in the file).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct VerdictRecord {
+    /// The verdict (`None` when scoring failed; see `error`).
+    pub verdict: Option<Verdict>,
+    /// The score.
+    pub score: Option<Score>,
+    /// Runner facts the score used.
+    pub facts: RunFacts,
+    /// Why the run ended (runner words).
+    pub end_reason: String,
+    /// Process exit code of `skybench run` for this outcome.
+    pub exit_code: u8,
+    /// Sim time at the end, seconds.
+    pub sim_time_s: f64,
+    /// Why no verdict could be computed, if so.
+    pub error: Option<String>,
+}
+
+/// The runner's facts of an outcome, as the scorer takes them.
+pub fn run_facts(o: &RunOutcome) -> RunFacts {
+    let fsw_failed = matches!(
+        o.reason,
+        EndReason::FswCrashed
+            | EndReason::FswExitedEarly
+            | EndReason::FswStalled
+            | EndReason::FswNeverConnected
+    );
+    RunFacts {
+        end_reason: o.reason.describe().to_string(),
+        fsw_failed,
+        fsw_exit: o.fsw_exit.clone(),
+        stalls: u64::from(o.reason == EndReason::FswStalled),
+        waypoints_reached: o
+            .waypoints_reached
+            .iter()
+            .map(|&index| ReachedWaypoint { index, t_us: None })
+            .collect(),
+        sensor: serde_json::to_value(&o.device_stats).unwrap_or_default(),
+        link: serde_json::to_value(&o.link_stats).unwrap_or_default(),
+        fsw: serde_json::json!({
+            "command": o.fsw_command,
+            "exit": o.fsw_exit,
+            "offboard_time_s": o.offboard_time_s,
+        }),
+    }
+}
+
+/// The outcome's poses as scorer samples.
+pub fn pose_samples(o: &RunOutcome) -> Vec<PoseSample> {
+    o.poses
+        .iter()
+        .map(|(t, p)| PoseSample::from_record(*t, p))
+        .collect()
+}
+
+/// Scores an outcome against its scene and judges it.
+pub fn judge(scene: &Scene, o: &RunOutcome) -> Result<Judged, ScoreError> {
+    let facts = run_facts(o);
+    let scored = Scorer::new(scene)?.score(&pose_samples(o), &facts)?;
+    let verdict = Verdict::judge(&scored.score, &scene.expect, scene.duration_s);
+    Ok(Judged {
+        scored,
+        verdict,
+        facts,
+    })
+}
+
+/// Files a scene uses besides itself (meshes, terrain CSV, protocol profile), each with the
+/// attachment name: its path relative to the scene's directory as the scene writes it
+/// (`../meshes/building.obj`), or the path itself when absolute.
+pub fn scene_files(scene: &Scene, scene_text: &str) -> Vec<(String, PathBuf)> {
+    let mut out: Vec<(String, PathBuf)> = Vec::new();
+    let mut add = |resolved: PathBuf| {
+        let name = match resolved.strip_prefix(&scene.base_dir) {
+            Ok(rel) if !resolved.is_absolute() || scene.base_dir.is_absolute() => rel
+                .components()
+                .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+                .join("/"),
+            _ => resolved.display().to_string(),
+        };
+        if !out.iter().any(|(n, _)| *n == name) {
+            out.push((name, resolved));
+        }
+    };
+    for ob in &scene.obstacles {
+        if let ObstacleShape::Mesh(src) = &ob.shape {
+            add(src.path.clone());
+        }
+    }
+    if let Some(p) = &scene.sensor.line.profile {
+        add(if p.is_absolute() {
+            p.clone()
+        } else {
+            scene.base_dir.join(p)
+        });
+    }
+    // The terrain keeps only its heights; the file name is in the text.
+    if let Ok(v) = scene_text.parse::<toml::Table>()
+        && let Some(f) = v
+            .get("terrain")
+            .and_then(|t| t.get("file"))
+            .and_then(|f| f.as_str())
+    {
+        add(scene.base_dir.join(f));
+    }
+    out
+}
+
+/// The scene's obstacles (meshes loaded, terrain as a mesh) and mission for `/scene`.
+/// Obstacles whose mesh cannot be loaded are left out (the run already loaded them once).
+pub fn scene_geometry(scene: &Scene) -> SceneGeometry {
+    let mut obstacles = Vec::new();
+    for ob in &scene.obstacles {
+        let pose = GeomPose {
+            position: [
+                ob.pose.translation.x,
+                ob.pose.translation.y,
+                ob.pose.translation.z,
+            ],
+            orientation: {
+                let c = ob.pose.rotation.coords;
+                [c.x, c.y, c.z, c.w]
+            },
+        };
+        let v3 = |v: &skybench::scene::Vec3| [v.x, v.y, v.z];
+        let shape = match &ob.shape {
+            ObstacleShape::Box { half_extents_m } => ShapeGeometry::Box {
+                half_extents: v3(half_extents_m),
+            },
+            ObstacleShape::Sphere { radius_m } => ShapeGeometry::Sphere { radius: *radius_m },
+            ObstacleShape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => ShapeGeometry::Cylinder {
+                radius: *radius_m,
+                half_height: *half_height_m,
+            },
+            ObstacleShape::Capsule {
+                radius_m,
+                half_height_m,
+            } => ShapeGeometry::Capsule {
+                radius: *radius_m,
+                half_height: *half_height_m,
+            },
+            ObstacleShape::Wire {
+                from_m,
+                to_m,
+                diameter_m,
+            } => ShapeGeometry::Wire {
+                points: vec![v3(from_m), v3(to_m)],
+                diameter: *diameter_m,
+            },
+            ObstacleShape::Mesh(src) => match skybench::mesh::load(src) {
+                Ok(m) => ShapeGeometry::Mesh {
+                    vertices: m.vertices,
+                    triangles: m.triangles,
+                },
+                Err(e) => {
+                    tracing::warn!("evidence: obstacle `{}`: {e}", ob.name);
+                    continue;
+                }
+            },
+        };
+        obstacles.push(ObstacleGeometry {
+            name: ob.name.clone(),
+            pose,
+            shape,
+            color: None,
+        });
+    }
+    if let Some(t) = &scene.terrain
+        && let Ok(m) = skybench::world::terrain_triangles(t)
+    {
+        obstacles.push(ObstacleGeometry {
+            name: t.name.clone(),
+            pose: GeomPose::IDENTITY,
+            shape: ShapeGeometry::Mesh {
+                vertices: m.vertices,
+                triangles: m.triangles,
+            },
+            color: Some([0.55, 0.5, 0.4, 1.0]),
+        });
+    }
+    let mut mission = vec![[
+        scene.vehicle.position.x,
+        scene.vehicle.position.y,
+        scene.vehicle.position.z,
+    ]];
+    mission.extend(
+        scene
+            .mission
+            .waypoints
+            .iter()
+            .map(|w| [w.position.x, w.position.y, w.position.z]),
+    );
+    SceneGeometry { obstacles, mission }
+}
+
+fn clock_name(c: ClockMode) -> &'static str {
+    match c {
+        ClockMode::Realtime => "realtime",
+        ClockMode::Lockstep => "lockstep",
+    }
+}
+
+/// Scores the outcome, then writes the evidence (see [`write_evidence_judged`]).
 pub fn write_evidence(
     path: &Path,
     scene_path: &Path,
     scene: &Scene,
     o: &RunOutcome,
 ) -> Result<EvidenceSummary, EvidenceError> {
+    let judged = judge(scene, o);
+    write_evidence_judged(path, scene_path, scene, o, &judged, &BTreeMap::new())
+}
+
+/// Writes one run's evidence: metadata, the scene file and every file it uses as
+/// attachments, the 3D scene, poses, shot truth and beams, RS400 bytes both ways and their
+/// decoded frames, MAVLink both ways, FSW output, clearance per tick and the verdict.
+/// `extra` goes into the metadata's `extra.` keys (suite name, …). The file is finished
+/// before returning; on an error return the writer's drop finalises what was written.
+pub fn write_evidence_judged(
+    path: &Path,
+    scene_path: &Path,
+    scene: &Scene,
+    o: &RunOutcome,
+    judged: &Result<Judged, ScoreError>,
+    extra: &BTreeMap<String, String>,
+) -> Result<EvidenceSummary, EvidenceError> {
     let mut w = EvidenceWriter::create(path)?;
     let scene_bytes = std::fs::read(scene_path).unwrap_or_default();
-    let meta = RunMetadata::for_run_now(
+    let mut meta = RunMetadata::for_run_now(
         env!("CARGO_PKG_VERSION"),
         &scene_path.display().to_string(),
         &scene_bytes,
         scene.seed,
-        &format!("{:?}", o.clock).to_lowercase(),
+        clock_name(o.clock),
         o.fsw_command.clone().unwrap_or_default(),
     );
+    meta.extra.extend(extra.clone());
+    let scene_name = scene_path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scene.toml".into());
+    meta.extra
+        .insert(SCENE_ATTACHMENT_KEY.into(), scene_name.clone());
+    meta.extra
+        .insert("end_reason".into(), o.reason.describe().into());
     w.write_metadata(&meta)?;
     if !scene_bytes.is_empty() {
-        w.attach("scene.toml", "application/toml", &scene_bytes)?;
+        w.attach(&scene_name, "application/toml", &scene_bytes)?;
     }
+    let text = String::from_utf8_lossy(&scene_bytes);
+    for (name, file) in scene_files(scene, &text) {
+        match w.attach_file(&file, &name) {
+            Ok(_) => {}
+            // A file that vanished since the run is noted, not fatal: the rest is still evidence.
+            Err(e @ EvidenceError::AttachmentSource { .. }) => {
+                w.log(0, LogLevel::Warning, &e.to_string())?
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    w.scene(0, &scene_geometry(scene))?;
+    write_streams(&mut w, scene, o)?;
+    if let Ok(j) = judged {
+        for r in &j.scored.ticks {
+            w.clearance(r.t_us, r)?;
+        }
+    }
+    let record = match judged {
+        Ok(j) => VerdictRecord {
+            verdict: Some(j.verdict.clone()),
+            score: Some(j.scored.score.clone()),
+            facts: j.facts.clone(),
+            end_reason: o.reason.describe().into(),
+            exit_code: o.exit_code(),
+            sim_time_s: o.sim_time_s,
+            error: None,
+        },
+        Err(e) => VerdictRecord {
+            verdict: None,
+            score: None,
+            facts: run_facts(o),
+            end_reason: o.reason.describe().into(),
+            exit_code: o.exit_code(),
+            sim_time_s: o.sim_time_s,
+            error: Some(e.to_string()),
+        },
+    };
+    w.verdict(&record)?;
+    w.finish()
+}
+
+/// Poses, truth, beams, RS400 bytes and frames, MAVLink and FSW output.
+fn write_streams(
+    w: &mut EvidenceWriter,
+    scene: &Scene,
+    o: &RunOutcome,
+) -> Result<(), EvidenceError> {
     for (t_us, p) in &o.poses {
         let q = body_to_world(
             p.heading_deg.to_radians(),
@@ -50,6 +353,31 @@ pub fn write_evidence(
         let reach = s.truth_range_m.unwrap_or(scene.sensor.max_range_m);
         let end = [0, 1, 2].map(|i| s.beam_origin[i] + s.beam_direction[i] * reach);
         w.beam(t_us, s.beam_origin, end, s.detected)?;
+    }
+    // Decoded frames: the bytes to the FSW through the bench's own codec, as an FSW reads them.
+    let profile_path = scene.sensor.line.profile.as_ref().map(|p| {
+        if p.is_absolute() {
+            p.clone()
+        } else {
+            scene.base_dir.join(p)
+        }
+    });
+    let mut decoder = Profile::load(profile_path.as_deref())
+        .ok()
+        .map(|p| Decoder::new(&p.with_line(&scene.sensor.line)));
+    for c in &o.rs400_raw {
+        let dir = match c.direction {
+            WireDirection::ToFsw => Direction::ToFsw,
+            WireDirection::FromFsw => Direction::FromFsw,
+        };
+        w.rs400_bytes(c.t_us, dir, &c.bytes)?;
+        if dir == Direction::ToFsw
+            && let Some(d) = decoder.as_mut()
+        {
+            for r in d.feed(&c.bytes) {
+                w.rs400_frame(c.t_us, &FrameRecord::of(&r))?;
+            }
+        }
     }
     for r in &o.mavlink_raw {
         let dir = match r.direction {
@@ -67,6 +395,105 @@ pub fn write_evidence(
         };
         w.log_from(t_us, level, source, &l.text)?;
     }
-    w.verdict(o)?;
+    w.log(
+        sim_end_us,
+        if o.reason.is_failure() {
+            LogLevel::Warning
+        } else {
+            LogLevel::Info
+        },
+        &format!(
+            "run ended: {} at {:.3} s",
+            o.reason.describe(),
+            o.sim_time_s
+        ),
+    )?;
+    Ok(())
+}
+
+/// `/rs400/frames` body: one decoded frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct FrameRecord {
+    /// `range`, `no_target` or `error`.
+    pub kind: String,
+    /// The range in the frame's unit.
+    pub value: Option<f64>,
+    /// The unit (`Metres`, `Feet`, `Yards`).
+    pub unit: Option<String>,
+    /// The range in metres.
+    pub range_m: Option<f64>,
+    /// The device's error code.
+    pub error_code: Option<u16>,
+}
+
+impl FrameRecord {
+    /// The record of a decoded reading.
+    pub fn of(r: &Reading) -> Self {
+        match r {
+            Reading::Range { value, unit } => FrameRecord {
+                kind: "range".into(),
+                value: Some(*value),
+                unit: Some(format!("{unit:?}")),
+                range_m: Some(unit.to_metres(*value)),
+                error_code: None,
+            },
+            Reading::NoTarget => FrameRecord {
+                kind: "no_target".into(),
+                value: None,
+                unit: None,
+                range_m: None,
+                error_code: None,
+            },
+            Reading::Error(code) => FrameRecord {
+                kind: "error".into(),
+                value: None,
+                unit: None,
+                range_m: None,
+                error_code: Some(*code),
+            },
+        }
+    }
+}
+
+/// Evidence of a run that could not start or failed mid-way (a run error): metadata, the
+/// scene attachments and a verdict record carrying the error, so every attempt leaves a file.
+pub fn write_error_evidence(
+    path: &Path,
+    scene_path: &Path,
+    scene: Option<&Scene>,
+    clock: ClockMode,
+    error: &str,
+) -> Result<EvidenceSummary, EvidenceError> {
+    let mut w = EvidenceWriter::create(path)?;
+    let scene_bytes = std::fs::read(scene_path).unwrap_or_default();
+    let mut meta = RunMetadata::for_run_now(
+        env!("CARGO_PKG_VERSION"),
+        &scene_path.display().to_string(),
+        &scene_bytes,
+        scene.map_or(0, |s| s.seed),
+        clock_name(clock),
+        Vec::new(),
+    );
+    let scene_name = scene_path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scene.toml".into());
+    meta.extra
+        .insert(SCENE_ATTACHMENT_KEY.into(), scene_name.clone());
+    meta.extra.insert("error".into(), error.into());
+    w.write_metadata(&meta)?;
+    if !scene_bytes.is_empty() {
+        w.attach(&scene_name, "application/toml", &scene_bytes)?;
+    }
+    w.log(0, LogLevel::Error, error)?;
+    w.verdict(&VerdictRecord {
+        verdict: None,
+        score: None,
+        facts: RunFacts::default(),
+        end_reason: "could not run".into(),
+        exit_code: 2,
+        sim_time_s: 0.0,
+        error: Some(error.into()),
+    })?;
     w.finish()
 }

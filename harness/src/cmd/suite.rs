@@ -1,0 +1,144 @@
+//! `skybench suite`: every scene under the paths, closed-loop, in parallel; a summary table,
+//! JUnit XML, a JSON summary and evidence per scene. See `docs/suites.md`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use skybench_harness::runner::ClockMode;
+use skybench_harness::signals;
+use skybench_harness::suite::{self, Partition, SceneStatus, SuiteConfig};
+
+use super::run::{Clock, default_fsw, seconds};
+
+/// Arguments of `skybench suite`.
+#[derive(clap::Args)]
+pub struct SuiteArgs {
+    /// Scene files or directories (searched recursively for *.toml; default: scenes).
+    pub paths: Vec<PathBuf>,
+    /// Scenes run at the same time (default: the number of cores).
+    #[arg(short = 'j', long)]
+    pub jobs: Option<usize>,
+    /// Run only share K of N (`K/N` or `count:K/N`): scene i of the sorted list goes to share i mod N + 1.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Write JUnit XML here.
+    #[arg(long)]
+    pub junit: Option<PathBuf>,
+    /// Write the JSON summary here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write one evidence file per scene, DIR/<scene>.mcap.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Flight software command line; placeholders {rs400} {baud} {mavlink} {scene}
+    /// (default: the bundled `saa fly` next to skybench).
+    #[arg(long)]
+    pub fsw: Option<String>,
+    /// Clock mode of every run.
+    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
+    pub clock: Clock,
+    /// Lockstep watchdog: seconds to wait for one answer before "stalled".
+    #[arg(long, default_value_t = 5.0)]
+    pub stall_timeout: f64,
+    /// Seconds to wait for the FSW's first MAVLink message.
+    #[arg(long, default_value_t = 10.0)]
+    pub connect_timeout: f64,
+    /// Simulated duration of every scene, seconds (default: each scene's).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// List the scenes (after partitioning) and exit.
+    #[arg(long)]
+    pub list: bool,
+}
+
+/// Runs `skybench suite`.
+pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
+    let paths = if a.paths.is_empty() {
+        vec![PathBuf::from("scenes")]
+    } else {
+        a.paths.clone()
+    };
+    let all = match suite::discover(&paths) {
+        Ok(v) => v,
+        Err(e) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let partition = match a.partition.as_deref().map(str::parse::<Partition>) {
+        None => None,
+        Some(Ok(p)) => Some(p),
+        Some(Err(e)) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let scenes = match partition {
+        Some(p) => p.select(&all),
+        None => all.clone(),
+    };
+    if a.list {
+        for s in &scenes {
+            println!("{}", s.display());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    if a.jobs == Some(0) {
+        eprintln!("-j 0: expected at least one job");
+        return Ok(ExitCode::from(2));
+    }
+    let fsw_command = match &a.fsw {
+        Some(c) => c.clone(),
+        None => match default_fsw() {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("{e}");
+                return Ok(ExitCode::from(2));
+            }
+        },
+    };
+    signals::install().context("installing the Ctrl-C handler")?;
+    let mut cfg = SuiteConfig {
+        fsw_command,
+        clock: match a.clock {
+            Clock::Realtime => ClockMode::Realtime,
+            Clock::Lockstep => ClockMode::Lockstep,
+        },
+        out_dir: a.out.clone(),
+        stall_timeout: seconds("stall-timeout", a.stall_timeout)?,
+        connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
+        duration_s: a.duration,
+        progress: true,
+        ..SuiteConfig::default()
+    };
+    if let Some(j) = a.jobs {
+        cfg.jobs = j;
+    }
+    eprintln!(
+        "suite: {} scenes{} with {} job(s): {}",
+        scenes.len(),
+        partition
+            .map(|p| format!(" (partition {}/{} of {})", p.index, p.count, all.len()))
+            .unwrap_or_default(),
+        cfg.jobs.min(scenes.len().max(1)),
+        cfg.fsw_command
+    );
+    let on_done = |r: &suite::SceneResult| {
+        if r.status != SceneStatus::Passed {
+            tracing::info!("{}: {:?}: {}", r.path.display(), r.status, r.message);
+        }
+    };
+    let report = suite::run_suite(&scenes, &cfg, partition, all.len(), &on_done)?;
+    print!("{}", suite::summary_table(&report));
+    if let Some(path) = &a.junit {
+        let xml = suite::junit_xml(&report)?;
+        std::fs::write(path, xml).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if let Some(path) = &a.json {
+        let text = serde_json::to_string_pretty(&suite::json_summary(&report))?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(ExitCode::from(report.exit_code()))
+}

@@ -1,0 +1,572 @@
+//! Scenario suites (`skybench suite`): discovery of scene files, partitioning across CI
+//! machines (`--partition K/N`, like `cargo nextest --partition count:K/N`), parallel closed-loop
+//! runs (each with its own pty and ephemeral MAVLink port), evidence per scene, a summary table,
+//! JUnit XML and a JSON summary. See `docs/suites.md`.
+
+mod output;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use skybench::scene::{self, Scene};
+
+pub use output::{json_summary, junit_xml, summary_table};
+
+use crate::runner::record::{self, Judged};
+use crate::runner::{self, ClockMode, EndReason, FswSpec, RunConfig};
+use crate::score::{Outcome, Verdict};
+use crate::signals;
+
+/// Errors of a suite before any scene runs.
+#[derive(Debug, thiserror::Error)]
+pub enum SuiteError {
+    /// A path given does not exist or cannot be listed.
+    #[error("suite: {path}: {source}", path = .path.display())]
+    Path {
+        /// The path.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The partition is not `K/N` with 1 ≤ K ≤ N.
+    #[error("suite: --partition {0:?}: expected K/N (or count:K/N) with 1 ≤ K ≤ N")]
+    Partition(String),
+    /// The JUnit report could not be serialised.
+    #[error("suite: writing JUnit XML: {0}")]
+    Junit(String),
+    /// The evidence directory could not be created.
+    #[error("suite: --out {path}: {source}", path = .path.display())]
+    OutDir {
+        /// The directory.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+/// Every `*.toml` file under the paths (files given directly are taken as they are),
+/// sorted and without duplicates. Directories whose name starts with `.` are skipped.
+pub fn discover(paths: &[PathBuf]) -> Result<Vec<PathBuf>, SuiteError> {
+    let mut found = BTreeSet::new();
+    for p in paths {
+        let meta = std::fs::metadata(p).map_err(|source| SuiteError::Path {
+            path: p.clone(),
+            source,
+        })?;
+        if meta.is_dir() {
+            walk(p, &mut found)?;
+        } else {
+            found.insert(p.clone());
+        }
+    }
+    Ok(found.into_iter().collect())
+}
+
+fn walk(dir: &Path, found: &mut BTreeSet<PathBuf>) -> Result<(), SuiteError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| SuiteError::Path {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    for e in entries {
+        let e = e.map_err(|source| SuiteError::Path {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let path = e.path();
+        let hidden = e.file_name().to_string_lossy().starts_with('.');
+        if path.is_dir() {
+            if !hidden {
+                walk(&path, found)?;
+            }
+        } else if path.extension().is_some_and(|x| x == "toml") {
+            found.insert(path);
+        }
+    }
+    Ok(())
+}
+
+/// One share of a suite: partition `index` (1-based) of `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Partition {
+    /// This machine's share, 1 ≤ index ≤ count.
+    pub index: usize,
+    /// Number of shares.
+    pub count: usize,
+}
+
+impl FromStr for Partition {
+    type Err = SuiteError;
+    /// `K/N` or nextest's `count:K/N`.
+    fn from_str(s: &str) -> Result<Self, SuiteError> {
+        let bad = || SuiteError::Partition(s.to_string());
+        let body = s.strip_prefix("count:").unwrap_or(s);
+        let (k, n) = body.split_once('/').ok_or_else(bad)?;
+        let index: usize = k.trim().parse().map_err(|_| bad())?;
+        let count: usize = n.trim().parse().map_err(|_| bad())?;
+        if index == 0 || count == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Partition { index, count })
+    }
+}
+
+impl Partition {
+    /// The scenes of this share: scene `i` (0-based, in sorted order) belongs to partition
+    /// `i mod count + 1`, so the shares are disjoint, cover the list and differ by at most one.
+    pub fn select<T: Clone>(&self, all: &[T]) -> Vec<T> {
+        all.iter()
+            .enumerate()
+            .filter(|(i, _)| i % self.count + 1 == self.index)
+            .map(|(_, s)| s.clone())
+            .collect()
+    }
+}
+
+/// How to run the scenes of a suite.
+#[derive(Debug, Clone)]
+pub struct SuiteConfig {
+    /// The FSW command line with placeholders (see `docs/closed-loop.md`).
+    pub fsw_command: String,
+    /// Clock mode of every run.
+    pub clock: ClockMode,
+    /// Scenes run at the same time (≥ 1).
+    pub jobs: usize,
+    /// Write `DIR/<scene>.mcap` evidence per scene.
+    pub out_dir: Option<PathBuf>,
+    /// Lockstep watchdog.
+    pub stall_timeout: Duration,
+    /// Wait for the FSW's first MAVLink message.
+    pub connect_timeout: Duration,
+    /// Overrides every scene's duration, seconds.
+    pub duration_s: Option<f64>,
+    /// Show a progress bar on stderr (only drawn on a terminal).
+    pub progress: bool,
+    /// Suite name in JUnit and metadata.
+    pub name: String,
+}
+
+impl Default for SuiteConfig {
+    fn default() -> Self {
+        Self {
+            fsw_command: String::new(),
+            clock: ClockMode::Lockstep,
+            jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            out_dir: None,
+            stall_timeout: Duration::from_secs(5),
+            connect_timeout: Duration::from_secs(10),
+            duration_s: None,
+            progress: false,
+            name: "skybench".into(),
+        }
+    }
+}
+
+/// Result class of one scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SceneStatus {
+    /// Ran and every criterion of the verdict holds.
+    Passed,
+    /// Ran and at least one criterion fails (or the FSW failed).
+    Failed,
+    /// Not run, with a reason (open-loop manoeuvre scene, interrupted suite).
+    Skipped,
+    /// Could not run: the scene does not load, or the run or the scoring failed.
+    Error,
+}
+
+/// The result of one scene.
+#[derive(Debug, Clone, Serialize)]
+pub struct SceneResult {
+    /// Scene file.
+    pub path: PathBuf,
+    /// Test name: the file stem.
+    pub name: String,
+    /// Group for JUnit's classname: the parent directory's path.
+    pub group: String,
+    /// Passed, failed, skipped or error.
+    pub status: SceneStatus,
+    /// One line: failed criteria, the skip reason or the error.
+    pub message: String,
+    /// The verdict, when the run was scored.
+    pub verdict: Option<Verdict>,
+    /// Minimum hull clearance, metres.
+    pub min_clearance_m: Option<f64>,
+    /// Obstacle of the minimum clearance.
+    pub min_clearance_obstacle: Option<String>,
+    /// Minimum safety-zone time, seconds.
+    pub min_safety_time_s: Option<f64>,
+    /// Simulated time flown, seconds.
+    pub sim_time_s: Option<f64>,
+    /// Wall time of the scene, seconds.
+    pub wall_time_s: f64,
+    /// Why the run ended.
+    pub end_reason: Option<String>,
+    /// The FSW's last output lines.
+    pub fsw_output_tail: Vec<String>,
+    /// The evidence file written.
+    pub evidence: Option<PathBuf>,
+}
+
+/// The results of a suite.
+#[derive(Debug, Clone, Serialize)]
+pub struct SuiteReport {
+    /// Suite name.
+    pub name: String,
+    /// The share run, if partitioned.
+    pub partition: Option<Partition>,
+    /// Scenes discovered before partitioning.
+    pub discovered: usize,
+    /// One result per scene of the share, in sorted order.
+    pub results: Vec<SceneResult>,
+    /// Wall time of the whole suite, seconds.
+    pub wall_time_s: f64,
+    /// Ctrl-C stopped the suite.
+    pub interrupted: bool,
+}
+
+impl SuiteReport {
+    /// Number of results with this status.
+    pub fn count(&self, status: SceneStatus) -> usize {
+        self.results.iter().filter(|r| r.status == status).count()
+    }
+
+    /// 0 all passed (skips allowed), 1 some failed, 2 some could not run, 130 interrupted.
+    pub fn exit_code(&self) -> u8 {
+        if self.interrupted {
+            130
+        } else if self.count(SceneStatus::Error) > 0 {
+            2
+        } else if self.count(SceneStatus::Failed) > 0 {
+            1
+        } else {
+            0
+        }
+    }
+}
+
+/// Evidence file names: the scene's file stem, or `parent-stem` where two scenes share a stem.
+pub fn evidence_names(scenes: &[PathBuf]) -> Vec<String> {
+    let stem = |p: &Path| {
+        p.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scene".into())
+    };
+    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    for p in scenes {
+        *seen.entry(stem(p)).or_default() += 1;
+    }
+    scenes
+        .iter()
+        .map(|p| {
+            let s = stem(p);
+            if seen.get(&s).copied().unwrap_or(0) > 1 {
+                let parents: Vec<String> = p
+                    .parent()
+                    .into_iter()
+                    .flat_map(|d| d.components())
+                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                    .filter(|c| c != "." && c != "..")
+                    .collect();
+                format!("{}-{s}", parents.join("-"))
+            } else {
+                s
+            }
+        })
+        .collect()
+}
+
+/// Runs the scenes (already discovered and partitioned) with `cfg`; `on_done` sees each
+/// result as it completes (from worker threads).
+pub fn run_suite(
+    scenes: &[PathBuf],
+    cfg: &SuiteConfig,
+    partition: Option<Partition>,
+    discovered: usize,
+    on_done: &(dyn Fn(&SceneResult) + Sync),
+) -> Result<SuiteReport, SuiteError> {
+    if let Some(dir) = &cfg.out_dir {
+        std::fs::create_dir_all(dir).map_err(|source| SuiteError::OutDir {
+            path: dir.clone(),
+            source,
+        })?;
+    }
+    let started = Instant::now();
+    let names = evidence_names(scenes);
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<SceneResult>>> = Mutex::new(vec![None; scenes.len()]);
+    let bar = progress_bar(cfg.progress, scenes.len());
+    let jobs = cfg.jobs.clamp(1, scenes.len().max(1));
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(path) = scenes.get(i) else { break };
+                    let evidence = cfg.out_dir.as_ref().map(|d| {
+                        d.join(format!(
+                            "{}.mcap",
+                            names.get(i).map_or("scene", String::as_str)
+                        ))
+                    });
+                    let r = if signals::stop_requested() {
+                        skipped(path, "suite interrupted before this scene ran".into())
+                    } else {
+                        bar.set_message(path.display().to_string());
+                        run_scene(path, cfg, evidence.as_deref())
+                    };
+                    on_done(&r);
+                    bar.inc(1);
+                    if let Ok(mut v) = slots.lock()
+                        && let Some(slot) = v.get_mut(i)
+                    {
+                        *slot = Some(r);
+                    }
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let results = slots
+        .into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .zip(scenes)
+        .map(|(r, p)| r.unwrap_or_else(|| error(p, "worker lost this scene's result".into())))
+        .collect();
+    Ok(SuiteReport {
+        name: cfg.name.clone(),
+        partition,
+        discovered,
+        results,
+        wall_time_s: started.elapsed().as_secs_f64(),
+        interrupted: signals::stop_requested(),
+    })
+}
+
+fn progress_bar(show: bool, n: usize) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(n as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:30}] {pos}/{len} scenes  {wide_msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.enable_steady_tick(Duration::from_millis(250));
+    bar
+}
+
+fn base(path: &Path, status: SceneStatus, message: String) -> SceneResult {
+    SceneResult {
+        path: path.to_path_buf(),
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        group: path
+            .parent()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+        status,
+        message,
+        verdict: None,
+        min_clearance_m: None,
+        min_clearance_obstacle: None,
+        min_safety_time_s: None,
+        sim_time_s: None,
+        wall_time_s: 0.0,
+        end_reason: None,
+        fsw_output_tail: Vec::new(),
+        evidence: None,
+    }
+}
+
+fn skipped(path: &Path, why: String) -> SceneResult {
+    base(path, SceneStatus::Skipped, why)
+}
+
+fn error(path: &Path, why: String) -> SceneResult {
+    base(path, SceneStatus::Error, why)
+}
+
+/// Why a scene is not run closed-loop, if so: a scripted manoeuvre replaces the mission, so
+/// there is no mission for an FSW to fly and no avoidance to judge.
+pub fn skip_reason(scene: &Scene) -> Option<String> {
+    scene.manoeuvre.as_ref().map(|_| {
+        "open-loop manoeuvre scene (scripted [manoeuvre], no mission for a flight software): \
+         run it with `skybench sim`"
+            .to_string()
+    })
+}
+
+/// Loads, runs, scores and records one scene.
+pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> SceneResult {
+    let t0 = Instant::now();
+    let scene = match scene::load_file(path) {
+        Ok(s) => s,
+        Err(e) => {
+            let mut r = error(path, format!("scene does not load: {e}"));
+            r.wall_time_s = t0.elapsed().as_secs_f64();
+            return r;
+        }
+    };
+    if let Some(why) = skip_reason(&scene) {
+        return skipped(path, why);
+    }
+    let run_cfg = RunConfig {
+        clock: cfg.clock,
+        fsw: Some(FswSpec {
+            command: cfg.fsw_command.clone(),
+            log: None,
+        }),
+        duration_s: cfg.duration_s,
+        stall_timeout: cfg.stall_timeout,
+        connect_timeout: cfg.connect_timeout,
+        scene_path: Some(path.to_path_buf()),
+        raw_log: evidence.is_some(),
+        ..RunConfig::default()
+    };
+    let outcome = match runner::run(&scene, &run_cfg) {
+        Ok(o) => o,
+        Err(e) => {
+            let mut r = error(path, format!("run error: {e}"));
+            if let Some(ev) = evidence {
+                match record::write_error_evidence(
+                    ev,
+                    path,
+                    Some(&scene),
+                    cfg.clock,
+                    &e.to_string(),
+                ) {
+                    Ok(_) => r.evidence = Some(ev.to_path_buf()),
+                    Err(w) => r.message.push_str(&format!("; evidence: {w}")),
+                }
+            }
+            r.wall_time_s = t0.elapsed().as_secs_f64();
+            return r;
+        }
+    };
+    let judged = record::judge(&scene, &outcome);
+    let mut r = match &judged {
+        Ok(j) => from_verdict(path, j),
+        Err(e) => error(path, format!("scoring failed: {e}")),
+    };
+    if outcome.reason == EndReason::Interrupted {
+        r.status = SceneStatus::Skipped;
+        r.message = format!("interrupted at {:.1} s", outcome.sim_time_s);
+    }
+    r.sim_time_s = Some(outcome.sim_time_s);
+    r.end_reason = Some(outcome.reason.describe().to_string());
+    r.fsw_output_tail = outcome.fsw_output_tail.clone();
+    if let Some(ev) = evidence {
+        let mut extra = BTreeMap::new();
+        extra.insert("suite".to_string(), cfg.name.clone());
+        match record::write_evidence_judged(ev, path, &scene, &outcome, &judged, &extra) {
+            Ok(_) => r.evidence = Some(ev.to_path_buf()),
+            Err(e) => {
+                r.status = SceneStatus::Error;
+                r.message = format!("{}; evidence not written: {e}", r.message);
+            }
+        }
+    }
+    r.wall_time_s = t0.elapsed().as_secs_f64();
+    r
+}
+
+fn from_verdict(path: &Path, j: &Judged) -> SceneResult {
+    let v = &j.verdict;
+    let status = if v.passed {
+        SceneStatus::Passed
+    } else {
+        SceneStatus::Failed
+    };
+    let failed: Vec<String> = v.failed().map(|c| c.to_string()).collect();
+    let message = match v.outcome {
+        Outcome::Passed => "all criteria hold".to_string(),
+        Outcome::Failed => failed.join("; "),
+        Outcome::CouldNotRun => format!("flight software failed: {}", failed.join("; ")),
+    };
+    let mut r = base(path, status, message);
+    let s = &j.scored.score;
+    r.min_clearance_m = s.min_clearance.as_ref().map(|c| c.clearance_m);
+    r.min_clearance_obstacle = s.min_clearance.as_ref().map(|c| c.obstacle.clone());
+    r.min_safety_time_s = s.min_safety_time.as_ref().map(|t| t.safety_time_s);
+    r.verdict = Some(v.clone());
+    r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partitions_parse_and_reject() {
+        assert_eq!(
+            "2/3".parse::<Partition>().ok(),
+            Some(Partition { index: 2, count: 3 })
+        );
+        assert_eq!(
+            "count:1/1".parse::<Partition>().ok(),
+            Some(Partition { index: 1, count: 1 })
+        );
+        for bad in ["0/3", "4/3", "1/0", "x/2", "3", "hash:1/2"] {
+            assert!(bad.parse::<Partition>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn partitions_are_disjoint_and_cover() {
+        let all: Vec<usize> = (0..11).collect();
+        let mut seen = Vec::new();
+        for k in 1..=4 {
+            let part = Partition { index: k, count: 4 }.select(&all);
+            assert!(part.len() >= 2 && part.len() <= 3, "{part:?}");
+            seen.extend(part);
+        }
+        seen.sort_unstable();
+        assert_eq!(seen, all);
+    }
+
+    #[test]
+    fn evidence_names_disambiguate_equal_stems() {
+        let names = evidence_names(&[
+            PathBuf::from("scenes/a/x.toml"),
+            PathBuf::from("scenes/b/x.toml"),
+            PathBuf::from("scenes/b/y.toml"),
+        ]);
+        assert_eq!(names, vec!["scenes-a-x", "scenes-b-x", "y"]);
+    }
+
+    #[test]
+    fn exit_codes_rank_error_over_failure() {
+        let mut rep = SuiteReport {
+            name: "t".into(),
+            partition: None,
+            discovered: 2,
+            results: vec![
+                base(Path::new("a.toml"), SceneStatus::Passed, String::new()),
+                base(Path::new("b.toml"), SceneStatus::Skipped, String::new()),
+            ],
+            wall_time_s: 0.0,
+            interrupted: false,
+        };
+        assert_eq!(rep.exit_code(), 0);
+        rep.results.push(base(
+            Path::new("c.toml"),
+            SceneStatus::Failed,
+            String::new(),
+        ));
+        assert_eq!(rep.exit_code(), 1);
+        rep.results
+            .push(base(Path::new("d.toml"), SceneStatus::Error, String::new()));
+        assert_eq!(rep.exit_code(), 2);
+    }
+}

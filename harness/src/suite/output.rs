@@ -1,0 +1,200 @@
+//! What a suite hands to people and CI: the summary table, JUnit XML and the JSON summary.
+
+use std::fmt::Write as _;
+use std::time::Duration;
+
+use quick_junit::{NonSuccessKind, Property, Report, TestCase, TestCaseStatus, TestSuite};
+
+use super::{SceneResult, SceneStatus, SuiteError, SuiteReport};
+
+fn opt(v: Option<f64>, unit: &str) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.2} {unit}"),
+        Some(_) => "∞".into(),
+        None => "—".into(),
+    }
+}
+
+fn status_word(s: SceneStatus) -> &'static str {
+    match s {
+        SceneStatus::Passed => "PASS",
+        SceneStatus::Failed => "FAIL",
+        SceneStatus::Skipped => "SKIP",
+        SceneStatus::Error => "ERROR",
+    }
+}
+
+/// The table printed at the end of a suite: scene, verdict, min clearance, min safety-zone
+/// time, sim duration, wall time; then one line per failed, skipped or broken scene; then totals.
+pub fn summary_table(rep: &SuiteReport) -> String {
+    let mut rows: Vec<[String; 6]> = vec![[
+        "scene".into(),
+        "verdict".into(),
+        "min clearance".into(),
+        "min safety t".into(),
+        "duration".into(),
+        "wall".into(),
+    ]];
+    for r in &rep.results {
+        rows.push([
+            r.path.display().to_string(),
+            status_word(r.status).into(),
+            opt(r.min_clearance_m, "m"),
+            opt(r.min_safety_time_s, "s"),
+            opt(r.sim_time_s, "s"),
+            format!("{:.1} s", r.wall_time_s),
+        ]);
+    }
+    let mut width = [0usize; 6];
+    for row in &rows {
+        for (w, c) in width.iter_mut().zip(row) {
+            *w = (*w).max(c.chars().count());
+        }
+    }
+    let mut out = String::new();
+    for (i, row) in rows.iter().enumerate() {
+        let mut line = String::new();
+        for (k, (c, w)) in row.iter().zip(width).enumerate() {
+            let pad = w.saturating_sub(c.chars().count());
+            if k == 0 || k == 1 {
+                let _ = write!(line, "{c}{}  ", " ".repeat(pad));
+            } else {
+                let _ = write!(line, "{}{c}  ", " ".repeat(pad));
+            }
+        }
+        out.push_str(line.trim_end());
+        out.push('\n');
+        if i == 0 {
+            let total: usize = width.iter().sum::<usize>() + 2 * (width.len() - 1);
+            out.push_str(&"-".repeat(total));
+            out.push('\n');
+        }
+    }
+    let notes: Vec<&SceneResult> = rep
+        .results
+        .iter()
+        .filter(|r| r.status != SceneStatus::Passed)
+        .collect();
+    if !notes.is_empty() {
+        out.push('\n');
+        for r in notes {
+            let _ = writeln!(
+                out,
+                "{} {}: {}",
+                status_word(r.status),
+                r.path.display(),
+                r.message
+            );
+        }
+    }
+    let part = rep
+        .partition
+        .map(|p| {
+            format!(
+                " (partition {}/{} of {} scenes)",
+                p.index, p.count, rep.discovered
+            )
+        })
+        .unwrap_or_default();
+    let _ = writeln!(
+        out,
+        "\n{} scenes{part}: {} passed, {} failed, {} skipped, {} could not run — {:.1} s{}",
+        rep.results.len(),
+        rep.count(SceneStatus::Passed),
+        rep.count(SceneStatus::Failed),
+        rep.count(SceneStatus::Skipped),
+        rep.count(SceneStatus::Error),
+        rep.wall_time_s,
+        if rep.interrupted {
+            " (interrupted)"
+        } else {
+            ""
+        }
+    );
+    out
+}
+
+/// JUnit XML: one `<testsuite>` named after the suite, one `<testcase>` per scene
+/// (classname = the scene's directory, name = its file stem). Failures carry the failed
+/// criteria as message and every criterion as description; errors the load or run error;
+/// skips their reason; `system-out` the FSW's last output lines.
+pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
+    let mut suite = TestSuite::new(rep.name.as_str());
+    suite.set_time(Duration::from_secs_f64(rep.wall_time_s.max(0.0)));
+    if let Some(p) = rep.partition {
+        suite.add_property(Property::new(
+            "partition",
+            format!("{}/{}", p.index, p.count),
+        ));
+    }
+    for r in &rep.results {
+        let status = match r.status {
+            SceneStatus::Passed => TestCaseStatus::success(),
+            SceneStatus::Skipped => {
+                let mut s = TestCaseStatus::skipped();
+                s.set_message(r.message.as_str());
+                s
+            }
+            SceneStatus::Failed => {
+                let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
+                s.set_message(r.message.as_str()).set_type("verdict");
+                if let Some(v) = &r.verdict {
+                    let lines: Vec<String> = v
+                        .criteria
+                        .iter()
+                        .map(|c| format!("{} {c}", if c.passed { "✓" } else { "✗" }))
+                        .collect();
+                    s.set_description(lines.join("\n"));
+                }
+                s
+            }
+            SceneStatus::Error => {
+                let mut s = TestCaseStatus::non_success(NonSuccessKind::Error);
+                s.set_message(r.message.as_str()).set_type("could_not_run");
+                s
+            }
+        };
+        let mut tc = TestCase::new(r.name.as_str(), status);
+        tc.set_classname(r.group.as_str());
+        tc.set_time(Duration::from_secs_f64(r.wall_time_s.max(0.0)));
+        for (k, v) in [
+            ("min_clearance_m", r.min_clearance_m),
+            ("min_safety_time_s", r.min_safety_time_s),
+            ("sim_time_s", r.sim_time_s),
+        ] {
+            if let Some(v) = v {
+                tc.add_property(Property::new(k, format!("{v:.3}")));
+            }
+        }
+        if let Some(e) = &r.evidence {
+            tc.add_property(Property::new("evidence", e.display().to_string()));
+        }
+        if !r.fsw_output_tail.is_empty() {
+            tc.set_system_out(r.fsw_output_tail.join("\n"));
+        }
+        suite.add_test_case(tc);
+    }
+    let mut report = Report::new(rep.name.as_str());
+    report.add_test_suite(suite);
+    report
+        .to_string()
+        .map_err(|e| SuiteError::Junit(e.to_string()))
+}
+
+/// The JSON summary: counts, exit code and every scene's result.
+pub fn json_summary(rep: &SuiteReport) -> serde_json::Value {
+    serde_json::json!({
+        "suite": rep.name,
+        "partition": rep.partition,
+        "discovered": rep.discovered,
+        "total": rep.results.len(),
+        "passed": rep.count(SceneStatus::Passed),
+        "failed": rep.count(SceneStatus::Failed),
+        "skipped": rep.count(SceneStatus::Skipped),
+        "errors": rep.count(SceneStatus::Error),
+        "interrupted": rep.interrupted,
+        "exit_code": rep.exit_code(),
+        "wall_time_s": rep.wall_time_s,
+        "scenes": rep.results,
+    })
+}
