@@ -48,10 +48,13 @@ fn hull_radius(h: &Hull) -> f64 {
 /// Smallest safety-zone time over the run: (distance from the reference
 /// point to the nearest obstacle surface − the hull's bounding radius) /
 /// ground speed. Conservative: the bounding sphere covers every attitude.
-fn min_safety_time(scene: &Scene, world: &World, out: &RunOutcome) -> (f64, f64, f64) {
+/// (`skybench_harness::score` will replace this once it lands.)
+fn min_safety_time(scene: &Scene, world: &mut World, out: &RunOutcome) -> (f64, f64, f64) {
     let r = hull_radius(&scene.vehicle.hull);
     let mut worst = (f64::INFINITY, f64::INFINITY, 0.0);
     for (t_us, pose) in &out.poses {
+        // Moving obstacles (crossing) are where their motion puts them now.
+        world.set_time(*t_us as f64 / 1e6);
         let p = Vector::new(
             pose.position[0] as f32,
             pose.position[1] as f32,
@@ -72,19 +75,19 @@ fn min_safety_time(scene: &Scene, world: &World, out: &RunOutcome) -> (f64, f64,
 
 fn fly(
     scene_rel: &str,
-    fsw: Option<&Path>,
+    fsw: Option<(&Path, &str)>,
     log_name: &str,
 ) -> Option<(Scene, RunOutcome, (f64, f64, f64))> {
     let path = repo().join(scene_rel);
     let scene = load_file(&path).expect("scene loads");
-    let world = World::build(&scene).expect("world builds");
+    let mut world = World::build(&scene).expect("world builds");
     let out_dir = repo().join("target").join("saa-closed-loop");
     let _ = std::fs::create_dir_all(&out_dir);
     let cfg = RunConfig {
         clock: ClockMode::Lockstep,
-        fsw: fsw.map(|bin| FswSpec {
+        fsw: fsw.map(|(bin, strategy)| FswSpec {
             command: format!(
-                "{} fly --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --log {}",
+                "{} fly --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --strategy {strategy} --log {}",
                 bin.display(),
                 out_dir.join(format!("{log_name}.jsonl")).display()
             ),
@@ -95,11 +98,15 @@ fn fly(
         ..RunConfig::default()
     };
     let out = run(&scene, &cfg).expect("run starts");
-    let safety = min_safety_time(&scene, &world, &out);
+    let safety = min_safety_time(&scene, &mut world, &out);
     Some((scene, out, safety))
 }
 
 fn assert_passes(scene_rel: &str) {
+    assert_passes_with(scene_rel, "pattern");
+}
+
+fn assert_passes_with(scene_rel: &str, strategy: &str) {
     let Some(bin) = saa_binary() else {
         eprintln!(
             "SKIPPED: saa binary not found next to the test executable; run `cargo build -p skybench-saa` first"
@@ -111,11 +118,13 @@ fn assert_passes(scene_rel: &str) {
         .and_then(|s| s.to_str())
         .unwrap_or("scene")
         .to_string();
-    let Some((scene, out, (t, clearance, at))) = fly(scene_rel, Some(&bin), &name) else {
+    let name = format!("{name}-{strategy}");
+    let Some((scene, out, (t, clearance, at))) = fly(scene_rel, Some((&bin, strategy)), &name)
+    else {
         return;
     };
     eprintln!(
-        "{scene_rel}: {:?} after {:.1} s, waypoints {:?}/{}, collision {:?}, min safety time {t:.2} s (clearance {clearance:.1} m at t = {at:.1} s), offboard {:.1} s",
+        "{scene_rel} [{strategy}]: {:?} after {:.1} s, waypoints {:?}/{}, collision {:?}, min safety time {t:.2} s (clearance {clearance:.1} m at t = {at:.1} s), offboard {:.1} s",
         out.reason,
         out.sim_time_s,
         out.waypoints_reached,
@@ -181,6 +190,27 @@ fn building_passes() {
 }
 
 #[test]
+fn crossing_passes() {
+    assert_passes("scenes/extra/crossing.toml");
+}
+
+#[test]
+#[ignore = "needs vertical avoidance (climb over the ridge): not implemented yet, see docs/saa-fly.md"]
+fn ridge_passes() {
+    assert_passes("scenes/extra/ridge.toml");
+}
+
+#[test]
+fn fig14_short_passes_with_astar() {
+    assert_passes_with("scenes/paper/fig14-short.toml", "astar");
+}
+
+#[test]
+fn building_passes_with_astar() {
+    assert_passes_with("scenes/extra/building.toml", "astar");
+}
+
+#[test]
 fn scenes_block_the_path_without_avoidance() {
     for s in [
         "scenes/paper/fig14-short.toml",
@@ -188,6 +218,8 @@ fn scenes_block_the_path_without_avoidance() {
         "scenes/extra/powerline.toml",
         "scenes/extra/forest.toml",
         "scenes/extra/building.toml",
+        "scenes/extra/crossing.toml",
+        "scenes/extra/ridge.toml",
     ] {
         assert_blocks(s);
     }

@@ -276,6 +276,9 @@ pub struct Avoider {
     speed: f64,
 }
 
+/// Margin added to the design safety distance for the hull and range noise, m.
+const HULL_MARGIN_M: f64 = 2.0;
+
 fn side_sign(s: Side) -> f64 {
     match s {
         Side::ChiIncreasing => 1.0,
@@ -383,6 +386,18 @@ impl Avoider {
         };
         if ahead <= 0.0 || lateral.abs() > self.cfg.corridor_m {
             return ev;
+        }
+        // While following a plan, a return that the rest of the plan already
+        // passes outside the design safety zone needs no new turn: it is mapped,
+        // and any later plan is checked against it.
+        let mut lateral = lateral;
+        if let Phase::Follow { .. } = self.phase {
+            if lateral >= self.cfg.safety_s * self.speed + HULL_MARGIN_M {
+                return ev;
+            }
+            // The side of the course the point lies on (right positive).
+            let u = Vec2::from_heading(pose.course());
+            lateral = -(p - Vec2::new(pose.position[0], pose.position[1])).cross(u);
         }
         ev.push(Event::Detection {
             t_s: pose.t_s,
@@ -570,68 +585,86 @@ impl Avoider {
         let v = self.speed;
         let here = Vec2::new(pose.position[0], pose.position[1]);
         let u = leg.dir();
-        // The critical point: among mapped points between us and the waypoint,
-        // the one reaching farthest toward the avoidance side (the obstacle's
-        // edge), so the abeam point clears the whole obstacle seen so far.
-        let sign = side_sign(side);
-        let n = u.perp() * sign;
-        let mut critical = obstacle;
-        let mut best = (obstacle - leg.from).dot(n);
+        // Candidate critical points: the obstacle that started the turn and
+        // one representative (the first seen) of every 10 m cluster of mapped
+        // points between us and the waypoint. For each, both sides and several
+        // abeam clearances are planned with `pattern::plan`; every candidate
+        // is checked against *all* mapped points and the shortest that keeps
+        // the design safety time wins (the current side breaks ties), so a
+        // gap between obstacles is used when it is wide enough.
+        let mut criticals: Vec<Vec2> = vec![obstacle];
         for q in mapper.points() {
             let qv = Vec2::new(q[0], q[1]);
             let along = (qv - here).dot(u);
             let to_wp = (leg.to - qv).dot(u);
-            if along < -50.0 || to_wp < -50.0 {
+            if along < -50.0 || to_wp < -50.0 || qv.dist(here) > 400.0 {
                 continue;
             }
-            let off = (qv - leg.from).dot(n);
-            if off > best && off.abs() < 400.0 {
-                best = off;
-                critical = qv;
+            if criticals.iter().all(|c| c.dist(qv) > 10.0) && criticals.len() < 24 {
+                criticals.push(qv);
             }
         }
-        let mut last_reason = String::new();
-        for factor in [1.0, 1.4, 2.0] {
-            let mut sc = Scenario::new(here, pose.course(), critical, leg.to, v);
-            sc.leg_heading_rad = u.heading();
-            sc.side = side;
-            sc.abeam_clearance_m = self.cfg.abeam_s * v * factor;
-            let plan = match pattern::plan(&sc) {
-                Ok(p) => p,
-                Err(e) => {
-                    last_reason = e.to_string();
-                    continue;
+        let mut best: Option<(f64, FollowPath, Event)> = None;
+        let mut closest = (f64::INFINITY, f64::NEG_INFINITY, String::new());
+        for critical in &criticals {
+            for s in [side, opposite(side)] {
+                for factor in [0.55, 0.75, 1.0, 1.4, 2.0] {
+                    let mut sc = Scenario::new(here, pose.course(), *critical, leg.to, v);
+                    sc.leg_heading_rad = u.heading();
+                    sc.side = s;
+                    sc.abeam_clearance_m = self.cfg.abeam_s * v * factor;
+                    let Ok(plan) = pattern::plan(&sc) else {
+                        continue;
+                    };
+                    // Fly the rest of the turn too: it is part of the path.
+                    let Some(path) = FollowPath::new(&plan.sections) else {
+                        continue;
+                    };
+                    let omega = plan.category.turn_rate_rad_s();
+                    let mut samples =
+                        turn_samples(here, pose.course(), plan.turn_end, s, v / omega);
+                    samples.extend(path.samples(3.0));
+                    let d = min_distance_to_map(&samples, mapper);
+                    let t = d / v;
+                    if t < self.cfg.safety_s {
+                        if t > closest.1 {
+                            closest = (d, t, format!("{:?}", plan.choice));
+                        }
+                        continue;
+                    }
+                    // Prefer the side already turning to: switching costs a reversal.
+                    let cost = plan.length_m + if s == side { 0.0 } else { 60.0 };
+                    if best.as_ref().is_some_and(|b| b.0 <= cost) {
+                        continue;
+                    }
+                    best = Some((
+                        cost,
+                        path,
+                        Event::Plan {
+                            t_s: pose.t_s,
+                            strategy: Strategy::Pattern,
+                            choice: Some(plan.choice),
+                            sections: plan.sections.len(),
+                            min_distance_m: d,
+                            safety_time_s: t,
+                            length_m: plan.length_m,
+                        },
+                    ));
                 }
-            };
-            // Fly the rest of the turn too: it is part of the path.
-            let Some(path) = FollowPath::new(&plan.sections) else {
-                last_reason = "degenerate plan".into();
-                continue;
-            };
-            let mut samples = vec![here, plan.turn_end];
-            samples.extend(path.samples(3.0));
-            let d = min_distance_to_map(&samples, mapper).min(plan.min_distance_m);
-            let t = d / v;
-            if t >= self.cfg.safety_s {
-                return Ok((
-                    path,
-                    Event::Plan {
-                        t_s: pose.t_s,
-                        strategy: Strategy::Pattern,
-                        choice: Some(plan.choice),
-                        sections: plan.sections.len(),
-                        min_distance_m: d,
-                        safety_time_s: t,
-                        length_m: plan.length_m,
-                    },
-                ));
             }
-            last_reason = format!(
-                "{:?} plan passes {d:.1} m ({t:.2} s) from a mapped point, below {:.1} s",
-                plan.choice, self.cfg.safety_s
-            );
         }
-        Err(last_reason)
+        match best {
+            Some((_, path, ev)) => Ok((path, ev)),
+            None if closest.1.is_finite() => Err(format!(
+                "best {} plan of {} critical point(s) passes {:.1} m ({:.2} s) from a mapped point, below {:.1} s",
+                closest.2,
+                criticals.len(),
+                closest.0,
+                closest.1,
+                self.cfg.safety_s
+            )),
+            None => Err("no pattern plan from here".into()),
+        }
     }
 
     fn plan_astar(
@@ -644,7 +677,10 @@ impl Avoider {
         let g = mapper.grid();
         let res = g.resolution();
         let (rows, cols) = (g.rows(), g.cols());
-        let safe = self.cfg.safety_s * v;
+        // The map holds only what the beam has met: an obstacle extends past
+        // its mapped points, so the blocked radius adds half a second of
+        // flight to the design safety distance.
+        let safe = (self.cfg.safety_s + 0.5) * v;
         // Blocked within the hard safety radius; a cost that falls off up to
         // twice that radius keeps the path well clear where it can.
         let sq = mapper.edt().squared_distances();
@@ -743,6 +779,30 @@ impl Avoider {
             },
         ))
     }
+}
+
+fn opposite(s: Side) -> Side {
+    match s {
+        Side::ChiIncreasing => Side::ChiDecreasing,
+        Side::ChiDecreasing => Side::ChiIncreasing,
+    }
+}
+
+/// Points along the rest of the turn from `here` (course `course`) to
+/// `turn_end` on the circle of `radius` to the side `side`.
+fn turn_samples(here: Vec2, course: f64, turn_end: Vec2, side: Side, radius: f64) -> Vec<Vec2> {
+    let sign = side_sign(side);
+    let centre = here + Vec2::from_heading(course).perp() * (sign * radius);
+    let a0 = (here - centre).heading();
+    let a1 = (turn_end - centre).heading();
+    let sweep = (sign * wrap_pi(a1 - a0)).rem_euclid(std::f64::consts::TAU);
+    let n = ((sweep * radius) / 3.0).ceil().max(1.0) as usize;
+    (0..=n)
+        .map(|i| {
+            let a = a0 + sign * sweep * i as f64 / n as f64;
+            centre + Vec2::from_heading(a) * radius
+        })
+        .collect()
 }
 
 fn wrap_pi(a: f64) -> f64 {
