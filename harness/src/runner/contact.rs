@@ -5,41 +5,12 @@
 use parry3d::bounding_volume::BoundingVolume;
 use parry3d::query::intersection_test;
 use parry3d::shape::SharedShape;
+
+use crate::score::hull_shape;
 use skybench::airframe::AirframeState;
 use skybench::frames::pose_to_glam;
 use skybench::scene::Hull;
 use skybench::world::World;
-
-/// The hull as a parry shape in body axes (FRD, centred on the reference point).
-pub fn hull_shape(hull: &Hull) -> SharedShape {
-    // Degenerate sizes (rejected by the scene loader anyway) become a 1 cm ball, never a panic.
-    let pos = |v: f64| {
-        if v.is_finite() && v > 0.0 {
-            v as f32
-        } else {
-            0.01
-        }
-    };
-    match *hull {
-        Hull::Sphere { radius_m } => SharedShape::ball(pos(radius_m)),
-        Hull::Capsule {
-            radius_m,
-            half_length_m,
-        } => SharedShape::capsule_y(
-            if half_length_m.is_finite() {
-                half_length_m.max(0.0) as f32
-            } else {
-                0.0
-            },
-            pos(radius_m),
-        ),
-        Hull::Box { half_extents_m } => SharedShape::cuboid(
-            pos(half_extents_m.x),
-            pos(half_extents_m.y),
-            pos(half_extents_m.z),
-        ),
-    }
-}
 
 /// Tests a hull against a world.
 #[derive(Clone)]
