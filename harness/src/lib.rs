@@ -3,6 +3,7 @@
 pub mod evidence;
 pub mod paper;
 pub mod plot;
+pub mod report;
 pub mod runner;
 pub mod score;
 pub mod signals;

@@ -29,6 +29,10 @@ enum Command {
     Run(cmd::run::RunArgs),
     /// Every scene under the paths, closed-loop and in parallel: summary, JUnit, JSON, evidence.
     Suite(cmd::suite::SuiteArgs),
+    /// Re-score a run from its evidence file alone; compare with the recorded verdict and scene hash.
+    Score(cmd::score::ScoreArgs),
+    /// Pictures of a run from its evidence file (top view, clearance, safety time, ranges).
+    Report(cmd::report::ReportArgs),
     /// Real-time bench without a flight software: RS400 line (and MAVLink) for an external one.
     Serve(cmd::serve::ServeArgs),
 }
@@ -42,6 +46,8 @@ fn main() -> ExitCode {
         Command::Paper(a) => cmd::paper::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Suite(a) => cmd::suite::run(a),
+        Command::Score(a) => cmd::score::run(a),
+        Command::Report(a) => cmd::report::run(a),
         Command::Serve(a) => cmd::serve::run(a),
     };
     match result {

@@ -2,8 +2,10 @@
 
 pub mod listen;
 pub mod paper;
+pub mod report;
 pub mod run;
 pub mod scene;
+pub mod score;
 pub mod serve;
 pub mod sim;
 pub mod suite;

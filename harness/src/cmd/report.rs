@@ -1,0 +1,41 @@
+//! `skybench report FILE.mcap [-o DIR]`: the pictures of a run from its evidence file (top
+//! view, clearance, safety-zone time, reported vs true range; SVG and PNG).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use skybench_harness::report;
+
+/// Arguments of `skybench report`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// Evidence file (MCAP).
+    pub file: PathBuf,
+    /// Output directory (default: FILE without `.mcap`, plus `-report`).
+    #[arg(short = 'o', long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Runs `skybench report`.
+pub fn run(a: ReportArgs) -> anyhow::Result<ExitCode> {
+    let dir = a.out.clone().unwrap_or_else(|| {
+        let stem = a
+            .file
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "run".into());
+        a.file.with_file_name(format!("{stem}-report"))
+    });
+    let loaded = match report::load_run(&a.file) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let files = report::draw_report(&loaded, &dir)?;
+    for f in &files.files {
+        println!("{}", f.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
