@@ -7,6 +7,7 @@
 
 pub mod airframe;
 pub mod beam;
+pub mod faults;
 pub mod frames;
 pub mod link;
 pub mod mesh;

@@ -102,6 +102,7 @@ fn scene() -> Scene {
         manoeuvre: None,
         wind: Wind::default(),
         expect: Expect::default(),
+        faults: Default::default(),
         base_dir: PathBuf::from("."),
         source_path: None,
     }

@@ -67,6 +67,9 @@ pub fn load_str(text: &str, origin_name: &str, base_dir: &Path) -> Result<Scene,
     cx.scene(raw)
 }
 
+mod faults;
+pub use faults::{FAULT_PRESETS, default_mix};
+
 /// Conversion context: the text for locating errors, the base for files.
 struct Cx<'a> {
     text: &'a str,
@@ -291,6 +294,7 @@ impl Cx<'_> {
             manoeuvre,
             wind,
             expect,
+            faults: self.faults(raw.faults.as_ref())?,
             base_dir: self.base.to_path_buf(),
             source_path: None,
         })

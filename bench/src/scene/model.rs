@@ -42,6 +42,8 @@ pub struct Scene {
     pub wind: Wind,
     /// Pass criteria.
     pub expect: Expect,
+    /// Injected faults (all off by default).
+    pub faults: Faults,
     /// Directory the scene file lives in; mesh paths are resolved against it.
     pub base_dir: PathBuf,
     /// Path of the scene file itself, when loaded from a file.
@@ -365,6 +367,123 @@ impl Default for Expect {
             all_waypoints: true,
             waypoint_radius_m: None,
             max_time_s: None,
+        }
+    }
+}
+
+/// Injected faults of a run, all off by default (see `docs/faults.md`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Faults {
+    /// The preset the scene named, if any ("default-mix").
+    pub preset: Option<String>,
+    /// Faults of the range finder's measurements.
+    pub sensor: SensorFaults,
+    /// Faults of the RS400 serial line.
+    pub line: LineFaults,
+    /// Faults of the MAVLink state stream.
+    pub mavlink: MavlinkFaults,
+    /// A poor GNSS fix on the state sent to the flight software.
+    pub gnss: GnssFaults,
+}
+
+/// A time window [from, from + duration) of sim time, seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultWindow {
+    /// Start, seconds.
+    pub from_s: f64,
+    /// Length, seconds.
+    pub duration_s: f64,
+}
+
+impl FaultWindow {
+    /// Sim time `t_s` lies in the window.
+    pub fn contains(&self, t_s: f64) -> bool {
+        t_s >= self.from_s && t_s < self.from_s + self.duration_s
+    }
+}
+
+/// Faults of the range finder's measurements.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorFaults {
+    /// Probability per shot that a dropout burst starts.
+    pub dropout_probability: f64,
+    /// Shots reported as "no target" per burst (≥ 1).
+    pub dropout_burst: u32,
+    /// Stuck-at window and the range held (None: the last range reported before it).
+    pub stuck: Option<(FaultWindow, Option<f64>)>,
+    /// Probability per shot of a spurious near return.
+    pub spurious_probability: f64,
+    /// Uniform range of spurious returns (min, max), metres.
+    pub spurious_range_m: (f64, f64),
+    /// Constant bias added to every range, metres.
+    pub bias_m: f64,
+    /// A window of extra Gaussian noise and its sigma, metres.
+    pub noise_burst: Option<(FaultWindow, f64)>,
+    /// A window without any frame.
+    pub silence: Option<FaultWindow>,
+}
+
+impl Default for SensorFaults {
+    fn default() -> Self {
+        Self {
+            dropout_probability: 0.0,
+            dropout_burst: 1,
+            stuck: None,
+            spurious_probability: 0.0,
+            spurious_range_m: (2.0, 30.0),
+            bias_m: 0.0,
+            noise_burst: None,
+            silence: None,
+        }
+    }
+}
+
+/// Faults of the RS400 serial line (probabilities per byte).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LineFaults {
+    /// One flipped bit.
+    pub bit_flip_probability: f64,
+    /// Byte lost.
+    pub drop_probability: f64,
+    /// Byte arrives twice.
+    pub duplicate_probability: f64,
+    /// A random byte inserted after it.
+    pub insert_probability: f64,
+    /// Framing error: the byte arrives as NUL.
+    pub framing_error_probability: f64,
+    /// A window in which the line carries nothing.
+    pub disconnect: Option<FaultWindow>,
+    /// Added latency of every frame, seconds.
+    pub latency_s: f64,
+    /// Added uniform jitter on top of the latency, seconds.
+    pub jitter_s: f64,
+}
+
+/// Faults of the MAVLink state stream.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MavlinkFaults {
+    /// Probability that one tick's state is lost.
+    pub loss_probability: f64,
+    /// Delay of every state, seconds.
+    pub delay_s: f64,
+    /// Probability that a state is held back behind the next one.
+    pub reorder_probability: f64,
+}
+
+/// A poor GNSS fix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GnssFaults {
+    /// Gaussian noise per axis, metres.
+    pub sigma_m: f64,
+    /// Constant bias, NED metres.
+    pub bias_m: Vec3,
+}
+
+impl Default for GnssFaults {
+    fn default() -> Self {
+        Self {
+            sigma_m: 0.0,
+            bias_m: Vec3::zeros(),
         }
     }
 }

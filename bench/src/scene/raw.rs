@@ -72,6 +72,8 @@ pub struct RawScene {
     pub wind: Option<RawWind>,
     /// Pass criteria.
     pub expect: Option<RawExpect>,
+    /// Injected faults. Default: none.
+    pub faults: Option<RawFaults>,
 }
 
 /// Geodetic origin of the world frame (WGS-84).
@@ -410,4 +412,120 @@ pub struct RawExpect {
     pub waypoint_radius_m: Option<Sp<f64>>,
     /// Mission must be complete within this time, seconds (> 0). Default: duration_s.
     pub max_time_s: Option<Sp<f64>>,
+}
+
+/// Injected faults, all off by default (see `docs/faults.md`).
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawFaults {
+    /// Named preset applied first ("none" or "default-mix"); keys given here override it.
+    pub preset: Option<Sp<String>>,
+    /// Faults of the range finder's measurements.
+    pub sensor: Option<RawSensorFaults>,
+    /// Faults of the RS400 serial line (lockstep only).
+    pub line: Option<RawLineFaults>,
+    /// Faults of the MAVLink state stream to the flight software.
+    pub mavlink: Option<RawMavlinkFaults>,
+    /// A poor GNSS fix: noise and bias on the position sent to the flight software.
+    pub gnss: Option<RawGnssFaults>,
+}
+
+/// A time window of a fault.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawFaultWindow {
+    /// Start, seconds after start (≥ 0).
+    pub from_s: Sp<f64>,
+    /// Length, seconds (> 0).
+    pub duration_s: Sp<f64>,
+}
+
+/// A stuck-at range: the sensor repeats one range for a while.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawStuckFault {
+    /// Start, seconds after start (≥ 0).
+    pub from_s: Sp<f64>,
+    /// Length, seconds (> 0).
+    pub duration_s: Sp<f64>,
+    /// Range reported while stuck, metres (> 0). Default: the last range reported before.
+    pub range_m: Option<Sp<f64>>,
+}
+
+/// A burst of extra range noise.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawNoiseBurstFault {
+    /// Start, seconds after start (≥ 0).
+    pub from_s: Sp<f64>,
+    /// Length, seconds (> 0).
+    pub duration_s: Sp<f64>,
+    /// Extra Gaussian noise, metres (> 0).
+    pub sigma_m: Sp<f64>,
+}
+
+/// Faults of the range finder's measurements.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawSensorFaults {
+    /// Probability per shot that a dropout burst starts (0–1). Default 0.
+    pub dropout_probability: Option<Sp<f64>>,
+    /// Shots reported as "no target" per dropout burst (≥ 1). Default 1.
+    pub dropout_burst: Option<Sp<u32>>,
+    /// Stuck-at range window.
+    pub stuck: Option<Sp<RawStuckFault>>,
+    /// Probability per shot of a spurious near return (bird, rain drop) (0–1). Default 0.
+    pub spurious_probability: Option<Sp<f64>>,
+    /// Range of spurious returns [min, max], metres, drawn uniformly (0 < min ≤ max). Default [2, 30].
+    pub spurious_range_m: Option<Sp<[f64; 2]>>,
+    /// Constant bias added to every range, metres. Default 0.
+    pub bias_m: Option<Sp<f64>>,
+    /// A window of extra range noise.
+    pub noise_burst: Option<Sp<RawNoiseBurstFault>>,
+    /// A window in which the sensor sends no frame at all.
+    pub silence: Option<Sp<RawFaultWindow>>,
+}
+
+/// Faults of the RS400 serial line.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawLineFaults {
+    /// Probability per byte of one flipped bit (0–1). Default 0.
+    pub bit_flip_probability: Option<Sp<f64>>,
+    /// Probability per byte that it is lost (0–1). Default 0.
+    pub drop_probability: Option<Sp<f64>>,
+    /// Probability per byte that it arrives twice (0–1). Default 0.
+    pub duplicate_probability: Option<Sp<f64>>,
+    /// Probability per byte that a random byte is inserted after it (0–1). Default 0.
+    pub insert_probability: Option<Sp<f64>>,
+    /// Probability per byte of a framing error: the byte arrives as NUL, as a UART reports it (0–1). Default 0.
+    pub framing_error_probability: Option<Sp<f64>>,
+    /// A window in which the line carries nothing (a pulled cable).
+    pub disconnect: Option<Sp<RawFaultWindow>>,
+    /// Added latency of every frame, milliseconds (≥ 0). Default 0.
+    pub latency_ms: Option<Sp<f64>>,
+    /// Added uniform jitter 0…jitter on top of the latency, milliseconds (≥ 0). Default 0.
+    pub jitter_ms: Option<Sp<f64>>,
+}
+
+/// Faults of the MAVLink state stream.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawMavlinkFaults {
+    /// Probability that one tick's state is lost (0–1). Default 0.
+    pub loss_probability: Option<Sp<f64>>,
+    /// Delay of every state, milliseconds (≥ 0). Default 0.
+    pub delay_ms: Option<Sp<f64>>,
+    /// Probability that a state is held back behind the next one (0–1). Default 0.
+    pub reorder_probability: Option<Sp<f64>>,
+}
+
+/// A poor GNSS fix.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawGnssFaults {
+    /// Gaussian position noise per axis, metres (≥ 0). Default 0.
+    pub sigma_m: Option<Sp<f64>>,
+    /// Constant position bias, NED metres. Default [0, 0, 0].
+    pub bias_m: Option<Sp<[f64; 3]>>,
 }

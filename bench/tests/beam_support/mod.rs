@@ -81,6 +81,7 @@ pub fn scene(obstacles: Vec<Obstacle>, terrain: Option<Terrain>) -> Scene {
         manoeuvre: None,
         wind: Wind::default(),
         expect: Expect::default(),
+        faults: Default::default(),
         base_dir: PathBuf::from("."),
         source_path: None,
     }

@@ -64,6 +64,7 @@ pub fn scene(obstacles: Vec<Obstacle>, hull_m: f64) -> Scene {
         manoeuvre: None,
         wind: Wind::default(),
         expect: Expect::default(),
+        faults: Default::default(),
         base_dir: PathBuf::from("."),
         source_path: None,
     }
