@@ -1,0 +1,205 @@
+//! `skybench suite` as a process: exit codes (0 all pass, 1 a failure, 2 could not run),
+//! JUnit XML that parses and counts what ran, partitions that cover every scene once.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const SKYBENCH: &str = env!("CARGO_BIN_EXE_skybench");
+
+/// The e2e crate's test flight software, next to skybench in the target dir (built on demand).
+fn test_fsw() -> PathBuf {
+    let dir = Path::new(SKYBENCH)
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let bin = dir.join("test_fsw");
+    if !bin.is_file() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let st = Command::new(cargo)
+            .args(["build", "-p", "skybench-e2e", "--bin", "test_fsw"])
+            .status();
+        assert!(st.is_ok_and(|s| s.success()), "building test_fsw failed");
+    }
+    bin
+}
+
+fn fsw_cmd() -> String {
+    format!(
+        "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --mode follow-mission",
+        test_fsw().display()
+    )
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("skybench-suite-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+const PASSING: &str = r#"
+name = "short-pass"
+seed = 1
+duration_s = 20
+[vehicle]
+position_m = [0, 0, -50]
+heading_deg = 0
+[[mission.waypoints]]
+position_m = [120, 0, -50]
+[expect]
+no_collision = true
+min_safety_time_s = 2
+all_waypoints = true
+"#;
+
+/// The mission runs straight through a tower: the autopilot hits it.
+const FAILING: &str = r#"
+name = "tower-hit"
+seed = 2
+duration_s = 20
+[vehicle]
+position_m = [0, 0, -50]
+heading_deg = 0
+[[obstacles]]
+name = "tower"
+reflectivity = 0.3
+cylinder = { radius_m = 5, height_m = 80 }
+position_m = [80, 0, -40]
+[[mission.waypoints]]
+position_m = [160, 0, -50]
+"#;
+
+fn suite(args: &[&str]) -> (i32, String) {
+    let out = Command::new(SKYBENCH)
+        .arg("suite")
+        .args(args)
+        .output()
+        .expect("run skybench suite");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
+    )
+}
+
+#[test]
+fn passing_failing_and_unloadable_scenes_give_0_1_2_and_junit_counts_them() {
+    let dir = temp_dir("codes");
+    let pass = dir.join("a-pass.toml");
+    std::fs::write(&pass, PASSING).expect("write");
+    let fsw = fsw_cmd();
+
+    let (code, text) = suite(&[pass.to_str().unwrap_or(""), "--fsw", &fsw, "-j", "1"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("PASS"), "{text}");
+
+    let fail = dir.join("b-fail.toml");
+    std::fs::write(&fail, FAILING).expect("write");
+    let junit = dir.join("junit.xml");
+    let json = dir.join("summary.json");
+    let (code, text) = suite(&[
+        dir.to_str().unwrap_or(""),
+        "--fsw",
+        &fsw,
+        "--junit",
+        junit.to_str().unwrap_or(""),
+        "--json",
+        json.to_str().unwrap_or(""),
+    ]);
+    assert_eq!(code, 1, "{text}");
+    assert!(text.contains("no_collision"), "{text}");
+
+    // A skipped open-loop scene (manoeuvre) is counted as skipped, not failed.
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/paper/fig05-turn.toml"),
+        dir.join("c-turn.toml"),
+    )
+    .expect("copy fig05");
+    let (code, text) = suite(&[
+        dir.to_str().unwrap_or(""),
+        "--fsw",
+        &fsw,
+        "--junit",
+        junit.to_str().unwrap_or(""),
+        "--json",
+        json.to_str().unwrap_or(""),
+    ]);
+    assert_eq!(code, 1, "{text}");
+    let xml = std::fs::read_to_string(&junit).expect("junit written");
+    let report = quick_junit::Report::deserialize_from_str(&xml).expect("JUnit parses");
+    assert_eq!(report.tests, 3, "{xml}");
+    assert_eq!(report.failures, 1, "{xml}");
+    assert_eq!(report.errors, 0, "{xml}");
+    let suite0 = report.test_suites.first().expect("one testsuite");
+    assert_eq!(suite0.skipped, 1, "{xml}");
+    let failed = suite0
+        .test_cases
+        .iter()
+        .find(|t| t.name.as_str() == "b-fail")
+        .expect("b-fail case");
+    match &failed.status {
+        quick_junit::TestCaseStatus::NonSuccess { message, .. } => {
+            let m = message.as_ref().map(|m| m.as_str()).unwrap_or("");
+            assert!(m.contains("no_collision"), "{m}");
+        }
+        other => panic!("b-fail is not a failure: {other:?}"),
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("json parses");
+    assert_eq!(summary["passed"], 1);
+    assert_eq!(summary["failed"], 1);
+    assert_eq!(summary["skipped"], 1);
+    assert_eq!(summary["exit_code"], 1);
+
+    // An unloadable scene: could not run.
+    std::fs::write(
+        dir.join("d-broken.toml"),
+        "name = \"broken\"\nduration_s = \"x\"\n",
+    )
+    .expect("write");
+    let (code, text) = suite(&[dir.to_str().unwrap_or(""), "--fsw", &fsw]);
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains("d-broken"), "{text}");
+}
+
+#[test]
+fn partitions_cover_every_scene_exactly_once() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+    let list = |extra: &[&str]| -> Vec<String> {
+        let (code, text) = suite(&[&[scenes.to_str().unwrap_or(""), "--list"], extra].concat());
+        assert_eq!(code, 0, "{text}");
+        text.lines()
+            .map(str::to_string)
+            .filter(|l| l.ends_with(".toml"))
+            .collect()
+    };
+    let all = list(&[]);
+    assert!(all.len() >= 3, "{all:?}");
+    let mut sorted = all.clone();
+    sorted.sort();
+    assert_eq!(all, sorted, "discovery is sorted");
+    for n in [1usize, 2, 3, 5] {
+        let mut seen: Vec<String> = Vec::new();
+        for k in 1..=n {
+            let p = format!("{k}/{n}");
+            let part = list(&["--partition", &p]);
+            // Scene i goes to partition i mod n + 1.
+            let expect: Vec<String> = all
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % n + 1 == k)
+                .map(|(_, s)| s.clone())
+                .collect();
+            assert_eq!(part, expect, "partition {p}");
+            seen.extend(part);
+        }
+        seen.sort();
+        assert_eq!(seen, sorted, "partitions of {n} cover every scene once");
+    }
+    let (code, _) = suite(&[
+        scenes.to_str().unwrap_or(""),
+        "--list",
+        "--partition",
+        "3/2",
+    ]);
+    assert_eq!(code, 2);
+}
