@@ -1,11 +1,19 @@
 //! Closed loop, lockstep: `saa fly` (the reference flight software, a
 //! separate process) against the bench on the paper's FIG. 14/15 scenes and
-//! the power-line, forest and building scenes: no collision, every waypoint,
-//! and a safety-zone time (hull clearance / ground speed) of at least 2 s at
-//! all times. A second set flies the same scenes with the bench's internal
+//! the power-line, forest, building, crossing and ridge scenes, judged by the
+//! harness's scorer (`skybench_harness::score`) against each scene's
+//! `[expect]` block: no collision, every waypoint, a safety-zone time (hull
+//! clearance / ground speed) of at least 2 s at all times, within the
+//! duration. A second set flies the obstacle scenes with the bench's internal
 //! autopilot only (no flight software) and asserts that they are dangerous:
 //! each must collide or break the 2 s margin, so the obstacle really blocks
-//! the path.
+//! the path. The ridge is not in that set: its mission climbs over the crest
+//! with a margin (the operator planned the terrain), so it is safe without
+//! avoidance; what it checks is that `saa fly` leaves that climb alone.
+//!
+//! Every run prints a row of the results table in `docs/saa-fly.md` (scene,
+//! strategy, outcome, min clearance, min safety time, flight time) and the
+//! verdict's criteria.
 //!
 //! Finding `saa`: `CARGO_BIN_EXE_saa` exists only for the tests of the crate
 //! that owns the binary, so this test looks for it next to its own executable
@@ -14,10 +22,11 @@
 
 use std::path::{Path, PathBuf};
 
-use parry3d::math::Vector;
-use skybench::scene::{Hull, Scene, load_file};
-use skybench::world::World;
-use skybench_harness::runner::{ClockMode, EndReason, FswSpec, RunConfig, RunOutcome, run};
+use skybench::frames::{body_to_world, direction};
+use skybench::scene::{Scene, Vec3, load_file};
+use skybench_harness::runner::record::run_facts;
+use skybench_harness::runner::{ClockMode, FswSpec, RunConfig, RunOutcome, run};
+use skybench_harness::score::{PoseSample, Score, Scorer, Verdict};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -34,53 +43,50 @@ fn saa_binary() -> Option<PathBuf> {
     p.is_file().then_some(p)
 }
 
-fn hull_radius(h: &Hull) -> f64 {
-    match *h {
-        Hull::Sphere { radius_m } => radius_m,
-        Hull::Capsule {
-            radius_m,
-            half_length_m,
-        } => radius_m + half_length_m,
-        Hull::Box { half_extents_m } => half_extents_m.norm(),
-    }
+/// The outcome's poses as scorer samples with the true ground velocity: its
+/// direction from the flown positions (central difference, so wind drift and
+/// turns are in it, unlike the heading), its magnitude the recorded ground
+/// speed. Where the positions do not move (rest, a single sample) the
+/// velocity lies along heading and climb.
+fn pose_samples(out: &RunOutcome) -> Vec<PoseSample> {
+    let pos = |p: &[f64; 3]| Vec3::new(p[0], p[1], p[2]);
+    let n = out.poses.len();
+    out.poses
+        .iter()
+        .enumerate()
+        .map(|(k, (t_us, r))| {
+            let prev = out.poses.get(k.saturating_sub(1));
+            let next = out.poses.get((k + 1).min(n.saturating_sub(1)));
+            let flown = match (prev, next) {
+                (Some((t0, a)), Some((t1, b))) if t1 > t0 => {
+                    let d = pos(&b.position) - pos(&a.position);
+                    (d.norm() > 1e-6).then(|| d / d.norm())
+                }
+                _ => None,
+            };
+            let (heading, climb) = (r.heading_deg.to_radians(), r.climb_deg.to_radians());
+            let dir = flown.unwrap_or_else(|| direction(heading, climb));
+            PoseSample {
+                t_us: *t_us,
+                position: pos(&r.position),
+                attitude: body_to_world(heading, climb, r.bank_deg.to_radians()),
+                ground_velocity: dir * r.ground_speed_mps,
+            }
+        })
+        .collect()
 }
 
-/// Smallest safety-zone time over the run: (distance from the reference
-/// point to the nearest obstacle surface − the hull's bounding radius) /
-/// ground speed. Conservative: the bounding sphere covers every attitude.
-/// (`skybench_harness::score` will replace this once it lands.)
-fn min_safety_time(scene: &Scene, world: &mut World, out: &RunOutcome) -> (f64, f64, f64) {
-    let r = hull_radius(&scene.vehicle.hull);
-    let mut worst = (f64::INFINITY, f64::INFINITY, 0.0);
-    for (t_us, pose) in &out.poses {
-        // Moving obstacles (crossing) are where their motion puts them now.
-        world.set_time(*t_us as f64 / 1e6);
-        let p = Vector::new(
-            pose.position[0] as f32,
-            pose.position[1] as f32,
-            pose.position[2] as f32,
-        );
-        let d = world
-            .obstacles()
-            .map(|ob| f64::from(ob.shape.distance_to_point(&ob.pose, p, true)))
-            .fold(f64::INFINITY, f64::min);
-        let clearance = (d - r).max(0.0);
-        let t = clearance / pose.ground_speed_mps.max(0.1);
-        if t < worst.0 {
-            worst = (t, clearance, *t_us as f64 / 1e6);
-        }
-    }
-    worst
+/// A flown scene: its outcome, score and verdict.
+struct Flown {
+    scene: Scene,
+    out: RunOutcome,
+    score: Score,
+    verdict: Verdict,
 }
 
-fn fly(
-    scene_rel: &str,
-    fsw: Option<(&Path, &str)>,
-    log_name: &str,
-) -> Option<(Scene, RunOutcome, (f64, f64, f64))> {
+fn fly(scene_rel: &str, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
     let path = repo().join(scene_rel);
     let scene = load_file(&path).expect("scene loads");
-    let mut world = World::build(&scene).expect("world builds");
     let out_dir = repo().join("target").join("saa-closed-loop");
     let _ = std::fs::create_dir_all(&out_dir);
     let cfg = RunConfig {
@@ -98,8 +104,55 @@ fn fly(
         ..RunConfig::default()
     };
     let out = run(&scene, &cfg).expect("run starts");
-    let safety = min_safety_time(&scene, &mut world, &out);
-    Some((scene, out, safety))
+    let scorer = Scorer::new(&scene).expect("scorer builds the scene's world");
+    let score = scorer
+        .score(&pose_samples(&out), &run_facts(&out))
+        .expect("run scores")
+        .score;
+    let verdict = Verdict::judge(&score, &scene.expect, scene.duration_s);
+    Flown {
+        scene,
+        out,
+        score,
+        verdict,
+    }
+}
+
+/// The results-table row of a run, then the verdict's criteria.
+fn report(scene_rel: &str, strategy: &str, f: &Flown) {
+    let s = &f.score;
+    let outcome = match (&s.collision, s.time_to_complete_s) {
+        (Some(c), _) => format!("collision with {} at {:.1} s", c.obstacle, c.t_s),
+        (None, Some(_)) if s.waypoints_reached >= f.scene.mission.waypoints.len() => {
+            "mission complete".to_string()
+        }
+        _ => format!(
+            "{} ({}/{} waypoints)",
+            s.end_reason,
+            s.waypoints_reached,
+            f.scene.mission.waypoints.len()
+        ),
+    };
+    let clearance = s
+        .min_clearance
+        .as_ref()
+        .map_or("—".to_string(), |c| format!("{:.1} m", c.clearance_m));
+    let safety = s.min_safety_time.as_ref().map_or("—".to_string(), |t| {
+        format!(
+            "{:.2} s (at {:.1} s, {})",
+            t.safety_time_s, t.t_s, t.obstacle
+        )
+    });
+    let flight = s
+        .time_to_complete_s
+        .map_or("—".to_string(), |t| format!("{t:.1} s"));
+    let name = scene_rel
+        .trim_start_matches("scenes/")
+        .trim_end_matches(".toml");
+    eprintln!(
+        "| `{name}` | {strategy} | {outcome} | {clearance} | {safety} | {flight} | (offboard {:.1} s)\n{}",
+        f.out.offboard_time_s, f.verdict
+    );
 }
 
 fn assert_passes(scene_rel: &str) {
@@ -119,47 +172,25 @@ fn assert_passes_with(scene_rel: &str, strategy: &str) {
         .unwrap_or("scene")
         .to_string();
     let name = format!("{name}-{strategy}");
-    let Some((scene, out, (t, clearance, at))) = fly(scene_rel, Some((&bin, strategy)), &name)
-    else {
-        return;
-    };
-    eprintln!(
-        "{scene_rel} [{strategy}]: {:?} after {:.1} s, waypoints {:?}/{}, collision {:?}, min safety time {t:.2} s (clearance {clearance:.1} m at t = {at:.1} s), offboard {:.1} s",
-        out.reason,
-        out.sim_time_s,
-        out.waypoints_reached,
-        scene.mission.waypoints.len(),
-        out.collision,
-        out.offboard_time_s
-    );
+    let f = fly(scene_rel, Some((&bin, strategy)), &name);
+    report(scene_rel, strategy, &f);
     assert!(
-        out.collision.is_none(),
-        "{scene_rel}: collision {:?}; FSW output tail {:?}",
-        out.collision,
-        out.fsw_output_tail
-    );
-    assert_eq!(
-        out.reason,
-        EndReason::MissionComplete,
-        "{scene_rel}: tail {:?}",
-        out.fsw_output_tail
-    );
-    assert!(
-        t >= 2.0,
-        "{scene_rel}: safety time {t:.2} s (clearance {clearance:.1} m at {at:.1} s) < 2 s"
+        f.verdict.passed,
+        "{scene_rel} [{strategy}]: {}FSW output tail {:?}",
+        f.verdict, f.out.fsw_output_tail
     );
 }
 
 fn assert_blocks(scene_rel: &str) {
-    let Some((_, out, (t, clearance, at))) = fly(scene_rel, None, "none") else {
-        return;
-    };
-    eprintln!(
-        "{scene_rel} without avoidance: {:?}, collision {:?}, min safety time {t:.2} s ({clearance:.1} m at {at:.1} s)",
-        out.reason, out.collision
-    );
+    let f = fly(scene_rel, None, "none");
+    report(scene_rel, "none (autopilot only)", &f);
+    let t = f
+        .score
+        .min_safety_time
+        .as_ref()
+        .map_or(f64::INFINITY, |t| t.safety_time_s);
     assert!(
-        out.collision.is_some() || t < 2.0,
+        f.score.collision.is_some() || t < 2.0,
         "{scene_rel}: a flight without avoidance is safe (min safety time {t:.2} s): the obstacle does not block the path"
     );
 }
@@ -195,7 +226,6 @@ fn crossing_passes() {
 }
 
 #[test]
-#[ignore = "needs vertical avoidance (climb over the ridge): not implemented yet, see docs/saa-fly.md"]
 fn ridge_passes() {
     assert_passes("scenes/extra/ridge.toml");
 }
@@ -219,7 +249,6 @@ fn scenes_block_the_path_without_avoidance() {
         "scenes/extra/forest.toml",
         "scenes/extra/building.toml",
         "scenes/extra/crossing.toml",
-        "scenes/extra/ridge.toml",
     ] {
         assert_blocks(s);
     }
