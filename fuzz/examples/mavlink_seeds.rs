@@ -3,7 +3,11 @@
 //! as v2 and v1, each file prefixed with the target's mode byte.
 //! Run: `cd fuzz && cargo run --example mavlink_seeds`.
 
-use mavlink::common::*;
+// Old-but-common messages and frames (MISSION_SET_CURRENT, *_INT frames) are what
+// flight software still sends; the link accepts them, so the seeds use them.
+#![allow(deprecated)]
+
+use mavlink::dialects::common::*;
 use mavlink::{MavHeader, write_v1_msg, write_v2_msg};
 
 fn v2(out: &mut Vec<u8>, seq: u8, m: &MavMessage) {
@@ -124,6 +128,7 @@ fn main() -> std::io::Result<()> {
         ..Default::default()
     });
 
+    let (item0, item1) = (item(0, 523_192_000), item(1, 523_300_000));
     // Mode byte: bit 0 raw log, bit 1 datagrams (else a byte stream), bits 2.. chunk size.
     let files: Vec<(&str, u8, Vec<&MavMessage>)> = vec![
         ("heartbeat_setpoint", 0b0000_0011, vec![&hb, &vel]),
@@ -140,7 +145,7 @@ fn main() -> std::io::Result<()> {
         (
             "mission_upload",
             0b0000_0001,
-            vec![&hb, &count, &item(0, 523_192_000), &item(1, 523_300_000)],
+            vec![&hb, &count, &item0, &item1],
         ),
         (
             "mission_download",

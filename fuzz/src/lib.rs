@@ -9,6 +9,7 @@
 //! it asserts it, so the fuzzer finds wrong answers as well as crashes.
 
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use skybench::link::{LinkConfig, LinkEvent, VehicleLink, VehicleTelemetry};
 use skybench::rs400::host::HostParser;
@@ -100,6 +101,12 @@ pub fn mesh(data: &[u8]) {
     }
 }
 
+/// The built-in profile, parsed once (parsing it per input would dominate the run time).
+fn builtin() -> &'static Profile {
+    static P: OnceLock<Profile> = OnceLock::new();
+    P.get_or_init(Profile::builtin)
+}
+
 /// Decodes `frame` alone with a fresh decoder: it must be exactly one reading.
 fn decodes_alone(profile: &Profile, frame: &[u8]) -> Reading {
     let got = Decoder::new(profile).feed(frame);
@@ -129,8 +136,18 @@ fn drive_device(profile: &Profile, host: &[u8]) {
         now_us += dt;
         let reply = dev.on_host_bytes(now_us, chunk);
         if !reply.is_empty() {
-            let r = decodes_alone(profile, &reply);
-            assert!(matches!(r, Reading::Error(_)), "reply {r:?}");
+            // One or more error frames, and nothing else.
+            let mut dec = Decoder::new(profile);
+            let got = dec.feed(&reply);
+            assert!(
+                !got.is_empty() && got.iter().all(|r| matches!(r, Reading::Error(_))),
+                "reply {got:?}"
+            );
+            assert_eq!(
+                (dec.garbage_bytes(), dec.pending()),
+                (0, 0),
+                "reply {reply:?}"
+            );
         }
         let d = &dev.profile().device;
         assert!((d.rate_min_hz..=d.rate_max_hz).contains(&dev.rate_hz()));
@@ -153,17 +170,17 @@ fn drive_device(profile: &Profile, host: &[u8]) {
 
 /// The RS400 host-command parser and the emulated device with the built-in profile.
 pub fn rs400_host(data: &[u8]) {
-    let profile = Profile::builtin();
+    let profile = builtin();
     // Chunking must not change what the parser understands.
-    let whole = HostParser::new(&profile).feed(data);
-    let mut p = HostParser::new(&profile);
+    let whole = HostParser::new(profile).feed(data);
+    let mut p = HostParser::new(profile);
     let pieces: Vec<_> = chunks(data, data)
         .into_iter()
         .flat_map(|c| p.feed(c))
         .collect();
     assert_eq!(whole, pieces);
     assert!(p.pending() <= data.len());
-    drive_device(&profile, data);
+    drive_device(profile, data);
 }
 
 /// A user protocol profile (TOML up to the first NUL byte, merged over the
@@ -185,7 +202,7 @@ pub fn rs400_profile(data: &[u8]) {
 
 /// The bench's streaming RS400 decoder (used by `skybench listen` on a real line).
 pub fn rs400_decoder(data: &[u8]) {
-    decoder_with(&Profile::builtin(), data);
+    decoder_with(builtin(), data);
 }
 
 fn decoder_with(profile: &Profile, data: &[u8]) {
