@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 use skybench::airframe::{Autopilot, AutopilotEvent};
+use skybench::faults::{FaultEvent, FaultSet};
 use skybench::frames::{Geodetic, geodetic_to_ned};
 use skybench::link::{
     Command, FlightMode, LinkConfig, LinkError, LinkEvent, LinkStats, RawRecord, VehicleLink,
@@ -255,6 +256,10 @@ pub struct RunOutcome {
     /// Bytes on the RS400 line both ways (only with `RunConfig::raw_log`, lockstep; for evidence).
     #[serde(skip)]
     pub rs400_raw: Vec<WireChunk>,
+    /// Active fault families of the scene's `[faults]` ("preset default-mix", "sensor", …).
+    pub active_faults: Vec<String>,
+    /// Every injected fault with its sim time (see `docs/faults.md`).
+    pub faults: Vec<FaultEvent>,
 }
 
 /// Which way bytes went on the RS400 line.
@@ -388,19 +393,52 @@ impl Line {
     }
 
     /// A shot's measurement at `t_us`.
-    fn shot(&mut self, t_us: SimTimeUs, range_m: Option<f64>, wire: Option<&mut Vec<WireChunk>>) {
+    fn shot(
+        &mut self,
+        t_us: SimTimeUs,
+        range_m: Option<f64>,
+        wire: Option<&mut Vec<WireChunk>>,
+        faults: &mut FaultSet,
+    ) {
         match self {
             Line::Direct { transport, device } => {
                 if let Some(frame) = device.measurement(t_us, range_m) {
                     let mut wire = wire;
-                    record_wire(&mut wire, t_us, WireDirection::ToFsw, &frame);
-                    write_counted(transport, device, &frame);
+                    if faults.line.enabled() {
+                        // The faulted line: what the FSW receives, as it receives it.
+                        faults.line.submit(t_us, &frame, &mut faults.events);
+                        let due = faults.line.due(t_us);
+                        if !due.is_empty() {
+                            record_wire(&mut wire, t_us, WireDirection::ToFsw, &due);
+                            write_counted(transport, device, &due);
+                        }
+                    } else {
+                        record_wire(&mut wire, t_us, WireDirection::ToFsw, &frame);
+                        write_counted(transport, device, &frame);
+                    }
                 }
             }
             Line::Threaded(r) => {
                 r.submit(t_us, range_m);
             }
             Line::Pending { .. } => {}
+        }
+    }
+
+    /// Lockstep: line bytes held back by latency faults that are due by `now_us`.
+    fn release(
+        &mut self,
+        now_us: SimTimeUs,
+        wire: Option<&mut Vec<WireChunk>>,
+        faults: &mut FaultSet,
+    ) {
+        if let Line::Direct { transport, device } = self {
+            let due = faults.line.due(now_us);
+            if !due.is_empty() {
+                let mut wire = wire;
+                record_wire(&mut wire, now_us, WireDirection::ToFsw, &due);
+                write_counted(transport, device, &due);
+            }
         }
     }
 
@@ -491,6 +529,8 @@ struct Progress {
     raw: Vec<RawRecord>,
     /// RS400 line bytes, when recording (`RunConfig::raw_log`).
     wire: Option<Vec<WireChunk>>,
+    /// The scene's fault models and the faults injected so far.
+    faults: FaultSet,
 }
 
 /// Runs `scene` with `cfg`, reporting to `obs`.
@@ -596,6 +636,7 @@ pub fn run_observed(
         offboard_ticks: 0,
         raw: Vec::new(),
         wire: cfg.raw_log.then(Vec::new),
+        faults: FaultSet::new(scene),
     };
     let contact = ContactTest::new(&scene.vehicle.hull);
     let mut offboard = Offboard::new(cfg.offboard_timeout_s);
@@ -658,15 +699,31 @@ pub fn run_observed(
             }
         }
         line.refresh();
+        line.release(t, p.wire.as_mut(), &mut p.faults);
         if let Some(l) = link.as_mut() {
-            let tel = telemetry(&scene.origin, t, sim.state());
-            l.tick(&tel);
+            let mut tel = telemetry(&scene.origin, t, sim.state());
+            let ev = &mut p.faults.events;
+            p.faults.gnss.apply(t, &mut tel, &scene.origin, ev);
+            // MAVLink faults act on the state stream: a lost state is never sent (and
+            // never awaited), a delayed or reordered one leaves at a later tick.
+            let sent = if p.faults.mavlink.enabled() {
+                p.faults.mavlink.offer(t, tel, ev);
+                p.faults.mavlink.due(t)
+            } else {
+                vec![tel]
+            };
+            for s in &sent {
+                l.tick(s);
+            }
+            let awaited = sent.last().map(|s| s.time_boot_ms);
             let mut ack_wait = Instant::now();
             loop {
                 for ev in l.poll() {
                     apply_event(ev, t, scene, &mut sim, l, &mut offboard);
                 }
-                if cfg.clock == ClockMode::Realtime || l.fsw_acknowledged(tel.time_boot_ms) {
+                if cfg.clock == ClockMode::Realtime
+                    || awaited.is_none_or(|ms| l.fsw_acknowledged(ms))
+                {
                     break;
                 }
                 if let Some(f) = fsw.as_mut()
@@ -791,6 +848,8 @@ pub fn run_observed(
         mavlink_raw: p.raw,
         fsw_output: fsw.as_ref().map(|f| f.output()).unwrap_or_default(),
         rs400_raw: p.wire.unwrap_or_default(),
+        active_faults: p.faults.active().to_vec(),
+        faults: p.faults.events,
     })
 }
 
@@ -815,7 +874,14 @@ fn on_advance(
     sim: &Simulation,
 ) {
     for (t_us, state, shot) in &adv.shots {
-        line.shot(*t_us, shot.reported_range_m, p.wire.as_mut());
+        // Sensor faults: `None` is a silent sensor (no frame at all).
+        if let Some(range_m) =
+            p.faults
+                .sensor
+                .apply(*t_us, shot.reported_range_m, &mut p.faults.events)
+        {
+            line.shot(*t_us, range_m, p.wire.as_mut(), &mut p.faults);
+        }
         let index = p.shots.len() as u64;
         p.shots.push(ShotRecord::new(index, *t_us, state, shot));
     }

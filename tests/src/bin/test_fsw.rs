@@ -39,6 +39,10 @@ enum Mode {
     Garbage,
     /// Never open anything; sleep.
     NeverConnect,
+    /// From t1 on, yaw-rate setpoints whose rate is NaN (the bench must reject them).
+    NanSetpoints,
+    /// From t1 on, yaw-rate setpoints of rate-dps far beyond the airframe's limit (clamped).
+    WildSetpoints,
 }
 
 #[derive(Parser, Debug)]
@@ -410,6 +414,14 @@ fn main() {
                         }
                         Mode::Turn if (t1_ms..t2_ms).contains(&t) => {
                             // 1535: everything ignored but the yaw rate.
+                            mav.send(&setpoint(t, 1535, [0.0; 3], a.rate_dps.to_radians() as f32));
+                        }
+                        Mode::NanSetpoints if t >= t1_ms => {
+                            mav.send(&setpoint(t, 1535, [0.0; 3], f32::NAN));
+                            // A rejected setpoint may not count as an answer: acknowledge too.
+                            mav.send(&ack(t));
+                        }
+                        Mode::WildSetpoints if t >= t1_ms => {
                             mav.send(&setpoint(t, 1535, [0.0; 3], a.rate_dps.to_radians() as f32));
                         }
                         Mode::Straight => {
