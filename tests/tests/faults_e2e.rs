@@ -188,3 +188,13 @@ fn a_fsw_that_cannot_cope_fails_with_the_fault_named() {
     assert!(kinds(&o, FaultKind::SensorSilence) == 1);
     assert_eq!(o.device_stats.frames_sent, 0);
 }
+
+#[test]
+fn shipped_fault_scenes_load_with_their_faults() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/faults");
+    let mix = skybench::scene::load_file(&dir.join("fig14-default-mix.toml")).expect("fig14");
+    assert_eq!(mix.faults, skybench::scene::default_mix());
+    let drop = skybench::scene::load_file(&dir.join("fig15-dropouts.toml")).expect("fig15");
+    assert_eq!(drop.faults.sensor.dropout_probability, 0.1);
+    assert_eq!(drop.faults.sensor.dropout_burst, 3);
+}

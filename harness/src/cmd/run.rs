@@ -244,6 +244,13 @@ pub fn print_summary(o: &RunOutcome) {
             l.unknown_ids
         );
     }
+    if !o.active_faults.is_empty() {
+        println!(
+            "  faults:     {} ({} injected)",
+            o.active_faults.join(", "),
+            o.faults.len()
+        );
+    }
     let d = &o.device_stats;
     println!(
         "  rs400:      {} frames ({} no-target), {} host commands, {} garbage bytes, {} bytes dropped, {} line errors",
