@@ -23,7 +23,7 @@
 use std::path::{Path, PathBuf};
 
 use skybench::frames::{body_to_world, direction};
-use skybench::scene::{Scene, Vec3, load_file};
+use skybench::scene::{Scene, Vec3, Waypoint, load_file};
 use skybench_harness::runner::record::run_facts;
 use skybench_harness::runner::{ClockMode, FswSpec, RunConfig, RunOutcome, run};
 use skybench_harness::score::{PoseSample, Score, Scorer, Verdict};
@@ -87,6 +87,10 @@ struct Flown {
 fn fly(scene_rel: &str, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
     let path = repo().join(scene_rel);
     let scene = load_file(&path).expect("scene loads");
+    fly_scene(scene, &path, fsw, log_name)
+}
+
+fn fly_scene(scene: Scene, path: &Path, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
     let out_dir = repo().join("target").join("saa-closed-loop");
     let _ = std::fs::create_dir_all(&out_dir);
     let cfg = RunConfig {
@@ -100,7 +104,7 @@ fn fly(scene_rel: &str, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
             log: Some(out_dir.join(format!("{log_name}.stderr.txt"))),
         }),
         mavlink: fsw.map(|_| skybench_harness::runner::closed_loop::DEFAULT_MAVLINK.to_string()),
-        scene_path: Some(path.clone()),
+        scene_path: Some(path.to_path_buf()),
         ..RunConfig::default()
     };
     let out = run(&scene, &cfg).expect("run starts");
@@ -252,4 +256,28 @@ fn scenes_block_the_path_without_avoidance() {
     ] {
         assert_blocks(s);
     }
+}
+
+/// The ridge is a real obstacle across the path: the same terrain flown level
+/// at the start altitude (50 m, below the 80 m crest) straight to a waypoint
+/// beyond it hits the north flank. Only the planned climb makes it safe.
+#[test]
+fn ridge_blocks_a_level_mission() {
+    let path = repo().join("scenes/extra/ridge.toml");
+    let mut scene = load_file(&path).expect("scene loads");
+    scene.mission.waypoints = vec![Waypoint {
+        position: Vec3::new(750.0, 0.0, -50.0),
+        acceptance_radius_m: 20.0,
+    }];
+    let f = fly_scene(scene, &path, None, "none-ridge-level");
+    report("scenes/extra/ridge.toml", "none, level at 50 m", &f);
+    let hit = f
+        .score
+        .collision
+        .as_ref()
+        .map(|c| (c.obstacle.as_str(), c.vehicle_position[0]));
+    assert!(
+        matches!(hit, Some(("ridge", north)) if (300.0..400.0).contains(&north)),
+        "a level flight at 50 m must hit the ridge's north flank: {hit:?}"
+    );
 }
