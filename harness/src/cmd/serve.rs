@@ -38,7 +38,15 @@ pub struct ServeArgs {
     /// Print the frame timing report at the end.
     #[arg(long)]
     pub stats: bool,
+    /// Write the session's evidence (MCAP: poses, truth, beams, RS400 bytes and MAVLink both
+    /// ways, scene, metadata), finalised on every exit including Ctrl-C.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
 }
+
+/// The FSW command line the evidence names for a serve session: the flight computer is
+/// outside the bench.
+pub const EXTERNAL_FSW: &str = "external";
 
 /// Prints where to connect, then a status line on stderr about twice a second.
 struct Console {
@@ -117,18 +125,59 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         duration_s: Some(a.duration.unwrap_or(1e9)),
         stop_on_mission_complete: false,
         scene_path: Some(a.scene.clone()),
+        raw_log: a.record.is_some(),
         ..RunConfig::default()
     };
-    let outcome = match runner::run_observed(&scene, &cfg, &mut Console { last: None }) {
+    let mut outcome = match runner::run_observed(&scene, &cfg, &mut Console { last: None }) {
         Ok(o) => o,
-        Err(e @ (RunError::Sim(_) | RunError::Profile(_) | RunError::Device(_))) => {
-            eprintln!("{}: {e}", a.scene.display());
-            return Ok(ExitCode::from(2));
+        Err(e) => {
+            // A session that could not serve still leaves its evidence.
+            if let Some(path) = &a.record
+                && let Err(w) = runner::record::write_error_evidence(
+                    path,
+                    &a.scene,
+                    Some(&scene),
+                    cfg.clock,
+                    &e.to_string(),
+                )
+            {
+                eprintln!("{w}");
+            }
+            return match e {
+                RunError::Sim(_) | RunError::Profile(_) | RunError::Device(_) => {
+                    eprintln!("{}: {e}", a.scene.display());
+                    Ok(ExitCode::from(2))
+                }
+                e => Err(e).context(format!("{}: cannot serve", a.scene.display())),
+            };
         }
-        Err(e) => return Err(e).context(format!("{}: cannot serve", a.scene.display())),
     };
     eprintln!();
+    outcome.fsw_command = Some(vec![EXTERNAL_FSW.to_string()]);
     super::run::print_summary(&outcome);
+    if let Some(path) = &a.record {
+        let judged = runner::record::judge(&scene, &outcome);
+        match &judged {
+            Ok(j) => super::run::print_verdict(&j.verdict),
+            Err(e) => println!("  verdict:    not computed: {e}"),
+        }
+        let summary = runner::record::write_evidence_judged(
+            path,
+            &a.scene,
+            &scene,
+            &outcome,
+            &judged,
+            &Default::default(),
+        )
+        .with_context(|| format!("{}: writing evidence", path.display()))?;
+        println!(
+            "  evidence:   {} ({} messages, {} chunks, {} bytes)",
+            path.display(),
+            summary.messages,
+            summary.chunks,
+            summary.bytes
+        );
+    }
     if a.stats
         && let Some(t) = &outcome.line_timing
     {
