@@ -123,12 +123,35 @@ fn extra_scenes_are_physically_sensible() {
     assert!(!m.looping);
     assert_eq!(crossing.obstacles[0].pose.translation, m.waypoints[0]);
     let power = load("extra/powerline.toml");
-    let wires = power
+    // 12 mm conductors, one of them at the flight level (the beam must be able to meet it).
+    let flight_z = power.vehicle.position.z;
+    let wires: Vec<_> = power
         .obstacles
         .iter()
-        .filter(|o| matches!(o.shape, ObstacleShape::Wire { .. }))
-        .count();
-    assert_eq!(wires, 2);
+        .filter_map(|o| match &o.shape {
+            ObstacleShape::Wire {
+                from_m,
+                to_m,
+                diameter_m,
+            } => Some((
+                o.pose.translation.z + from_m.z,
+                o.pose.translation.z + to_m.z,
+                *diameter_m,
+            )),
+            _ => None,
+        })
+        .collect();
+    assert!(wires.len() >= 2, "{wires:?}");
+    assert!(
+        wires.iter().all(|w| (w.2 - 0.012).abs() < 1e-12),
+        "{wires:?}"
+    );
+    assert!(
+        wires
+            .iter()
+            .any(|w| (w.0 - flight_z).abs() < 0.5 && (w.1 - flight_z).abs() < 0.5),
+        "{wires:?}"
+    );
     let building = load("extra/building.toml");
     assert!(
         building
