@@ -126,6 +126,8 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         stop_on_mission_complete: false,
         scene_path: Some(a.scene.clone()),
         raw_log: a.record.is_some(),
+        // Hours of 200 Hz shots would grow without bound: keep them only for a recording.
+        keep_streams: a.record.is_some(),
         ..RunConfig::default()
     };
     let mut outcome = match runner::run_observed(&scene, &cfg, &mut Console { last: None }) {

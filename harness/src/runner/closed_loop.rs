@@ -89,6 +89,10 @@ pub struct RunConfig {
     pub raw_log: bool,
     /// End the run when the mission is complete (`serve` keeps flying).
     pub stop_on_mission_complete: bool,
+    /// Keep the pose and shot streams in the outcome (the scorer and the
+    /// evidence need them). A long `serve` without a recording turns this off
+    /// so its memory stays flat for hours.
+    pub keep_streams: bool,
 }
 
 impl Default for RunConfig {
@@ -107,6 +111,7 @@ impl Default for RunConfig {
             scene_path: None,
             raw_log: false,
             stop_on_mission_complete: true,
+            keep_streams: true,
         }
     }
 }
@@ -525,6 +530,8 @@ struct Progress {
     collision: Option<(f64, String)>,
     poses: Vec<(SimTimeUs, PoseRecord)>,
     shots: Vec<ShotRecord>,
+    /// Copy of [`RunConfig::keep_streams`] for the shot handler.
+    keep_streams: bool,
     offboard_ticks: u64,
     raw: Vec<RawRecord>,
     /// RS400 line bytes, when recording (`RunConfig::raw_log`).
@@ -633,6 +640,7 @@ pub fn run_observed(
         collision: None,
         poses: Vec::new(),
         shots: Vec::new(),
+        keep_streams: cfg.keep_streams,
         offboard_ticks: 0,
         raw: Vec::new(),
         wire: cfg.raw_log.then(Vec::new),
@@ -755,7 +763,9 @@ pub fn run_observed(
         if let Some(rate) = line.host(t, p.wire.as_mut()) {
             sim.set_shot_rate(rate);
         }
-        p.poses.push((t, PoseRecord::of(sim.state())));
+        if cfg.keep_streams {
+            p.poses.push((t, PoseRecord::of(sim.state())));
+        }
         if p.collision.is_none()
             && let Some(name) = contact.first_contact(sim.world(), sim.state())
         {
@@ -882,8 +892,10 @@ fn on_advance(
         {
             line.shot(*t_us, range_m, p.wire.as_mut(), &mut p.faults);
         }
-        let index = p.shots.len() as u64;
-        p.shots.push(ShotRecord::new(index, *t_us, state, shot));
+        if p.keep_streams {
+            let index = p.shots.len() as u64;
+            p.shots.push(ShotRecord::new(index, *t_us, state, shot));
+        }
     }
     for e in adv.events {
         match e {
