@@ -16,6 +16,7 @@ use crate::astar::{Costs, GridView, Heuristic, Options, Searcher};
 use crate::bezier::{ArcLengthTable, CubicBezier, Vec2};
 use crate::pattern::{self, Choice, Scenario, Side, TurnCategory};
 
+use super::confirm::ConfirmConfig;
 use super::history::Pose;
 use super::mapper::Mapper;
 
@@ -51,6 +52,8 @@ pub struct AvoidConfig {
     pub abeam_s: f64,
     /// Vehicle's maximum turn rate, rad/s.
     pub max_turn_rate: f64,
+    /// Detection confirmation (M-of-N, `confirm.rs`) applied before returns reach the avoider.
+    pub confirm: ConfirmConfig,
 }
 
 impl Default for AvoidConfig {
@@ -66,6 +69,7 @@ impl Default for AvoidConfig {
             side_deadband_m: 3.0,
             abeam_s: pattern::ABEAM_CLEARANCE_S,
             max_turn_rate: 18f64.to_radians(),
+            confirm: ConfirmConfig::default(),
         }
     }
 }
@@ -166,6 +170,16 @@ pub enum Event {
         t_s: f64,
         /// Why.
         reason: String,
+    },
+    /// A tentative return left the confirmation window unconfirmed
+    /// (`confirm.rs`): treated as clutter, neither mapped nor acted on.
+    Clutter {
+        /// Measurement time, s.
+        t_s: f64,
+        /// Range, m.
+        range_m: f64,
+        /// World point (NED).
+        point: [f64; 3],
     },
     /// Control goes back to the mission.
     Handback {

@@ -6,6 +6,7 @@
 //! See `docs/saa-fly.md`.
 
 pub mod avoid;
+pub mod confirm;
 pub mod history;
 pub mod mapper;
 pub mod mavlink_client;
@@ -21,8 +22,9 @@ use serde::Serialize;
 
 use crate::bezier::Vec2;
 use avoid::{AvoidConfig, Avoider, Event, Leg, Output};
+use confirm::{Confirmer, Return};
 use history::{Pose, PoseHistory, frame_time};
-use mapper::{Mapper, MapperError, Mount};
+use mapper::{Mapper, MapperError, Mount, range_point};
 use mavlink_client::{MavClient, MavError};
 use rs400::{Reading, Rs400Parser};
 use serial::{SerialError, SerialLine};
@@ -78,7 +80,7 @@ pub struct FlyConfig {
     pub bench_timeout_s: f64,
     /// Exit when no MAVLink message arrives at all within this long, s.
     pub startup_timeout_s: f64,
-    /// Avoider tunables.
+    /// Avoider tunables (the detection confirmation's among them).
     pub avoid: AvoidConfig,
 }
 
@@ -187,6 +189,14 @@ impl DecisionLog {
             Event::PlanRejected { t_s, reason } => {
                 Some(format!("t={t_s:.2}s plan rejected: {reason}"))
             }
+            Event::Clutter {
+                t_s,
+                range_m,
+                point,
+            } => Some(format!(
+                "t={t_s:.2}s clutter: unconfirmed return {range_m:.1} m at ({:.1}, {:.1}, {:.1}) ignored",
+                point[0], point[1], point[2]
+            )),
             Event::Handback { t_s, position } => Some(format!(
                 "t={t_s:.2}s hand back to the mission at ({:.1}, {:.1}, {:.1})",
                 position[0], position[1], position[2]
@@ -214,6 +224,7 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
     let mut parser = Rs400Parser::new();
     let mut history = PoseHistory::new();
     let mut avoider = Avoider::new(cfg.avoid);
+    let mut confirmer = Confirmer::new(cfg.avoid.confirm);
     let mut mapper: Option<Mapper> = None;
     let mut waypoints: Vec<[f64; 3]> = Vec::new();
     let mut current: usize = 0;
@@ -334,9 +345,6 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
         let (t_ref, at) = ref_time_s.unwrap_or((f64::from(t_state) / 1000.0, Instant::now()));
         let leg = leg_of(&waypoints, current, start_pos);
         for f in &frames {
-            let Reading::Range { metres } = f.reading else {
-                continue;
-            };
             let t = frame_time(
                 t_ref,
                 at.elapsed().as_secs_f64(),
@@ -344,13 +352,33 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
                 f.bytes_after,
                 serial.byte_time_s(),
             );
-            let (Some(pose), Some(m), Some(leg)) = (history.at(t), mapper.as_mut(), leg) else {
+            // Every return passes the M-of-N confirmation (confirm.rs) before
+            // it is mapped or shown to the avoider: a lone bird or rain echo
+            // must neither turn the aircraft nor pollute the map.
+            let (confirmed, clutter) = match (f.reading, history.at(t)) {
+                (Reading::Range { metres }, Some(pose)) => confirmer.on_return(Return {
+                    pose,
+                    range_m: metres,
+                    point: range_point(&pose, &cfg.mount, metres),
+                }),
+                _ => (Vec::new(), confirmer.no_target(t)),
+            };
+            for c in &clutter {
+                log.event(&Event::Clutter {
+                    t_s: c.pose.t_s,
+                    range_m: c.range_m,
+                    point: c.point,
+                });
+            }
+            let (Some(m), Some(leg)) = (mapper.as_mut(), leg) else {
                 continue;
             };
-            let (point, marked) = m.add_return(&pose, metres);
-            if marked {
-                for e in avoider.on_return(&pose, point, metres, &leg, m) {
-                    log.event(&e);
+            for r in &confirmed {
+                let (point, marked) = m.add_return(&r.pose, r.range_m);
+                if marked {
+                    for e in avoider.on_return(&r.pose, point, r.range_m, &leg, m) {
+                        log.event(&e);
+                    }
                 }
             }
         }
@@ -376,12 +404,14 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
     log.info(
         "summary",
         format!(
-            "rs400 ranges {} no-target {} errors {} garbage {} bad {}; mavlink in {} out {} garbage {} bad crc {}",
+            "rs400 ranges {} no-target {} errors {} garbage {} bad {}; confirmed {} clutter {}; mavlink in {} out {} garbage {} bad crc {}",
             st.ranges,
             st.no_target,
             st.errors,
             st.garbage_bytes,
             st.bad_frames,
+            confirmer.stats().confirmed,
+            confirmer.stats().clutter,
             mav.stats().messages_in,
             mav.stats().messages_out,
             mav.stats().garbage_bytes,
