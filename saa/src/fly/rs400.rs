@@ -76,6 +76,9 @@ pub struct Rs400Parser {
     /// Absolute stream offset of `buf[0]`.
     buf_start: u64,
     stats: Rs400Stats,
+    /// Inside an over-long frame already counted as bad: its remaining bytes
+    /// (up to a terminator or the next marker) are dropped, not counted as garbage.
+    skipping: bool,
 }
 
 /// First marker in `b`: (offset, kind).
@@ -142,6 +145,27 @@ impl Rs400Parser {
         let total_end = self.buf_start + self.buf.len() as u64;
         let mut out = Vec::new();
         loop {
+            if self.skipping {
+                // Decide on what is here now, exactly as one big read would, so that
+                // results and counters never depend on how reads split the stream.
+                let term = self.buf.iter().position(|b| *b == b'\r' || *b == b'\n');
+                match (term, find_marker(&self.buf).map(|(i, _)| i)) {
+                    (Some(t), m) if m.is_none_or(|m| t < m) => {
+                        self.consume(t + 1);
+                        self.skipping = false;
+                    }
+                    (_, Some(m)) => {
+                        self.consume(m);
+                        self.skipping = false;
+                    }
+                    _ => {
+                        let keep = partial_marker_suffix(&self.buf);
+                        self.consume(self.buf.len() - keep);
+                        break;
+                    }
+                }
+                continue;
+            }
             let Some((at, kind)) = find_marker(&self.buf) else {
                 // Keep only what could still become a marker.
                 let keep = partial_marker_suffix(&self.buf);
@@ -164,7 +188,9 @@ impl Rs400Parser {
             let term = body_region.iter().position(|b| *b == b'\r' || *b == b'\n');
             let next = find_marker(body_region).map(|(i, _)| i);
             match (term, next) {
-                (Some(t), n) if n.is_none_or(|n| t < n) => {
+                // A frame longer than MAX_BODY is bad even when its terminator is
+                // already here: a split read would have refused it before the terminator came.
+                (Some(t), n) if t <= MAX_BODY && n.is_none_or(|n| t < n) => {
                     let reading = parse_body(kind, &body_region[..t]);
                     let len = mlen + t + 1;
                     match reading {
@@ -185,21 +211,18 @@ impl Rs400Parser {
                     }
                     self.consume(len);
                 }
-                (_, Some(n)) => {
+                (_, Some(n)) if term.is_none_or(|t| n < t) => {
                     // A new marker before any terminator: the frame was cut.
                     self.stats.bad_frames += 1;
                     self.consume(mlen + n);
                 }
-                (None, None) => {
-                    if body_region.len() > MAX_BODY {
-                        self.stats.bad_frames += 1;
-                        self.consume(mlen);
-                        continue;
-                    }
-                    break;
+                _ if body_region.len() > MAX_BODY => {
+                    // Too long: count it once, then drop the rest of it.
+                    self.stats.bad_frames += 1;
+                    self.consume(mlen);
+                    self.skipping = true;
                 }
-                // Unreachable combination kept total for the compiler.
-                (Some(_), None) => break,
+                _ => break,
             }
         }
         out
