@@ -508,10 +508,60 @@ pub struct RunnerStats {
     pub host_bytes: u64,
 }
 
+/// Which way a tapped piece of line traffic went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum TapDirection {
+    /// Written by the device to the line (to the flight software).
+    ToHost,
+    /// Received from the host (the flight software).
+    FromHost,
+}
+
+/// Bytes the runner thread wrote to or read from the line, with the clock time (µs since
+/// the runner's start; sim time in realtime mode) of the first byte.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct TapChunk {
+    /// Clock time of the first byte, µs.
+    pub t_us: u64,
+    /// Which way.
+    pub direction: TapDirection,
+    /// The bytes.
+    pub bytes: Vec<u8>,
+}
+
+/// The evidence tap: traffic held until the owner drains it, at most `limit` bytes (the
+/// rest is counted, not kept, so a consumer that stops draining cannot exhaust memory).
+#[derive(Default)]
+struct Tap {
+    limit: usize,
+    held: usize,
+    chunks: Vec<TapChunk>,
+    dropped_bytes: u64,
+}
+
+impl Tap {
+    fn push(&mut self, t_us: u64, direction: TapDirection, bytes: &[u8]) {
+        if self.limit == 0 || bytes.is_empty() {
+            return;
+        }
+        if self.held + bytes.len() > self.limit {
+            self.dropped_bytes += bytes.len() as u64;
+            return;
+        }
+        self.held += bytes.len();
+        self.chunks.push(TapChunk {
+            t_us,
+            direction,
+            bytes: bytes.to_vec(),
+        });
+    }
+}
+
 struct Shared {
     stats: Mutex<RunnerStats>,
     next_due_us: AtomicU64,
     stop: AtomicBool,
+    tap: Mutex<Tap>,
 }
 
 /// A thread owning a transport, a pacer and a device: the simulation submits
@@ -544,6 +594,7 @@ impl LineRunner {
             }),
             next_due_us: AtomicU64::new(device.next_measurement_due().unwrap_or(u64::MAX)),
             stop: AtomicBool::new(false),
+            tap: Mutex::new(Tap::default()),
         });
         let device_path = transport.device_path().to_path_buf();
         let worker = Worker {
@@ -604,6 +655,24 @@ impl LineRunner {
         }
     }
 
+    /// Starts keeping the line traffic (both ways) for [`LineRunner::drain_tap`], at most
+    /// `limit_bytes` undrained; `0` turns the tap off.
+    pub fn enable_tap(&self, limit_bytes: usize) {
+        lock(&self.shared.tap).limit = limit_bytes;
+    }
+
+    /// The traffic tapped since the last call, oldest first.
+    pub fn drain_tap(&self) -> Vec<TapChunk> {
+        let mut tap = lock(&self.shared.tap);
+        tap.held = 0;
+        std::mem::take(&mut tap.chunks)
+    }
+
+    /// Bytes the tap could not keep because it was full (not drained in time).
+    pub fn tap_dropped_bytes(&self) -> u64 {
+        lock(&self.shared.tap).dropped_bytes
+    }
+
     /// Stops the thread and returns the final counters.
     pub fn stop(mut self) -> RunnerStats {
         self.shutdown();
@@ -621,6 +690,15 @@ impl LineRunner {
 impl Drop for LineRunner {
     fn drop(&mut self) {
         self.shutdown();
+    }
+}
+
+/// Locks `m`, taking the data of a poisoned lock (a panicked holder left it consistent:
+/// every update is a single assignment or push).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(p) => p.into_inner(),
     }
 }
 
@@ -655,7 +733,9 @@ impl Worker {
             if n > 0 {
                 self.host_bytes += n as u64;
                 let now = self.now_us();
-                let reply = self.device.on_host_bytes(now, buf.get(..n).unwrap_or(&[]));
+                let got = buf.get(..n).unwrap_or(&[]);
+                lock(&self.shared.tap).push(now, TapDirection::FromHost, got);
+                let reply = self.device.on_host_bytes(now, got);
                 if !reply.is_empty() {
                     self.send(self.clock.now(), &reply);
                 }
@@ -714,13 +794,27 @@ impl Worker {
         }
         let start = due.max(now);
         let (transport, stats) = (&mut self.transport, self.device.stats_mut());
+        // Only the bytes that reached the line are evidence; the frame is one tap chunk
+        // stamped with its first byte's time.
+        let mut written = Vec::new();
+        let mut first_us = None;
+        let clock = self.clock;
         self.pacer.send(&self.clock, start, frame, |chunk| {
             let out = transport.write(chunk);
             stats.bytes_dropped += out.dropped as u64;
             if out.error {
                 stats.line_errors += 1;
             }
+            if out.written > 0 {
+                first_us.get_or_insert_with(|| {
+                    u64::try_from(clock.now().as_micros()).unwrap_or(u64::MAX)
+                });
+                written.extend_from_slice(chunk.get(..out.written).unwrap_or(chunk));
+            }
         });
+        if let Some(t_us) = first_us {
+            lock(&self.shared.tap).push(t_us, TapDirection::ToHost, &written);
+        }
     }
 
     fn publish(&self) {

@@ -14,7 +14,7 @@ use skybench::link::{
     Command, FlightMode, LinkConfig, LinkError, LinkEvent, LinkStats, RawRecord, VehicleLink,
 };
 use skybench::rs400::transport::{
-    LineRunner, LinkState, MeasurementSource, Transport, TransportError,
+    LineRunner, LinkState, MeasurementSource, TapDirection, Transport, TransportError,
 };
 use skybench::rs400::{
     DeviceError, DeviceStats, Profile, ProfileError, Rs400Device, check_line_capacity,
@@ -115,6 +115,9 @@ impl Default for RunConfig {
         }
     }
 }
+
+/// Most realtime line traffic held between two drains (one tick): far above any line's rate.
+const TAP_LIMIT_BYTES: usize = 16 << 20;
 
 /// Default bench address: UDP on loopback, an ephemeral port per run (parallel runs never collide).
 pub const DEFAULT_MAVLINK: &str = "udpin:127.0.0.1:0";
@@ -258,7 +261,7 @@ pub struct RunOutcome {
     /// Every FSW output line kept (for evidence).
     #[serde(skip)]
     pub fsw_output: Vec<OutputLine>,
-    /// Bytes on the RS400 line both ways (only with `RunConfig::raw_log`, lockstep; for evidence).
+    /// Bytes on the RS400 line both ways (only with `RunConfig::raw_log`; for evidence).
     #[serde(skip)]
     pub rs400_raw: Vec<WireChunk>,
     /// Active fault families of the scene's `[faults]` ("preset default-mix", "sensor", …).
@@ -359,15 +362,33 @@ enum Line {
 }
 
 impl Line {
-    /// Realtime: start the paced thread now (its epoch is sim time 0).
-    fn start(self) -> Result<Line, RunError> {
+    /// Realtime: start the paced thread now (its epoch is sim time 0), tapping the line's
+    /// traffic when `tap` (recording).
+    fn start(self, tap: bool) -> Result<Line, RunError> {
         match self {
-            Line::Pending { transport, device } => Ok(Line::Threaded(LineRunner::spawn(
-                transport,
-                device,
-                MeasurementSource::Channel,
-            )?)),
+            Line::Pending { transport, device } => {
+                let r = LineRunner::spawn(transport, device, MeasurementSource::Channel)?;
+                if tap {
+                    r.enable_tap(TAP_LIMIT_BYTES);
+                }
+                Ok(Line::Threaded(r))
+            }
             other => Ok(other),
+        }
+    }
+
+    /// Realtime: the line thread's traffic since the last call into `wire` (its clock is
+    /// sim time).
+    fn drain_tap(&self, wire: Option<&mut Vec<WireChunk>>) {
+        if let (Line::Threaded(r), Some(w)) = (self, wire) {
+            w.extend(r.drain_tap().into_iter().map(|c| WireChunk {
+                t_us: c.t_us,
+                direction: match c.direction {
+                    TapDirection::ToHost => WireDirection::ToFsw,
+                    TapDirection::FromHost => WireDirection::FromFsw,
+                },
+                bytes: c.bytes,
+            }));
         }
     }
 
@@ -677,7 +698,7 @@ pub fn run_observed(
     }
 
     let started = Instant::now();
-    line = line.start()?;
+    line = line.start(p.wire.is_some())?;
     let mut t: SimTimeUs = 0;
     if p.reason.is_none() {
         // The FSW may have opened the line just now: see it before frame 0.
@@ -763,6 +784,7 @@ pub fn run_observed(
         if let Some(rate) = line.host(t, p.wire.as_mut()) {
             sim.set_shot_rate(rate);
         }
+        line.drain_tap(p.wire.as_mut());
         if cfg.keep_streams {
             p.poses.push((t, PoseRecord::of(sim.state())));
         }
@@ -830,6 +852,7 @@ pub fn run_observed(
     }
 
     let fsw_status = fsw.as_mut().and_then(|f| f.stop());
+    line.drain_tap(p.wire.as_mut());
     let (device_stats, line_timing) = line.finish(line_settings.baud);
     let sim_time_s = seconds(t);
     let reason = p.reason.unwrap_or(EndReason::Interrupted);
