@@ -2,7 +2,8 @@
 //! against the bench on the paper's FIG. 14 under the documented default
 //! fault mix (`scenes/faults/fig14-default-mix.toml`: dropouts, spurious near
 //! returns, GNSS noise, MAVLink state loss; `docs/faults.md`) and FIG. 15 with
-//! heavy dropouts (`scenes/faults/fig15-dropouts.toml`), judged by the
+//! heavy dropouts (`scenes/faults/fig15-dropouts.toml`) and under the default
+//! mix (`scenes/faults/fig15-default-mix.toml`), judged by the
 //! harness's scorer (`skybench_harness::score::Scorer` + `Verdict::judge`)
 //! against each scene's `[expect]`. Each test also checks that the faults
 //! really were injected, so a pass is not a pass on a clean run.
@@ -200,9 +201,34 @@ fn fig14_passes_under_the_default_mix() {
         "scenes/faults/fig14-default-mix.toml",
         &["default-mix", "sensor", "mavlink", "gnss"],
     );
+    // Seed 14 puts spurious echoes at 15.9, 19.0 and 38.3 m (they turned the
+    // aircraft before the confirmation rule): the decision log must show them
+    // as clutter and no turn may start on a near return.
+    let log = repo().join("target/saa-faults/fig14-default-mix-pattern.jsonl");
+    let Ok(text) = std::fs::read_to_string(&log) else {
+        return; // skipped above (no saa binary)
+    };
+    let events: Vec<serde_json::Value> = text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    let clutter = events.iter().filter(|e| e["event"] == "clutter").count();
+    assert!(clutter >= 1, "no clutter in {}", log.display());
+    for e in events.iter().filter(|e| e["event"] == "turn") {
+        let d = e["distance_m"].as_f64().unwrap_or(0.0);
+        assert!(d >= 40.0, "a turn on a near return: {e}");
+    }
 }
 
 #[test]
 fn fig15_passes_under_heavy_dropouts() {
     assert_passes_under_faults("scenes/faults/fig15-dropouts.toml", &["sensor"]);
+}
+
+#[test]
+fn fig15_passes_under_the_default_mix() {
+    assert_passes_under_faults(
+        "scenes/faults/fig15-default-mix.toml",
+        &["default-mix", "sensor", "mavlink", "gnss"],
+    );
 }
