@@ -350,7 +350,7 @@ mod tests {
         assert_eq!(g.is_occupied(0, 0), Some(true));
         assert_eq!(g.is_occupied(3, 3), Some(true));
         assert_eq!(g.is_occupied(1, 1), Some(false));
-        assert_eq!(g.occupied()[15], true);
+        assert!(g.occupied()[15]);
         assert!(g.mark_cell(4, 0).is_err());
     }
 
