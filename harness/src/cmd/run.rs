@@ -122,9 +122,30 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         raw_log: a.record.is_some(),
         ..RunConfig::default()
     };
-    let outcome = match runner::run(&scene, &cfg) {
+    // The evidence is written as the run goes: a power cut keeps all but the last chunk.
+    let mut recorder = match &a.record {
+        Some(path) => Some(
+            runner::record::StreamRecorder::create(
+                path,
+                &a.scene,
+                &scene,
+                cfg.clock,
+                None,
+                Default::default(),
+                None,
+            )
+            .with_context(|| format!("{}: cannot record", path.display()))?,
+        ),
+        None => None,
+    };
+    let result = match recorder.as_mut() {
+        Some(r) => runner::run_observed(&scene, &cfg, r),
+        None => runner::run(&scene, &cfg),
+    };
+    let outcome = match result {
         Ok(o) => o,
         Err(e) => {
+            drop(recorder);
             // Every attempt leaves evidence, even one that could not fly.
             if let Some(path) = &a.record
                 && let Err(w) = runner::record::write_error_evidence(
@@ -154,16 +175,10 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         Ok(j) => print_verdict(&j.verdict),
         Err(e) => println!("  verdict:    not computed: {e}"),
     }
-    if let Some(path) = &a.record {
-        let summary = runner::record::write_evidence_judged(
-            path,
-            &a.scene,
-            &scene,
-            &outcome,
-            &judged,
-            &Default::default(),
-        )
-        .with_context(|| format!("{}: writing evidence", path.display()))?;
+    if let (Some(path), Some(rec)) = (&a.record, recorder) {
+        let summary = rec
+            .finish(&outcome, &judged)
+            .with_context(|| format!("{}: writing evidence", path.display()))?;
         println!(
             "  evidence:   {} ({} messages, {} chunks, {} attachments, {} bytes)",
             path.display(),

@@ -130,9 +130,31 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         keep_streams: a.record.is_some(),
         ..RunConfig::default()
     };
-    let mut outcome = match runner::run_observed(&scene, &cfg, &mut Console { last: None }) {
+    let mut console = Console { last: None };
+    // The evidence is written as the session goes: a power cut keeps all but the last chunk.
+    let mut recorder = match &a.record {
+        Some(path) => Some(
+            runner::record::StreamRecorder::create(
+                path,
+                &a.scene,
+                &scene,
+                cfg.clock,
+                Some(vec![EXTERNAL_FSW.to_string()]),
+                Default::default(),
+                Some(&mut console),
+            )
+            .with_context(|| format!("{}: cannot record", path.display()))?,
+        ),
+        None => None,
+    };
+    let result = match recorder.as_mut() {
+        Some(r) => runner::run_observed(&scene, &cfg, r),
+        None => runner::run_observed(&scene, &cfg, &mut Console { last: None }),
+    };
+    let mut outcome = match result {
         Ok(o) => o,
         Err(e) => {
+            drop(recorder);
             // A session that could not serve still leaves its evidence.
             if let Some(path) = &a.record
                 && let Err(w) = runner::record::write_error_evidence(
@@ -157,21 +179,15 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     eprintln!();
     outcome.fsw_command = Some(vec![EXTERNAL_FSW.to_string()]);
     super::run::print_summary(&outcome);
-    if let Some(path) = &a.record {
+    if let (Some(path), Some(rec)) = (&a.record, recorder) {
         let judged = runner::record::judge(&scene, &outcome);
         match &judged {
             Ok(j) => super::run::print_verdict(&j.verdict),
             Err(e) => println!("  verdict:    not computed: {e}"),
         }
-        let summary = runner::record::write_evidence_judged(
-            path,
-            &a.scene,
-            &scene,
-            &outcome,
-            &judged,
-            &Default::default(),
-        )
-        .with_context(|| format!("{}: writing evidence", path.display()))?;
+        let summary = rec
+            .finish(&outcome, &judged)
+            .with_context(|| format!("{}: writing evidence", path.display()))?;
         println!(
             "  evidence:   {} ({} messages, {} chunks, {} bytes)",
             path.display(),

@@ -337,6 +337,50 @@ pub trait Observer {
     fn ready(&mut self, _info: &Ready) {}
     /// Called once per tick.
     fn status(&mut self, _status: &Status) {}
+    /// Called once per tick (and once at the end) with what the streams gained since the
+    /// last call, for an observer that records as the run goes (a power cut keeps it).
+    fn record(&mut self, _new: &Recorded<'_>) {}
+}
+
+/// The streams' entries added since the last [`Observer::record`] call.
+#[derive(Debug, Clone, Copy)]
+pub struct Recorded<'a> {
+    /// Vehicle poses with their sim time.
+    pub poses: &'a [(SimTimeUs, PoseRecord)],
+    /// Shots with their truth.
+    pub shots: &'a [ShotRecord],
+    /// RS400 line bytes both ways (when recording).
+    pub wire: &'a [WireChunk],
+    /// MAVLink traffic both ways (when recording).
+    pub mavlink: &'a [RawRecord],
+}
+
+/// How much of each stream the observer has been handed.
+#[derive(Default)]
+struct Handed {
+    poses: usize,
+    shots: usize,
+    wire: usize,
+    mavlink: usize,
+}
+
+impl Handed {
+    /// Hands `obs` the entries added since the last call.
+    fn hand(&mut self, p: &Progress, obs: &mut dyn Observer) {
+        let wire = p.wire.as_deref().unwrap_or(&[]);
+        obs.record(&Recorded {
+            poses: p.poses.get(self.poses..).unwrap_or(&[]),
+            shots: p.shots.get(self.shots..).unwrap_or(&[]),
+            wire: wire.get(self.wire..).unwrap_or(&[]),
+            mavlink: p.raw.get(self.mavlink..).unwrap_or(&[]),
+        });
+        *self = Handed {
+            poses: p.poses.len(),
+            shots: p.shots.len(),
+            wire: wire.len(),
+            mavlink: p.raw.len(),
+        };
+    }
 }
 
 struct NoObserver;
@@ -707,6 +751,7 @@ pub fn run_observed(
         on_advance(adv, &mut p, &mut line, link.as_mut(), &sim);
     }
     let keep_flying = !cfg.stop_on_mission_complete;
+    let mut handed = Handed::default();
     while p.reason.is_none() {
         // Realtime: the state of time t leaves when the wall clock reaches t.
         if cfg.clock == ClockMode::Realtime {
@@ -815,6 +860,7 @@ pub fn run_observed(
                 .is_some_and(|l| !l.stats().messages_in.is_empty()),
             offboard: offboard.active(),
         });
+        handed.hand(&p, obs);
         if p.reason.is_some() {
             break;
         }
@@ -853,6 +899,7 @@ pub fn run_observed(
 
     let fsw_status = fsw.as_mut().and_then(|f| f.stop());
     line.drain_tap(p.wire.as_mut());
+    handed.hand(&p, obs);
     let (device_stats, line_timing) = line.finish(line_settings.baud);
     let sim_time_s = seconds(t);
     let reason = p.reason.unwrap_or(EndReason::Interrupted);

@@ -12,7 +12,9 @@ use skybench::link::Direction as LinkDirection;
 use skybench::rs400::{Decoder, Profile, Reading};
 use skybench::scene::{ObstacleShape, Scene};
 
-use super::closed_loop::{ClockMode, EndReason, RunOutcome, WireDirection};
+use super::closed_loop::{
+    ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status, WireDirection,
+};
 use super::fsw::Stream;
 use crate::evidence::{
     Direction, EvidenceError, EvidenceSummary, EvidenceWriter, GeomPose, LogLevel,
@@ -269,14 +271,50 @@ pub fn write_evidence_judged(
     extra: &BTreeMap<String, String>,
 ) -> Result<EvidenceSummary, EvidenceError> {
     let mut w = EvidenceWriter::create(path)?;
+    let mut extra = extra.clone();
+    extra.insert("end_reason".into(), o.reason.describe().into());
+    write_header(
+        &mut w,
+        scene_path,
+        scene,
+        o.clock,
+        o.fsw_command.clone().unwrap_or_default(),
+        &extra,
+    )?;
+    let mut decoder = frame_decoder(scene);
+    write_streams(
+        &mut w,
+        scene,
+        decoder.as_mut(),
+        &Recorded {
+            poses: &o.poses,
+            shots: &o.shots,
+            wire: &o.rs400_raw,
+            mavlink: &o.mavlink_raw,
+        },
+    )?;
+    write_tail(&mut w, o, judged)?;
+    w.finish()
+}
+
+/// Metadata (with `extra`), the scene file and every file it uses as attachments, and the
+/// 3D scene: everything known before the run's first tick.
+fn write_header(
+    w: &mut EvidenceWriter,
+    scene_path: &Path,
+    scene: &Scene,
+    clock: ClockMode,
+    fsw_command: Vec<String>,
+    extra: &BTreeMap<String, String>,
+) -> Result<(), EvidenceError> {
     let scene_bytes = std::fs::read(scene_path).unwrap_or_default();
     let mut meta = RunMetadata::for_run_now(
         env!("CARGO_PKG_VERSION"),
         &scene_path.display().to_string(),
         &scene_bytes,
         scene.seed,
-        clock_name(o.clock),
-        o.fsw_command.clone().unwrap_or_default(),
+        clock_name(clock),
+        fsw_command,
     );
     meta.extra.extend(extra.clone());
     let scene_name = scene_path
@@ -285,8 +323,6 @@ pub fn write_evidence_judged(
         .unwrap_or_else(|| "scene.toml".into());
     meta.extra
         .insert(SCENE_ATTACHMENT_KEY.into(), scene_name.clone());
-    meta.extra
-        .insert("end_reason".into(), o.reason.describe().into());
     w.write_metadata(&meta)?;
     if !scene_bytes.is_empty() {
         w.attach(&scene_name, "application/toml", &scene_bytes)?;
@@ -302,8 +338,99 @@ pub fn write_evidence_judged(
             Err(e) => return Err(e),
         }
     }
-    w.scene(0, &scene_geometry(scene))?;
-    write_streams(&mut w, scene, o)?;
+    w.scene(0, &scene_geometry(scene))
+}
+
+/// The decoder of the bytes to the FSW, through the bench's own codec as an FSW reads them
+/// (`None` when the profile cannot be loaded: the raw bytes are still written).
+fn frame_decoder(scene: &Scene) -> Option<Decoder> {
+    let profile_path = scene.sensor.line.profile.as_ref().map(|p| {
+        if p.is_absolute() {
+            p.clone()
+        } else {
+            scene.base_dir.join(p)
+        }
+    });
+    Profile::load(profile_path.as_deref())
+        .ok()
+        .map(|p| Decoder::new(&p.with_line(&scene.sensor.line)))
+}
+
+/// Poses, truth, beams, RS400 bytes and frames, MAVLink: one tick's worth or a whole run's.
+fn write_streams(
+    w: &mut EvidenceWriter,
+    scene: &Scene,
+    mut decoder: Option<&mut Decoder>,
+    new: &Recorded<'_>,
+) -> Result<(), EvidenceError> {
+    for s in new.shots {
+        let t_us = (s.t_s * 1e6).round() as u64;
+        w.shot_truth(t_us, s)?;
+        let reach = s.truth_range_m.unwrap_or(scene.sensor.max_range_m);
+        let end = [0, 1, 2].map(|i| s.beam_origin[i] + s.beam_direction[i] * reach);
+        w.beam(t_us, s.beam_origin, end, s.detected)?;
+    }
+    for c in new.wire {
+        let dir = match c.direction {
+            WireDirection::ToFsw => Direction::ToFsw,
+            WireDirection::FromFsw => Direction::FromFsw,
+        };
+        w.rs400_bytes(c.t_us, dir, &c.bytes)?;
+        if dir == Direction::ToFsw
+            && let Some(d) = decoder.as_deref_mut()
+        {
+            for r in d.feed(&c.bytes) {
+                w.rs400_frame(c.t_us, &FrameRecord::of(&r))?;
+            }
+        }
+    }
+    for r in new.mavlink {
+        let dir = match r.direction {
+            LinkDirection::In => Direction::FromFsw,
+            LinkDirection::Out => Direction::ToFsw,
+        };
+        w.mavlink(u64::from(r.time_boot_ms) * 1000, dir, &r.bytes, &r.decoded)?;
+    }
+    for (t_us, p) in new.poses {
+        let q = body_to_world(
+            p.heading_deg.to_radians(),
+            p.climb_deg.to_radians(),
+            p.bank_deg.to_radians(),
+        );
+        w.vehicle_pose(*t_us, p.position, [q.i, q.j, q.k, q.w])?;
+    }
+    Ok(())
+}
+
+/// What only the end knows: the FSW's output, the end of the run, clearance per tick and
+/// the verdict (the scorer needs the whole run).
+fn write_tail(
+    w: &mut EvidenceWriter,
+    o: &RunOutcome,
+    judged: &Result<Judged, ScoreError>,
+) -> Result<(), EvidenceError> {
+    let sim_end_us = (o.sim_time_s * 1e6) as u64;
+    for l in &o.fsw_output {
+        let t_us = ((l.wall_s * o.real_time_factor * 1e6) as u64).min(sim_end_us);
+        let (level, source) = match l.stream {
+            Stream::Stdout => (LogLevel::Info, "fsw.stdout"),
+            Stream::Stderr => (LogLevel::Warning, "fsw.stderr"),
+        };
+        w.log_from(t_us, level, source, &l.text)?;
+    }
+    w.log(
+        sim_end_us,
+        if o.reason.is_failure() {
+            LogLevel::Warning
+        } else {
+            LogLevel::Info
+        },
+        &format!(
+            "run ended: {} at {:.3} s",
+            o.reason.describe(),
+            o.sim_time_s
+        ),
+    )?;
     if let Ok(j) = judged {
         for r in &j.scored.ticks {
             w.clearance(r.t_us, r)?;
@@ -329,86 +456,134 @@ pub fn write_evidence_judged(
             error: Some(e.to_string()),
         },
     };
-    w.verdict(&record)?;
-    w.finish()
+    w.verdict(&record)
 }
 
-/// Poses, truth, beams, RS400 bytes and frames, MAVLink and FSW output.
-fn write_streams(
-    w: &mut EvidenceWriter,
-    scene: &Scene,
-    o: &RunOutcome,
-) -> Result<(), EvidenceError> {
-    for (t_us, p) in &o.poses {
-        let q = body_to_world(
-            p.heading_deg.to_radians(),
-            p.climb_deg.to_radians(),
-            p.bank_deg.to_radians(),
-        );
-        w.vehicle_pose(*t_us, p.position, [q.i, q.j, q.k, q.w])?;
+/// Evidence written while the run goes (`run --record`, `serve --record`): an [`Observer`]
+/// that writes metadata, attachments and the scene when the run is ready, then every
+/// tick's poses, shots, beams, RS400 bytes and MAVLink records as they happen, so a power
+/// cut keeps everything up to the last chunk (≤ 1 s of sim time); [`StreamRecorder::finish`]
+/// adds clearance and verdict. Another observer (`serve`'s console) can ride along.
+pub struct StreamRecorder<'a> {
+    path: PathBuf,
+    w: Option<EvidenceWriter>,
+    scene: &'a Scene,
+    scene_path: PathBuf,
+    clock: ClockMode,
+    fsw_command: Option<Vec<String>>,
+    extra: BTreeMap<String, String>,
+    decoder: Option<Decoder>,
+    header_written: bool,
+    /// The first write error: recording stops there, the run goes on, `finish` reports it.
+    error: Option<EvidenceError>,
+    inner: Option<&'a mut dyn Observer>,
+}
+
+impl<'a> StreamRecorder<'a> {
+    /// Creates the file now (so a bad path fails before the run). `fsw_command` names the
+    /// FSW in the metadata (`None`: the command the run starts); `extra` goes into the
+    /// metadata's `extra.` keys; `inner` also sees every hook.
+    pub fn create(
+        path: &Path,
+        scene_path: &Path,
+        scene: &'a Scene,
+        clock: ClockMode,
+        fsw_command: Option<Vec<String>>,
+        extra: BTreeMap<String, String>,
+        inner: Option<&'a mut dyn Observer>,
+    ) -> Result<Self, EvidenceError> {
+        Ok(StreamRecorder {
+            path: path.to_path_buf(),
+            w: Some(EvidenceWriter::create(path)?),
+            scene,
+            scene_path: scene_path.to_path_buf(),
+            clock,
+            fsw_command,
+            extra,
+            decoder: frame_decoder(scene),
+            header_written: false,
+            error: None,
+            inner,
+        })
     }
-    for s in &o.shots {
-        let t_us = (s.t_s * 1e6).round() as u64;
-        w.shot_truth(t_us, s)?;
-        let reach = s.truth_range_m.unwrap_or(scene.sensor.max_range_m);
-        let end = [0, 1, 2].map(|i| s.beam_origin[i] + s.beam_direction[i] * reach);
-        w.beam(t_us, s.beam_origin, end, s.detected)?;
-    }
-    // Decoded frames: the bytes to the FSW through the bench's own codec, as an FSW reads them.
-    let profile_path = scene.sensor.line.profile.as_ref().map(|p| {
-        if p.is_absolute() {
-            p.clone()
-        } else {
-            scene.base_dir.join(p)
+
+    fn header(&mut self, fsw_argv: Option<&[String]>) {
+        if self.header_written {
+            return;
         }
-    });
-    let mut decoder = Profile::load(profile_path.as_deref())
-        .ok()
-        .map(|p| Decoder::new(&p.with_line(&scene.sensor.line)));
-    for c in &o.rs400_raw {
-        let dir = match c.direction {
-            WireDirection::ToFsw => Direction::ToFsw,
-            WireDirection::FromFsw => Direction::FromFsw,
-        };
-        w.rs400_bytes(c.t_us, dir, &c.bytes)?;
-        if dir == Direction::ToFsw
-            && let Some(d) = decoder.as_mut()
+        self.header_written = true;
+        let command = self
+            .fsw_command
+            .clone()
+            .or_else(|| fsw_argv.map(<[String]>::to_vec))
+            .unwrap_or_default();
+        if let Some(w) = self.w.as_mut()
+            && let Err(e) = write_header(
+                w,
+                &self.scene_path,
+                self.scene,
+                self.clock,
+                command,
+                &self.extra,
+            )
         {
-            for r in d.feed(&c.bytes) {
-                w.rs400_frame(c.t_us, &FrameRecord::of(&r))?;
-            }
+            self.fail(e);
         }
     }
-    for r in &o.mavlink_raw {
-        let dir = match r.direction {
-            LinkDirection::In => Direction::FromFsw,
-            LinkDirection::Out => Direction::ToFsw,
-        };
-        w.mavlink(u64::from(r.time_boot_ms) * 1000, dir, &r.bytes, &r.decoded)?;
+
+    fn fail(&mut self, e: EvidenceError) {
+        tracing::warn!("evidence: {e}; recording stopped");
+        self.error.get_or_insert(e);
+        // Dropping the writer finalises what reached the file.
+        self.w = None;
     }
-    let sim_end_us = (o.sim_time_s * 1e6) as u64;
-    for l in &o.fsw_output {
-        let t_us = ((l.wall_s * o.real_time_factor * 1e6) as u64).min(sim_end_us);
-        let (level, source) = match l.stream {
-            Stream::Stdout => (LogLevel::Info, "fsw.stdout"),
-            Stream::Stderr => (LogLevel::Warning, "fsw.stderr"),
+
+    /// Adds what only the end knows (FSW output, clearance per tick, the verdict) and
+    /// finalises the file. Returns the first write error of the run, if any.
+    pub fn finish(
+        mut self,
+        o: &RunOutcome,
+        judged: &Result<Judged, ScoreError>,
+    ) -> Result<EvidenceSummary, EvidenceError> {
+        self.header(o.fsw_command.as_deref());
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let Some(mut w) = self.w.take() else {
+            return Err(EvidenceError::Closed {
+                path: self.path.clone(),
+            });
         };
-        w.log_from(t_us, level, source, &l.text)?;
+        write_tail(&mut w, o, judged)?;
+        w.finish()
     }
-    w.log(
-        sim_end_us,
-        if o.reason.is_failure() {
-            LogLevel::Warning
-        } else {
-            LogLevel::Info
-        },
-        &format!(
-            "run ended: {} at {:.3} s",
-            o.reason.describe(),
-            o.sim_time_s
-        ),
-    )?;
-    Ok(())
+}
+
+impl Observer for StreamRecorder<'_> {
+    fn ready(&mut self, info: &Ready) {
+        if let Some(i) = self.inner.as_deref_mut() {
+            i.ready(info);
+        }
+        self.header(info.fsw_argv.as_deref());
+    }
+
+    fn status(&mut self, status: &Status) {
+        if let Some(i) = self.inner.as_deref_mut() {
+            i.status(status);
+        }
+    }
+
+    fn record(&mut self, new: &Recorded<'_>) {
+        if let Some(i) = self.inner.as_deref_mut() {
+            i.record(new);
+        }
+        let Some(w) = self.w.as_mut() else {
+            return;
+        };
+        if let Err(e) = write_streams(w, self.scene, self.decoder.as_mut(), new) {
+            self.fail(e);
+        }
+    }
 }
 
 /// `/rs400/frames` body: one decoded frame.

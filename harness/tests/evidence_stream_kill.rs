@@ -1,0 +1,97 @@
+//! Evidence streamed during the run: `skybench run --record` killed with SIGKILL (no
+//! finalisation at all, as a power cut) leaves a file that reads as truncated with the
+//! poses of the chunks already on disk; the metadata and the scene attachment, written
+//! before the first tick, are there too.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use skybench_harness::evidence::read_evidence;
+
+const SKYBENCH: &str = env!("CARGO_BIN_EXE_skybench");
+
+/// The e2e crate's test flight software, next to skybench in the target dir (built on demand).
+fn test_fsw() -> PathBuf {
+    let dir = Path::new(SKYBENCH)
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let bin = dir.join("test_fsw");
+    if !bin.is_file() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let st = Command::new(cargo)
+            .args(["build", "-p", "skybench-e2e", "--bin", "test_fsw"])
+            .status();
+        assert!(st.is_ok_and(|s| s.success()), "building test_fsw failed");
+    }
+    bin
+}
+
+#[test]
+fn sigkill_mid_run_leaves_a_truncated_file_with_the_poses_on_disk() {
+    let fsw = format!(
+        "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --mode follow-mission",
+        test_fsw().display()
+    );
+    let dir = std::env::temp_dir().join(format!(
+        "skybench-evidence-stream-kill-{}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let scene = dir.join("long.toml");
+    std::fs::write(
+        &scene,
+        r#"
+name = "evidence-stream-kill"
+seed = 3
+duration_s = 600
+[vehicle]
+position_m = [0, 0, -50]
+[[obstacles]]
+name = "block"
+box = { size_m = [10, 10, 100] }
+position_m = [150, 40, -50]
+[[mission.waypoints]]
+position_m = [2000, 0, -50]
+"#,
+    )
+    .expect("write scene");
+    let rec = dir.join("killed.mcap");
+    let mut child = Command::new(SKYBENCH)
+        .arg("run")
+        .arg(&scene)
+        .args(["--clock", "realtime", "--fsw", &fsw, "--record"])
+        .arg(&rec)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn skybench run");
+    // Wait for the header (written when the FSW is up), then ~1.5 s of flight.
+    let t0 = Instant::now();
+    while std::fs::metadata(&rec).map_or(0, |m| m.len()) < 1000 {
+        assert!(t0.elapsed() < Duration::from_secs(20), "no header written");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(1700));
+    child.kill().expect("SIGKILL");
+    let status = child.wait().expect("wait");
+    assert_eq!(status.code(), None, "killed by a signal");
+
+    let ev = read_evidence(&rec).expect("read_evidence of a killed run");
+    assert!(ev.truncated, "a killed run cannot be finalised");
+    assert!(ev.verdict.is_none());
+    let run = ev.run.as_ref().expect("run metadata");
+    assert_eq!(run.clock_mode, "realtime");
+    assert!(ev.attachments.contains_key("long.toml"));
+    let first = ev.poses.first().map_or(u64::MAX, |p| p.t_us);
+    let last = ev.poses.last().map_or(0, |p| p.t_us);
+    assert_eq!(first, 0);
+    // Chunks close past 1 s of sim time: the first one (0 – 1 s) is on disk.
+    assert!(last >= 1_000_000, "poses only up to {last} µs");
+    // One pose per tick (20 ms): a second of them at least.
+    assert!(ev.poses.len() >= 50, "{} poses", ev.poses.len());
+    assert!(!ev.truth.is_empty(), "no shot truth");
+    let _ = std::fs::remove_dir_all(dir);
+}
