@@ -434,9 +434,19 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         raw_log: evidence.is_some(),
         ..RunConfig::default()
     };
-    let outcome = match runner::run(&scene, &run_cfg) {
+    // The evidence is written as the scene runs: a power cut keeps all but the last chunk.
+    let mut extra = BTreeMap::new();
+    extra.insert("suite".to_string(), cfg.name.clone());
+    let mut recorder = evidence
+        .map(|ev| record::StreamRecorder::create(ev, path, &scene, cfg.clock, None, extra, None));
+    let result = match recorder.as_mut() {
+        Some(Ok(rec)) => runner::run_observed(&scene, &run_cfg, rec),
+        _ => runner::run(&scene, &run_cfg),
+    };
+    let outcome = match result {
         Ok(o) => o,
         Err(e) => {
+            drop(recorder);
             let mut r = error(path, format!("run error: {e}"));
             if let Some(ev) = evidence {
                 match record::write_error_evidence(
@@ -466,10 +476,8 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     r.sim_time_s = Some(outcome.sim_time_s);
     r.end_reason = Some(outcome.reason.describe().to_string());
     r.fsw_output_tail = outcome.fsw_output_tail.clone();
-    if let Some(ev) = evidence {
-        let mut extra = BTreeMap::new();
-        extra.insert("suite".to_string(), cfg.name.clone());
-        match record::write_evidence_judged(ev, path, &scene, &outcome, &judged, &extra) {
+    if let (Some(ev), Some(rec)) = (evidence, recorder) {
+        match rec.and_then(|rec| rec.finish(&outcome, &judged)) {
             Ok(_) => r.evidence = Some(ev.to_path_buf()),
             Err(e) => {
                 r.status = SceneStatus::Error;
