@@ -1,6 +1,6 @@
-//! Evidence of a finished run (`skybench run --record FILE`, every scene of a suite): the
-//! outcome's streams, the score and the verdict written to one MCAP file with the evidence
-//! writer. Also the pieces `skybench score` re-uses: [`judge`] (score and verdict of an
+//! Evidence of a run (`skybench run --record FILE`, `serve --record FILE`, every scene of a
+//! suite) written to one MCAP file with the evidence writer: streamed while the run goes
+//! ([`StreamRecorder`]) or after it from the outcome ([`write_evidence_judged`]). Also the pieces `skybench score` re-uses: [`judge`] (score and verdict of an
 //! outcome), [`run_facts`] and the [`VerdictRecord`] stored on `/score/verdict`.
 
 use std::collections::BTreeMap;
