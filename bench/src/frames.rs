@@ -36,7 +36,10 @@ pub fn quat_to_glam(q: &UnitQuaternion<f64>) -> glam::Quat {
 
 /// nalgebra translation + rotation → parry/rapier pose (glam f32).
 #[inline]
-pub fn pose_to_glam(translation: &Vector3<f64>, rotation: &UnitQuaternion<f64>) -> parry3d::math::Pose {
+pub fn pose_to_glam(
+    translation: &Vector3<f64>,
+    rotation: &UnitQuaternion<f64>,
+) -> parry3d::math::Pose {
     parry3d::math::Pose::from_parts(to_glam(translation), quat_to_glam(rotation))
 }
 
@@ -117,14 +120,24 @@ mod tests {
 
     #[test]
     fn geodetic_round_trip() {
-        let o = GeoOrigin { lat_rad: 52.27_f64.to_radians(), lon_rad: 10.53_f64.to_radians(), alt_m: 80.0 };
+        let o = GeoOrigin {
+            lat_rad: 52.27_f64.to_radians(),
+            lon_rad: 10.53_f64.to_radians(),
+            alt_m: 80.0,
+        };
         let p = Vector3::new(1234.5, -678.9, -55.0);
         let g = ned_to_geodetic(&o, &p);
         assert!((g.alt_m - 135.0).abs() < 1e-9);
         let back = geodetic_to_ned(&o, &g);
         assert!((back - p).norm() < 1e-6);
         // One degree of latitude is about 111 km.
-        let one_deg = geodetic_to_ned(&o, &Geodetic { lat_rad: o.lat_rad + 1f64.to_radians(), ..g });
+        let one_deg = geodetic_to_ned(
+            &o,
+            &Geodetic {
+                lat_rad: o.lat_rad + 1f64.to_radians(),
+                ..g
+            },
+        );
         assert!((one_deg.x - 111_300.0).abs() < 500.0, "{}", one_deg.x);
     }
 

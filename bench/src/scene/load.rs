@@ -39,7 +39,9 @@ pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
             &path.display().to_string(),
             &lossy,
             at..at + 1,
-            format!("not UTF-8 text: byte 0x{byte:02x} at offset {at} (a scene is a UTF-8 TOML file)"),
+            format!(
+                "not UTF-8 text: byte 0x{byte:02x} at offset {at} (a scene is a UTF-8 TOML file)"
+            ),
         )
     })?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
