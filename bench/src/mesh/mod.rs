@@ -292,7 +292,23 @@ fn read_gltf(path: &Path, what: &str) -> Result<Soup, MeshError> {
         what: what.to_string(),
         reason,
     };
-    let gltf = gltf::Gltf::open(path).map_err(|e| match e {
+    let bytes = std::fs::read(path).map_err(|e| MeshError::Read {
+        path: what.to_string(),
+        reason: e.to_string(),
+    })?;
+    // gltf trusts the GLB header's total length: from a reader it allocates that
+    // many bytes up front (a 760-byte file could ask for 4 GiB), and a length
+    // under the 12-byte header overflows. Check it against the real file first.
+    if let Some(head) = bytes.get(..12).filter(|h| h.starts_with(b"glTF")) {
+        let declared = u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as usize;
+        if declared < 12 || declared > bytes.len() {
+            return Err(invalid(format!(
+                "not a valid glTF file: GLB header declares {declared} bytes, the file has {}",
+                bytes.len()
+            )));
+        }
+    }
+    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| match e {
         gltf::Error::Io(io) => MeshError::Read {
             path: what.to_string(),
             reason: io.to_string(),
