@@ -106,10 +106,10 @@ fn history_interpolates_position_and_wraps_yaw() {
 #[test]
 fn frame_time_subtracts_line_delay() {
     // 15-byte frame followed by 15 more bytes at 9600 baud 8N1: 30 ms earlier.
-    let t = frame_time(2.0, 0.0, 15, 15, 10.0 / 9600.0);
+    let t = frame_time(2.0, 15, 15, 10.0 / 9600.0);
     assert!((t - (2.0 - 30.0 * 10.0 / 9600.0)).abs() < 1e-12);
-    // Wall time since the state counts, capped at 0.1 s.
-    assert!((frame_time(2.0, 5.0, 0, 0, 0.001) - 2.1).abs() < 1e-12);
+    // The last frame of a read is stamped one frame's line time before the state.
+    assert!((frame_time(2.0, 15, 0, 0.001) - 1.985).abs() < 1e-12);
 }
 
 #[test]

@@ -7,16 +7,17 @@
 //! RS400 frames carry no time. A frame's measurement instant is estimated as
 //!
 //! ```text
-//! t_frame = t_ref + elapsed − (len + bytes_after) · byte_time
+//! t_frame = t_state − (len + bytes_after) · byte_time
 //! ```
 //!
-//! `t_ref` is the `time_boot_ms` of the latest state message received before
-//! the bytes were read, `elapsed` the wall time since that state arrived
-//! (≈ 0 in lockstep, where the serial port is drained as soon as a state
-//! message arrives; capped at [`MAX_ELAPSED_S`] so a stalled bench cannot push
-//! stamps into the future), `len + bytes_after` the frame's own bytes and the
-//! bytes that followed it in the same read, and `byte_time` = 10 bits / baud
-//! (8N1). So a frame is stamped when its first byte left the device, which is
+//! `t_state` is the `time_boot_ms` of the state message whose arrival made us
+//! drain the serial port (we read the port only then: in lockstep the bench
+//! writes every frame measured up to a state before sending it, and in real
+//! time the bytes waiting at a state's arrival left the device just before
+//! it), `len + bytes_after` the frame's own bytes and the bytes that followed
+//! it in the same read, and `byte_time` = 10 bits / baud (8N1). No wall clock
+//! enters the stamp, so a lockstep run is a pure function of what the bench
+//! sent. A frame is thus stamped when its first byte left the device, which is
 //! when the device had the measurement. The pose is then interpolated
 //! linearly between the two states around that instant (yaw and roll on the
 //! shortest arc); before the first state or after the last the nearest state
@@ -26,8 +27,6 @@ use std::collections::VecDeque;
 
 use super::mavlink_client::VehicleState;
 
-/// Longest wall time since the last state that still counts towards a stamp, s.
-pub const MAX_ELAPSED_S: f64 = 0.1;
 /// Largest gap between a stamp and the nearest state that still gives a pose, s.
 pub const MAX_EXTRAPOLATE_S: f64 = 0.5;
 /// Seconds of history kept.
@@ -161,14 +160,8 @@ impl PoseHistory {
     }
 }
 
-/// The measurement instant of a frame (module docs): `t_ref_s + min(elapsed, cap)
-/// − (len + bytes_after) · byte_time_s`.
-pub fn frame_time(
-    t_ref_s: f64,
-    elapsed_s: f64,
-    len: usize,
-    bytes_after: usize,
-    byte_time_s: f64,
-) -> f64 {
-    t_ref_s + elapsed_s.clamp(0.0, MAX_ELAPSED_S) - (len + bytes_after) as f64 * byte_time_s
+/// The measurement instant of a frame (module docs):
+/// `t_state_s − (len + bytes_after) · byte_time_s`.
+pub fn frame_time(t_state_s: f64, len: usize, bytes_after: usize, byte_time_s: f64) -> f64 {
+    t_state_s - (len + bytes_after) as f64 * byte_time_s
 }

@@ -230,7 +230,6 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
     let mut current: usize = 0;
     let mut start_pos: Option<[f64; 3]> = None;
     let mut last_ack: Option<u32> = None;
-    let mut ref_time_s: Option<(f64, Instant)> = None;
     let started = Instant::now();
     let mut last_rx = None::<Instant>;
     let mut last_hb = None::<Instant>;
@@ -342,16 +341,10 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
             log.info("serial", e.to_string());
         }
         let frames = parser.feed(&serial_buf);
-        let (t_ref, at) = ref_time_s.unwrap_or((f64::from(t_state) / 1000.0, Instant::now()));
+        let t_drain = f64::from(t_state) / 1000.0;
         let leg = leg_of(&waypoints, current, start_pos);
         for f in &frames {
-            let t = frame_time(
-                t_ref,
-                at.elapsed().as_secs_f64(),
-                f.len,
-                f.bytes_after,
-                serial.byte_time_s(),
-            );
+            let t = frame_time(t_drain, f.len, f.bytes_after, serial.byte_time_s());
             // Every return passes the M-of-N confirmation (confirm.rs) before
             // it is mapped or shown to the avoider: a lone bird or rain echo
             // must neither turn the aircraft nor pollute the map.
@@ -382,7 +375,6 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
                 }
             }
         }
-        ref_time_s = Some((f64::from(t_state) / 1000.0, Instant::now()));
         let output = match (history.latest(), mapper.as_ref(), leg) {
             (Some(pose), Some(m), Some(leg)) => {
                 let (out, events) = avoider.step(pose, &leg, m);
