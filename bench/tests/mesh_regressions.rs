@@ -39,3 +39,15 @@ fn glb_header_length_below_the_header_is_refused() {
         "{e}"
     );
 }
+
+/// A glTF whose primitive's POSITION names an accessor that does not exist
+/// made gltf-json's validator panic (index out of bounds); it is now refused.
+#[test]
+fn gltf_dangling_position_accessor_is_refused_not_a_panic() {
+    let e = load_file("fuzz_gltf_dangling_accessor.gltf").expect_err("must be refused");
+    assert!(
+        e.to_string()
+            .contains("uses accessor 0, but there are only 0"),
+        "{e}"
+    );
+}

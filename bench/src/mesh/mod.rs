@@ -308,6 +308,7 @@ fn read_gltf(path: &Path, what: &str) -> Result<Soup, MeshError> {
             )));
         }
     }
+    check_gltf_accessors(&bytes, &invalid)?;
     let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| match e {
         gltf::Error::Io(io) => MeshError::Read {
             path: what.to_string(),
@@ -355,6 +356,31 @@ fn read_gltf(path: &Path, what: &str) -> Result<Soup, MeshError> {
         }
     }
     Ok(out)
+}
+
+/// gltf-json 1.4's validator indexes the accessor list by a primitive's
+/// attribute without a bounds check (a panic on a dangling index): check the
+/// attributes on an unvalidated parse first. Parse errors are left to the real parse.
+fn check_gltf_accessors(
+    bytes: &[u8],
+    invalid: &dyn Fn(String) -> MeshError,
+) -> Result<(), MeshError> {
+    let Ok(unchecked) = gltf::Gltf::from_slice_without_validation(bytes) else {
+        return Ok(());
+    };
+    let root = unchecked.document.as_json();
+    let n = root.accessors.len();
+    for (mi, mesh) in root.meshes.iter().enumerate() {
+        for (pi, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(a) = prim.attributes.values().find(|a| a.value() >= n) {
+                return Err(invalid(format!(
+                    "not a valid glTF file: mesh {mi} primitive {pi} uses accessor {}, but there are only {n}",
+                    a.value()
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// 4×4 identity, column-major like glTF.
