@@ -51,3 +51,14 @@ fn gltf_dangling_position_accessor_is_refused_not_a_panic() {
         "{e}"
     );
 }
+
+/// A POSITION accessor that is not VEC3 of FLOAT tripped an assertion in
+/// gltf's accessor reader (element size 12 ≠ 16); it is now refused.
+#[test]
+fn gltf_position_of_the_wrong_type_is_refused_not_a_panic() {
+    let e = load_file("fuzz_gltf_position_not_vec3.gltf").expect_err("must be refused");
+    assert!(
+        e.to_string().contains("POSITION must be VEC3 of FLOAT"),
+        "{e}"
+    );
+}

@@ -414,6 +414,32 @@ fn add_gltf_mesh(
         if prim.mode() != gltf::mesh::Mode::Triangles {
             continue;
         }
+        // gltf's reader asserts (panics) when an accessor's element type is not
+        // the one it reads: check POSITION is VEC3 float and indices scalar integers.
+        use gltf::accessor::{DataType, Dimensions};
+        if let Some(a) = prim.get(&gltf::Semantic::Positions)
+            && (a.data_type() != DataType::F32 || a.dimensions() != Dimensions::Vec3)
+        {
+            return Err(invalid(format!(
+                "mesh {} primitive {}: POSITION must be VEC3 of FLOAT, got {:?} of {:?}",
+                mesh.index(),
+                prim.index(),
+                a.dimensions(),
+                a.data_type()
+            )));
+        }
+        if let Some(a) = prim.indices()
+            && (a.dimensions() != Dimensions::Scalar
+                || !matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::U32))
+        {
+            return Err(invalid(format!(
+                "mesh {} primitive {}: indices must be SCALAR unsigned integers, got {:?} of {:?}",
+                mesh.index(),
+                prim.index(),
+                a.dimensions(),
+                a.data_type()
+            )));
+        }
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| d.0.as_slice()));
         let Some(positions) = reader.read_positions() else {
             return Err(invalid(format!(
