@@ -1,0 +1,142 @@
+//! Shared by the closed-loop `saa fly` tests: find the binary, fly a scene in
+//! lockstep, judge it with the harness's scorer, print a results-table row.
+//! Each test file names its log directory under `target/` as `LOG_DIR`.
+#![allow(dead_code)]
+
+use skybench::frames::{body_to_world, direction};
+use skybench::scene::{Scene, Vec3, load_file};
+use skybench_harness::runner::record::run_facts;
+use skybench_harness::runner::{ClockMode, FswSpec, RunConfig, RunOutcome, run};
+use skybench_harness::score::{PoseSample, Score, Scorer, Verdict};
+use std::path::{Path, PathBuf};
+
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+}
+
+/// `target/<profile>/saa`, next to this test's `deps/` directory.
+pub fn saa_binary() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let profile_dir = exe.parent()?.parent()?;
+    let p = profile_dir.join("saa");
+    p.is_file().then_some(p)
+}
+
+/// The outcome's poses as scorer samples with the true ground velocity: its
+/// direction from the flown positions (central difference, so wind drift and
+/// turns are in it, unlike the heading), its magnitude the recorded ground
+/// speed. Where the positions do not move (rest, a single sample) the
+/// velocity lies along heading and climb.
+pub fn pose_samples(out: &RunOutcome) -> Vec<PoseSample> {
+    let pos = |p: &[f64; 3]| Vec3::new(p[0], p[1], p[2]);
+    let n = out.poses.len();
+    out.poses
+        .iter()
+        .enumerate()
+        .map(|(k, (t_us, r))| {
+            let prev = out.poses.get(k.saturating_sub(1));
+            let next = out.poses.get((k + 1).min(n.saturating_sub(1)));
+            let flown = match (prev, next) {
+                (Some((t0, a)), Some((t1, b))) if t1 > t0 => {
+                    let d = pos(&b.position) - pos(&a.position);
+                    (d.norm() > 1e-6).then(|| d / d.norm())
+                }
+                _ => None,
+            };
+            let (heading, climb) = (r.heading_deg.to_radians(), r.climb_deg.to_radians());
+            let dir = flown.unwrap_or_else(|| direction(heading, climb));
+            PoseSample {
+                t_us: *t_us,
+                position: pos(&r.position),
+                attitude: body_to_world(heading, climb, r.bank_deg.to_radians()),
+                ground_velocity: dir * r.ground_speed_mps,
+            }
+        })
+        .collect()
+}
+
+/// A flown scene: its outcome, score and verdict.
+pub struct Flown {
+    pub scene: Scene,
+    pub out: RunOutcome,
+    pub score: Score,
+    pub verdict: Verdict,
+}
+
+pub fn fly(scene_rel: &str, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
+    let path = repo().join(scene_rel);
+    let scene = load_file(&path).expect("scene loads");
+    fly_scene(scene, &path, fsw, log_name)
+}
+
+pub fn fly_scene(scene: Scene, path: &Path, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
+    let out_dir = repo().join("target").join(super::LOG_DIR);
+    let _ = std::fs::create_dir_all(&out_dir);
+    let cfg = RunConfig {
+        clock: ClockMode::Lockstep,
+        fsw: fsw.map(|(bin, strategy)| FswSpec {
+            command: format!(
+                "{} fly --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --strategy {strategy} --log {}",
+                bin.display(),
+                out_dir.join(format!("{log_name}.jsonl")).display()
+            ),
+            log: Some(out_dir.join(format!("{log_name}.stderr.txt"))),
+        }),
+        mavlink: fsw.map(|_| skybench_harness::runner::closed_loop::DEFAULT_MAVLINK.to_string()),
+        scene_path: Some(path.to_path_buf()),
+        ..RunConfig::default()
+    };
+    let out = run(&scene, &cfg).expect("run starts");
+    let scorer = Scorer::new(&scene).expect("scorer builds the scene's world");
+    let score = scorer
+        .score(&pose_samples(&out), &run_facts(&out))
+        .expect("run scores")
+        .score;
+    let verdict = Verdict::judge(&score, &scene.expect, scene.duration_s);
+    Flown {
+        scene,
+        out,
+        score,
+        verdict,
+    }
+}
+
+/// The results-table row of a run, then the verdict's criteria.
+pub fn report(scene_rel: &str, strategy: &str, f: &Flown) {
+    let s = &f.score;
+    let outcome = match (&s.collision, s.time_to_complete_s) {
+        (Some(c), _) => format!("collision with {} at {:.1} s", c.obstacle, c.t_s),
+        (None, Some(_)) if s.waypoints_reached >= f.scene.mission.waypoints.len() => {
+            "mission complete".to_string()
+        }
+        _ => format!(
+            "{} ({}/{} waypoints)",
+            s.end_reason,
+            s.waypoints_reached,
+            f.scene.mission.waypoints.len()
+        ),
+    };
+    let clearance = s
+        .min_clearance
+        .as_ref()
+        .map_or("—".to_string(), |c| format!("{:.1} m", c.clearance_m));
+    let safety = s.min_safety_time.as_ref().map_or("—".to_string(), |t| {
+        format!(
+            "{:.2} s (at {:.1} s, {})",
+            t.safety_time_s, t.t_s, t.obstacle
+        )
+    });
+    let flight = s
+        .time_to_complete_s
+        .map_or("—".to_string(), |t| format!("{t:.1} s"));
+    let name = scene_rel
+        .trim_start_matches("scenes/")
+        .trim_end_matches(".toml");
+    eprintln!(
+        "| `{name}` | {strategy} | {outcome} | {clearance} | {safety} | {flight} | (offboard {:.1} s)\n{}",
+        f.out.offboard_time_s, f.verdict
+    );
+}
