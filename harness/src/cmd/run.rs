@@ -146,27 +146,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         Ok(o) => o,
         Err(e) => {
             drop(recorder);
-            // Every attempt leaves evidence, even one that could not fly.
-            if let Some(path) = &a.record
-                && let Err(w) = runner::record::write_error_evidence(
-                    path,
-                    &a.scene,
-                    Some(&scene),
-                    cfg.clock,
-                    &e.to_string(),
-                )
-            {
-                eprintln!("{w}");
-            }
-            return match e {
-                runner::RunError::Sim(_)
-                | runner::RunError::Profile(_)
-                | runner::RunError::Device(_) => {
-                    eprintln!("{}: {e}", a.scene.display());
-                    Ok(ExitCode::from(2))
-                }
-                e => Err(e).context(format!("{}: cannot run", a.scene.display())),
-            };
+            return run_failed(e, a.record.as_deref(), &a.scene, &scene, cfg.clock, "run");
         }
     };
     print_summary(&outcome);
@@ -197,6 +177,37 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         (c, _) => c,
     };
     Ok(ExitCode::from(code))
+}
+
+/// Ends a `run` or `serve` whose loop could not start: every attempt still
+/// leaves its evidence; bad input (scene, profile, device) exits 2, anything
+/// else is an error naming the scene.
+pub fn run_failed(
+    e: runner::RunError,
+    record: Option<&Path>,
+    scene_path: &Path,
+    scene: &scene::Scene,
+    clock: ClockMode,
+    verb: &str,
+) -> anyhow::Result<ExitCode> {
+    if let Some(path) = record
+        && let Err(w) = runner::record::write_error_evidence(
+            path,
+            scene_path,
+            Some(scene),
+            clock,
+            &e.to_string(),
+        )
+    {
+        eprintln!("{w}");
+    }
+    match e {
+        runner::RunError::Sim(_) | runner::RunError::Profile(_) | runner::RunError::Device(_) => {
+            eprintln!("{}: {e}", scene_path.display());
+            Ok(ExitCode::from(2))
+        }
+        e => Err(e).context(format!("{}: cannot {verb}", scene_path.display())),
+    }
 }
 
 /// Prints the verdict: pass/fail and every failed criterion with value and threshold.

@@ -10,9 +10,7 @@ use std::time::Instant;
 use anyhow::Context;
 use skybench::rs400::transport::LinkState;
 use skybench::scene;
-use skybench_harness::runner::{
-    self, ClockMode, Observer, Ready, Rs400Port, RunConfig, RunError, Status,
-};
+use skybench_harness::runner::{self, ClockMode, Observer, Ready, Rs400Port, RunConfig, Status};
 use skybench_harness::signals;
 
 /// Arguments of `skybench serve`.
@@ -155,25 +153,14 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         Ok(o) => o,
         Err(e) => {
             drop(recorder);
-            // A session that could not serve still leaves its evidence.
-            if let Some(path) = &a.record
-                && let Err(w) = runner::record::write_error_evidence(
-                    path,
-                    &a.scene,
-                    Some(&scene),
-                    cfg.clock,
-                    &e.to_string(),
-                )
-            {
-                eprintln!("{w}");
-            }
-            return match e {
-                RunError::Sim(_) | RunError::Profile(_) | RunError::Device(_) => {
-                    eprintln!("{}: {e}", a.scene.display());
-                    Ok(ExitCode::from(2))
-                }
-                e => Err(e).context(format!("{}: cannot serve", a.scene.display())),
-            };
+            return super::run::run_failed(
+                e,
+                a.record.as_deref(),
+                &a.scene,
+                &scene,
+                cfg.clock,
+                "serve",
+            );
         }
     };
     eprintln!();
