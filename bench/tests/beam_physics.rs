@@ -269,3 +269,102 @@ fn moving_obstacle_is_found_where_it_is_at_time_t() {
         "a pure function of t"
     );
 }
+
+/// Echo grouping without a sort gives what grouping the range-sorted hits gives:
+/// the same echo (nearest first, first detected wins), its range and its obstacle.
+#[test]
+fn echoes_group_like_sorted_ranges() {
+    use rand::{RngExt, SeedableRng};
+    use skybench::beam::SubHit;
+    let world = world_of(vec![
+        wall("bright", 0.9, Vec3::new(100.0, 0.0, -50.0)),
+        wall("dark", 0.05, Vec3::new(200.0, 0.0, -50.0)),
+    ]);
+    let beam = steady(&rs400());
+    let n = beam.layout().len();
+    let bundle = beam.sub_rays(&Vec3::new(0.0, 0.0, -50.0), &Vec3::x());
+    let gate = beam.params().range_gate_m;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let (mut multi_echo, mut second_wins) = (0, 0);
+    for case in 0..3000 {
+        // A few clusters of ranges, some closer together than the gate, some dark.
+        let clusters: Vec<(f64, usize)> = (0..rng.random_range(1..4))
+            .map(|_| (rng.random_range(20.0..400.0), rng.random_range(0..2)))
+            .collect();
+        let hits: Vec<Option<SubHit>> = (0..n)
+            .map(|_| {
+                let &(r, obstacle) = clusters.get(rng.random_range(0..clusters.len()))?;
+                (rng.random_range(0.0..1.0) < 0.8).then(|| SubHit {
+                    obstacle,
+                    toi: (r + rng.random_range(-1.0..1.0)) as f32,
+                    cos_incidence: rng.random_range(0.0..1.0),
+                })
+            })
+            .collect();
+        // Reference: sort by (range, sub-ray), cut where a range leaves the gate of the group's first.
+        let mut sorted: Vec<(usize, f64)> = hits
+            .iter()
+            .enumerate()
+            .filter_map(|(k, h)| Some((k, h.as_ref()?.toi as f64)))
+            .collect();
+        sorted.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        let mut r0 = f64::NEG_INFINITY;
+        for &(k, r) in &sorted {
+            match groups.last_mut() {
+                Some(g) if r - r0 <= gate => g.push(k),
+                _ => {
+                    r0 = r;
+                    groups.push(vec![k]);
+                }
+            }
+        }
+        let echo = beam.detect(&world, &bundle.rays, &hits);
+        assert_eq!(echo.sub_ray_hits, sorted.len(), "case {case}");
+        let Some(truth) = echo.truth else {
+            assert!(
+                groups.is_empty(),
+                "case {case}: no echo from {} groups",
+                groups.len()
+            );
+            continue;
+        };
+        // The reference echo: the first group over the threshold, else the nearest.
+        let rho = [0.9, 0.05];
+        let power_of = |k: usize| {
+            let h = hits[k].expect("grouped hits exist");
+            let r = (h.toi as f64).max(1.0);
+            beam.layout()[k].weight * rho[h.obstacle] * h.cos_incidence as f64 / (r * r)
+        };
+        let threshold = beam.params().ref_reflectivity / (360.0 * 360.0);
+        let power: Vec<f64> = groups
+            .iter()
+            .map(|g| g.iter().map(|&k| power_of(k)).sum())
+            .collect();
+        let expected = power.iter().position(|&p| p / threshold >= 1.0);
+        let index = expected.unwrap_or(0);
+        let g = &groups[index];
+        let range: f64 = g
+            .iter()
+            .map(|&k| power_of(k) / power[index] * hits[k].unwrap().toi as f64)
+            .sum();
+        assert_eq!(truth.detected, expected.is_some(), "case {case}");
+        assert!(
+            (truth.range_m - range).abs() < 1e-9 * range,
+            "case {case}: range {} vs {range}",
+            truth.range_m
+        );
+        assert!((truth.return_power - power[index] / threshold).abs() < 1e-9 * truth.return_power);
+        if groups.len() > 1 {
+            multi_echo += 1;
+        }
+        if index > 0 {
+            second_wins += 1;
+        }
+    }
+    // The cases exercise several echoes and a weak first echo passed over.
+    assert!(
+        multi_echo > 500 && second_wins > 20,
+        "{multi_echo} multi, {second_wins} later wins"
+    );
+}

@@ -127,12 +127,24 @@ pub struct Shot {
     pub sub_rays: usize,
 }
 
+/// One sub-ray's share of a shot's returns.
+#[derive(Debug, Clone, Copy)]
+struct SubReturn {
+    sub_ray: usize,
+    range_m: f64,
+    obstacle: usize,
+    /// w·ρ·|cos i|/R².
+    power: f64,
+}
+
 /// The RS400 beam: layout, constants and the seeded noise stream of one shot sequence.
 #[derive(Debug, Clone)]
 pub struct Beam {
     sensor: Sensor,
     params: BeamParams,
     layout: Vec<SubRay>,
+    /// 1/|dir + tangential·tan(θ/2)| per sub-ray (the tangential offset is ⟂ dir, of length ρ).
+    dir_scale: Vec<f32>,
     rng: ChaCha8Rng,
     /// Echo power (w·ρ·cos/R²) at the detection threshold.
     threshold: f64,
@@ -210,10 +222,17 @@ impl Beam {
             "must be non-negative",
         )?;
         let threshold = params.ref_reflectivity / (sensor.max_range_m * sensor.max_range_m);
+        let layout = sub_ray_layout(sensor.sub_rays);
+        let half_tan = (0.5 * sensor.divergence_rad).tan();
+        let dir_scale = layout
+            .iter()
+            .map(|s| (1.0 / (1.0 + (s.rho * half_tan).powi(2)).sqrt()) as f32)
+            .collect();
         Ok(Beam {
             sensor: sensor.clone(),
             params,
-            layout: sub_ray_layout(sensor.sub_rays),
+            layout,
+            dir_scale,
             rng: ChaCha8Rng::seed_from_u64(seed),
             threshold,
         })
@@ -270,27 +289,37 @@ impl Beam {
     /// The sub-rays of a beam from `origin` along unit `dir` (world, glam f32) and
     /// the bounds on their spread that the candidate cast relies on.
     pub fn sub_rays(&self, origin: &Vec3, dir: &Vec3) -> Bundle {
-        let (e1, e2) = geometry::perpendicular_basis(dir);
+        let dir = dir.normalize();
+        let (e1, e2) = geometry::perpendicular_basis(&dir);
         let half_a = 0.5 * self.sensor.aperture_m;
         let half_tan = (0.5 * self.sensor.divergence_rad).tan();
-        let central = Ray::new(frames::to_glam(origin), frames::to_glam(dir).normalize());
-        let (mut offset, mut tilt) = (0.0f32, 0.0f32);
+        let central = Ray::new(frames::to_glam(origin), frames::to_glam(&dir).normalize());
+        // The per-sub-ray arithmetic runs in f32 on SSE vectors around the f32 axis:
+        // the offsets are millimetres, far above f32's resolution of them.
+        let v3 = |v: Vec3| glam::Vec3A::from(frames::to_glam(&v));
+        let (o0, d0) = (glam::Vec3A::from(central.origin), v3(dir));
+        let (ra, rb) = (v3(e1 * half_a), v3(e2 * half_a));
+        let (ta, tb) = (v3(e2 * half_tan), v3(-e1 * half_tan));
+        // Squared spreads: the square root of the largest is the largest root, exactly.
+        let (mut offset_sq, mut tilt_sq) = (0.0f32, 0.0f32);
         let rays: Vec<Ray> = self
             .layout
             .iter()
-            .map(|s| {
+            .zip(&self.dir_scale)
+            .map(|(s, &scale)| {
+                let (u, v) = (s.u as f32, s.v as f32);
                 // Origin offset radial, direction offset tangential: the skew rays'
                 // envelope is the hyperboloid d(R) = √(a² + (Rθ)²).
-                let radial = e1 * s.u + e2 * s.v;
-                let tangential = e2 * s.u - e1 * s.v;
-                let o = origin + radial * half_a;
-                let d = dir + tangential * half_tan;
-                let ray = Ray::new(frames::to_glam(&o), frames::to_glam(&d).normalize());
-                offset = offset.max((ray.origin - central.origin).length());
-                tilt = tilt.max((ray.dir - central.dir).length());
+                let o = o0 + ra * u + rb * v;
+                // |dir + tangential·tanθ| is the same for every shot: no square root here.
+                let d = (d0 + ta * u + tb * v) * scale;
+                let ray = Ray::new(o.into(), d.into());
+                offset_sq = offset_sq.max((ray.origin - central.origin).length_squared());
+                tilt_sq = tilt_sq.max((ray.dir - central.dir).length_squared());
                 ray
             })
             .collect();
+        let (offset, tilt) = (offset_sq.sqrt(), tilt_sq.sqrt());
         let max_toi = self.sensor.max_range_m as f32;
         // Slack for f32 rounding of the box tests (far above it at 360 m).
         let reach = (offset + max_toi * tilt) * 1.01 + 1e-3 + max_toi * 1e-6;
@@ -318,86 +347,87 @@ impl Beam {
     }
 
     /// Groups sub-ray hits into echoes and applies the threshold.
+    ///
+    /// An echo is every remaining hit within `range_gate_m` of the nearest
+    /// remaining one (what a sort by range would group, found without sorting:
+    /// echoes come out nearest first, and each sums its hits in sub-ray order).
     pub fn detect(&self, world: &World, rays: &[Ray], hits: &[Option<SubHit>]) -> Echo {
-        // (sub-ray, range, obstacle, power)
-        let mut list: Vec<(usize, f64, usize, f64)> = hits
+        let returns: Vec<SubReturn> = hits
             .iter()
             .enumerate()
             .filter_map(|(k, h)| {
                 let h = h.as_ref()?;
                 let w = self.layout.get(k)?.weight;
                 let rho = world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0);
-                let r = h.toi as f64;
-                let rp = r.max(MIN_POWER_RANGE_M);
-                Some((
-                    k,
-                    r,
-                    h.obstacle,
-                    w * rho * h.cos_incidence as f64 / (rp * rp),
-                ))
+                let range_m = h.toi as f64;
+                let rp = range_m.max(MIN_POWER_RANGE_M);
+                Some(SubReturn {
+                    sub_ray: k,
+                    range_m,
+                    obstacle: h.obstacle,
+                    power: w * rho * h.cos_incidence as f64 / (rp * rp),
+                })
             })
             .collect();
-        let sub_ray_hits = list.len();
-        list.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        let gate = self.params.range_gate_m;
+        let beyond = |r: f64, r0: Option<f64>| r0.is_none_or(|r0| r - r0 > gate);
         let mut first: Option<ShotTruth> = None;
-        let mut start = 0;
-        while start < list.len() {
-            let r0 = list.get(start).map(|h| h.1).unwrap_or(0.0);
-            let end = list
-                .iter()
-                .skip(start)
-                .position(|h| h.1 - r0 > self.params.range_gate_m)
-                .map_or(list.len(), |p| start + p);
-            let group = list.get(start..end).unwrap_or(&[]);
-            let truth = self.echo_truth(world, rays, group);
+        // Nearest range of the previous echo: hits beyond its gate are still unclaimed.
+        let mut previous: Option<f64> = None;
+        while let Some(r0) = returns
+            .iter()
+            .map(|h| h.range_m)
+            .filter(|&r| beyond(r, previous))
+            .min_by(f64::total_cmp)
+        {
+            let in_echo =
+                |h: &&SubReturn| beyond(h.range_m, previous) && !beyond(h.range_m, Some(r0));
+            let truth = self.echo_truth(world, rays, returns.iter().filter(in_echo));
             if truth.detected {
-                return Echo {
-                    truth: Some(truth),
-                    sub_ray_hits,
-                    sub_rays: self.layout.len(),
-                };
-            }
-            if first.is_none() {
                 first = Some(truth);
+                break;
             }
-            start = end;
+            first.get_or_insert(truth);
+            previous = Some(r0);
         }
         Echo {
             truth: first,
-            sub_ray_hits,
+            sub_ray_hits: returns.len(),
             sub_rays: self.layout.len(),
         }
     }
 
-    /// Truth of one range group.
-    fn echo_truth(
+    /// Truth of one echo from its sub-ray returns.
+    fn echo_truth<'a>(
         &self,
         world: &World,
         rays: &[Ray],
-        group: &[(usize, f64, usize, f64)],
+        echo: impl Iterator<Item = &'a SubReturn> + Clone,
     ) -> ShotTruth {
-        let power: f64 = group.iter().map(|h| h.3).sum();
+        let (power, count) = echo
+            .clone()
+            .fold((0.0, 0usize), |(p, n), h| (p + h.power, n + 1));
         let mut range = 0.0;
         let mut point = Vec3::zeros();
         let mut per_obstacle: Vec<(usize, f64, f64)> = Vec::new(); // (obstacle, power, weight)
-        for &(k, r, ob, p) in group {
+        for h in echo {
             // Zero-power hits (black targets, grazing) still locate the echo if all are zero.
             let wgt = if power > 0.0 {
-                p / power
+                h.power / power
             } else {
-                1.0 / group.len() as f64
+                1.0 / count as f64
             };
-            range += wgt * r;
-            if let Some(ray) = rays.get(k) {
-                point += frames::from_glam(ray.point_at(r as f32)) * wgt;
+            range += wgt * h.range_m;
+            if let Some(ray) = rays.get(h.sub_ray) {
+                point += frames::from_glam(ray.point_at(h.range_m as f32)) * wgt;
             }
-            let w = self.layout.get(k).map_or(0.0, |s| s.weight);
-            match per_obstacle.iter_mut().find(|e| e.0 == ob) {
+            let w = self.layout.get(h.sub_ray).map_or(0.0, |s| s.weight);
+            match per_obstacle.iter_mut().find(|e| e.0 == h.obstacle) {
                 Some(e) => {
-                    e.1 += p;
+                    e.1 += h.power;
                     e.2 += w;
                 }
-                None => per_obstacle.push((ob, p, w)),
+                None => per_obstacle.push((h.obstacle, h.power, w)),
             }
         }
         let (obstacle, _, coverage) = per_obstacle
