@@ -198,3 +198,63 @@ fn shipped_fault_scenes_load_with_their_faults() {
     assert_eq!(drop.faults.sensor.dropout_probability, 0.1);
     assert_eq!(drop.faults.sensor.dropout_burst, 3);
 }
+
+/// Every injected fault reaches the evidence with its time: `/faults` records (kind,
+/// family, detail) and a `fault` line on `/log`, both when streamed during the run and
+/// when written after it; `skybench report` draws them as a timeline.
+#[test]
+fn faults_are_recorded_in_the_evidence_with_their_time() {
+    use skybench_harness::evidence::read_evidence;
+    use skybench_harness::runner::{record, run_observed};
+    let faults = "[faults]\npreset = \"default-mix\"\n[faults.line]\nbit_flip_probability = 0.01\n";
+    let text = format!("{}\n{faults}", open_field_scene(6.0));
+    let dir = std::env::temp_dir().join(format!("skybench-e2e-faults-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let scene_path = dir.join("scene.toml");
+    std::fs::write(&scene_path, &text).expect("scene");
+    let s = scene(&text);
+    let streamed = dir.join("streamed.mcap");
+    let mut recorder = record::StreamRecorder::create(
+        &streamed,
+        &scene_path,
+        &s,
+        skybench_harness::runner::ClockMode::Lockstep,
+        None,
+        Default::default(),
+        None,
+    )
+    .expect("recorder");
+    let o = run_observed(&s, &cfg(""), &mut recorder).expect("run");
+    let judged = record::judge(&s, &o);
+    recorder.finish(&o, &judged).expect("finish");
+    let after = dir.join("after.mcap");
+    record::write_evidence(&after, &scene_path, &s, &o).expect("record");
+    let families: std::collections::BTreeSet<&str> =
+        o.faults.iter().map(|f| f.kind.family()).collect();
+    assert!(
+        families.contains("sensor") && families.contains("line") && families.contains("gnss"),
+        "families injected: {families:?}"
+    );
+    for path in [&streamed, &after] {
+        let ev = read_evidence(path).expect("read");
+        assert_eq!(ev.faults.len(), o.faults.len(), "{}", path.display());
+        for (rec, f) in ev.faults.iter().zip(&o.faults) {
+            assert_eq!(rec.t_us, f.t_us, "{}", path.display());
+            assert_eq!(rec.value["kind"], format!("{:?}", f.kind));
+            assert_eq!(rec.value["family"], f.kind.family());
+            assert_eq!(rec.value["detail"], f.detail.as_str());
+            assert!((rec.value["t_s"].as_f64().unwrap() - f.t_us as f64 * 1e-6).abs() < 1e-9);
+        }
+        let logged = ev.logs.iter().filter(|l| l.source == "fault").count();
+        assert_eq!(logged, o.faults.len(), "{}", path.display());
+    }
+    let report = dir.join("report");
+    let loaded = skybench_harness::report::load_run(&streamed).expect("load");
+    let files = skybench_harness::report::draw_report(&loaded, &report).expect("report");
+    assert!(
+        files.files.iter().any(|f| f.ends_with("faults.svg")),
+        "{:?}",
+        files.files
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -74,6 +74,21 @@ pub enum FaultKind {
     GnssError,
 }
 
+impl FaultKind {
+    /// The family the kind belongs to, as `[faults.<family>]` names it.
+    pub fn family(self) -> &'static str {
+        use FaultKind::*;
+        match self {
+            SensorDropout | SensorStuck | SensorSpurious | SensorBias | SensorNoiseBurst
+            | SensorSilence => "sensor",
+            LineBitFlip | LineDrop | LineDuplicate | LineInsert | LineFramingError
+            | LineDisconnect | LineLatency => "line",
+            MavlinkLoss | MavlinkDelay | MavlinkReorder => "mavlink",
+            GnssError => "gnss",
+        }
+    }
+}
+
 /// One injected fault, for the evidence.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FaultEvent {

@@ -152,11 +152,13 @@ pub enum Topic {
     ScoreVerdict,
     /// `/log`: bench, FSW and fault-injection log lines.
     Log,
+    /// `/faults`: every injected fault with its sim time, kind and detail.
+    Faults,
 }
 
 impl Topic {
     /// Every topic, in channel-slot order.
-    pub const ALL: [Topic; 13] = [
+    pub const ALL: [Topic; 14] = [
         Topic::TfStatic,
         Topic::Tf,
         Topic::VehiclePose,
@@ -170,6 +172,7 @@ impl Topic {
         Topic::ScoreClearance,
         Topic::ScoreVerdict,
         Topic::Log,
+        Topic::Faults,
     ];
 
     /// The MCAP topic name.
@@ -188,6 +191,7 @@ impl Topic {
             Topic::ScoreClearance => "/score/clearance",
             Topic::ScoreVerdict => "/score/verdict",
             Topic::Log => "/log",
+            Topic::Faults => "/faults",
         }
     }
 
@@ -211,6 +215,7 @@ impl Topic {
             }
             Topic::ScoreClearance => json_schema("skybench.Clearance", CLEARANCE_SCHEMA),
             Topic::ScoreVerdict => json_schema("skybench.Verdict", VERDICT_SCHEMA),
+            Topic::Faults => json_schema("skybench.Fault", FAULT_SCHEMA),
         }
     }
 }
@@ -297,6 +302,21 @@ const VERDICT_SCHEMA: &str = r#"{
   "title": "skybench.Verdict",
   "description": "The run's verdict: pass/fail, reasons and the scores behind them.",
   "type": "object"
+}"#;
+
+/// `/faults`.
+const FAULT_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "skybench.Fault",
+  "description": "One injected fault (docs/faults.md): when, which kind, and what it changed.",
+  "type": "object",
+  "properties": {
+    "t_s": {"type": "number", "description": "sim time, seconds"},
+    "family": {"type": "string", "enum": ["sensor", "line", "mavlink", "gnss"]},
+    "kind": {"type": "string"},
+    "detail": {"type": "string"}
+  },
+  "required": ["t_s", "family", "kind", "detail"]
 }"#;
 
 #[cfg(test)]

@@ -87,6 +87,8 @@ pub struct EvidenceFile {
     pub frames: Vec<Stamped>,
     /// `/score/clearance` records.
     pub clearance: Vec<Stamped>,
+    /// `/faults` records: every injected fault.
+    pub faults: Vec<Stamped>,
     /// The last `/score/verdict` record, if the run got that far.
     pub verdict: Option<serde_json::Value>,
     /// `/log` lines.
@@ -294,6 +296,10 @@ impl Accumulator {
                 self.out.clearance.push(Stamped { t_us, value });
             }
             Some(Topic::ScoreVerdict) => self.out.verdict = Some(json(self)?),
+            Some(Topic::Faults) => {
+                let value = json(self)?;
+                self.out.faults.push(Stamped { t_us, value });
+            }
             // Counted only: the 3D and wire topics are for people, not for re-scoring.
             _ => {}
         }

@@ -420,6 +420,17 @@ impl EvidenceWriter {
         self.write_json(Topic::Rs400Raw, ns(t_us), &record)
     }
 
+    /// An injected fault → `/faults`, and a `fault` line on `/log` (Foxglove's Log panel).
+    pub fn fault(
+        &mut self,
+        t_us: u64,
+        record: &impl Serialize,
+        text: &str,
+    ) -> Result<(), EvidenceError> {
+        self.write_json(Topic::Faults, ns(t_us), record)?;
+        self.log_from(t_us, LogLevel::Warning, "fault", text)
+    }
+
     /// A decoded RS400 frame → `/rs400/frames`.
     pub fn rs400_frame(&mut self, t_us: u64, frame: &impl Serialize) -> Result<(), EvidenceError> {
         self.write_json(Topic::Rs400Frames, ns(t_us), frame)

@@ -212,6 +212,10 @@ pub fn draw_report(run: &LoadedRun, dir: &Path) -> Result<ReportFiles, ReportErr
             },
         ),
     ];
+    let mut plots = plots.to_vec();
+    if let Some(timeline) = fault_timeline(run) {
+        plots.push(("faults", timeline));
+    }
     for (name, plot) in &plots {
         for ext in ["svg", "png"] {
             let p = dir.join(format!("{name}.{ext}"));
@@ -220,4 +224,45 @@ pub fn draw_report(run: &LoadedRun, dir: &Path) -> Result<ReportFiles, ReportErr
         }
     }
     Ok(out)
+}
+
+/// One row of dots per fault kind at the times it was injected (`None` without faults),
+/// to set beside the clearance profile: did the close approach follow a fault?
+fn fault_timeline(run: &LoadedRun) -> Option<TimePlot> {
+    let mut rows: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for fault in &run.file.faults {
+        let kind = fault.value.get("kind").and_then(|k| k.as_str()).unwrap_or("?");
+        let row = match rows.iter().position(|(k, _)| k == kind) {
+            Some(i) => i,
+            None => {
+                rows.push((kind.to_string(), Vec::new()));
+                rows.len() - 1
+            }
+        };
+        if let Some((_, points)) = rows.get_mut(row) {
+            points.push((fault.t_us as f64 * 1e-6, (row + 1) as f64));
+        }
+    }
+    if rows.is_empty() {
+        return None;
+    }
+    let height = rows.len() as f64 + 1.0;
+    Some(TimePlot {
+        title: format!(
+            "{}: injected faults ({} events)",
+            run.scene.name,
+            run.file.faults.len()
+        ),
+        y_label: "fault kind (row)".into(),
+        series: rows
+            .into_iter()
+            .map(|(kind, points)| Series {
+                label: format!("{kind} ({})", points.len()),
+                points,
+                dots: true,
+            })
+            .collect(),
+        thresholds: Vec::new(),
+        y_max: Some(height),
+    })
 }

@@ -353,6 +353,8 @@ pub struct Recorded<'a> {
     pub wire: &'a [WireChunk],
     /// MAVLink traffic both ways (when recording).
     pub mavlink: &'a [RawRecord],
+    /// Faults injected (always kept: they are few and the verdict names them).
+    pub faults: &'a [FaultEvent],
 }
 
 /// How much of each stream the observer has been handed.
@@ -362,6 +364,7 @@ struct Handed {
     shots: usize,
     wire: usize,
     mavlink: usize,
+    faults: usize,
 }
 
 impl Handed {
@@ -373,12 +376,14 @@ impl Handed {
             shots: p.shots.get(self.shots..).unwrap_or(&[]),
             wire: wire.get(self.wire..).unwrap_or(&[]),
             mavlink: p.raw.get(self.mavlink..).unwrap_or(&[]),
+            faults: p.faults.events.get(self.faults..).unwrap_or(&[]),
         });
         *self = Handed {
             poses: p.poses.len(),
             shots: p.shots.len(),
             wire: wire.len(),
             mavlink: p.raw.len(),
+            faults: p.faults.events.len(),
         };
     }
 }

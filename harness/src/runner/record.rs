@@ -291,6 +291,7 @@ pub fn write_evidence_judged(
             shots: &o.shots,
             wire: &o.rs400_raw,
             mavlink: &o.mavlink_raw,
+            faults: &o.faults,
         },
     )?;
     write_tail(&mut w, o, judged)?;
@@ -390,6 +391,16 @@ fn write_streams(
             LinkDirection::Out => Direction::ToFsw,
         };
         w.mavlink(u64::from(r.time_boot_ms) * 1000, dir, &r.bytes, &r.decoded)?;
+    }
+    for f in new.faults {
+        let record = FaultRecord {
+            t_s: f.t_us as f64 * 1e-6,
+            family: f.kind.family().to_string(),
+            kind: format!("{:?}", f.kind),
+            detail: f.detail.clone(),
+        };
+        let text = format!("{} {}: {}", record.family, record.kind, record.detail);
+        w.fault(f.t_us, &record, &text)?;
     }
     for (t_us, p) in new.poses {
         let q = body_to_world(
@@ -584,6 +595,19 @@ impl Observer for StreamRecorder<'_> {
             self.fail(e);
         }
     }
+}
+
+/// `/faults` body: one injected fault.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct FaultRecord {
+    /// Sim time, seconds.
+    pub t_s: f64,
+    /// `sensor`, `line`, `mavlink` or `gnss`.
+    pub family: String,
+    /// The kind (`SensorDropout`, `LineBitFlip`, …; see `docs/faults.md`).
+    pub kind: String,
+    /// What was changed, by how much.
+    pub detail: String,
 }
 
 /// `/rs400/frames` body: one decoded frame.
