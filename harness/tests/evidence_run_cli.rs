@@ -245,3 +245,64 @@ fn sigint_mid_run_leaves_a_finalised_readable_file() {
     // The mcap crate reads it whole too.
     assert!(mcap_topics(&rec).contains_key("/score/verdict"));
 }
+
+/// `--faults PRESET` and `--fault KEY=VALUE` switch faults on from the command line: the
+/// run injects them, the evidence names the overrides and holds every fault; a bad
+/// setting stops `run` and `suite` with exit 2 and names itself.
+#[test]
+fn fault_overrides_on_the_command_line_are_injected_and_recorded() {
+    let dir = temp_dir("faults");
+    let scene = write_scene(&dir, 6);
+    let mcap = dir.join("faulted.mcap");
+    let out = Command::new(SKYBENCH)
+        .arg("run")
+        .arg(&scene)
+        .args(["--fsw", &fsw_cmd(), "--faults", "default-mix"])
+        .args(["--fault", "sensor.dropout_probability=0.2"])
+        .args(["--fault", "sensor.silence={from_s=2, duration_s=1}"])
+        .arg("--record")
+        .arg(&mcap)
+        .output()
+        .expect("run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("faults:"), "{stdout}");
+    let ev = read_evidence(&mcap).expect("read");
+    let kinds: Vec<&str> = ev
+        .faults
+        .iter()
+        .filter_map(|f| f.value["kind"].as_str())
+        .collect();
+    // One silence window, and dropouts at about 20 % of 60 shots (10 Hz for 6 s).
+    assert_eq!(kinds.iter().filter(|k| **k == "SensorSilence").count(), 1);
+    let dropouts = kinds.iter().filter(|k| **k == "SensorDropout").count();
+    assert!(
+        (4..=20).contains(&dropouts),
+        "{dropouts} dropouts: {kinds:?}"
+    );
+    assert!(
+        kinds.contains(&"GnssError"),
+        "the preset's GNSS noise: {kinds:?}"
+    );
+    let meta = ev.run.as_ref().expect("run metadata");
+    let overrides = meta.extra.get("fault_overrides").expect("overrides named");
+    assert!(
+        overrides.contains("preset=default-mix") && overrides.contains("dropout_probability=0.2"),
+        "{overrides}"
+    );
+
+    for cmd in ["run", "suite"] {
+        let out = Command::new(SKYBENCH)
+            .arg(cmd)
+            .arg(&scene)
+            .args(["--fsw", &fsw_cmd(), "--fault", "line.drop_probability=1.5"])
+            .output()
+            .expect("run");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {stderr}");
+        assert!(
+            stderr.contains("--fault:1:") && stderr.contains("faults.line.drop_probability"),
+            "{cmd}: {stderr}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -70,7 +70,7 @@ pub fn load_str(text: &str, origin_name: &str, base_dir: &Path) -> Result<Scene,
 }
 
 mod faults;
-pub use faults::{FAULT_PRESETS, default_mix};
+pub use faults::{FAULT_PRESETS, default_mix, override_faults};
 
 /// Conversion context: the text for locating errors, the base for files.
 struct Cx<'a> {

@@ -10,7 +10,9 @@ pub mod model;
 pub mod raw;
 
 pub use error::SceneError;
-pub use load::{DEFAULT_AIRSPEED_MPS, FAULT_PRESETS, Ridge, default_mix, load_file, load_str};
+pub use load::{
+    DEFAULT_AIRSPEED_MPS, FAULT_PRESETS, Ridge, default_mix, load_file, load_str, override_faults,
+};
 pub use model::*;
 
 /// The JSON Schema (draft 2020-12) of the scene file format, pretty-printed.

@@ -10,6 +10,8 @@ use skybench::scene;
 use skybench_harness::runner::{self, ClockMode, FswSpec, Rs400Port, RunConfig, RunOutcome};
 use skybench_harness::signals;
 
+use super::faults::FaultArgs;
+
 /// Clock mode on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Clock {
@@ -58,6 +60,8 @@ pub struct RunArgs {
     /// Also write the FSW's output to this file.
     #[arg(long)]
     pub fsw_log: Option<PathBuf>,
+    #[command(flatten)]
+    pub faults: FaultArgs,
 }
 
 /// The default FSW: `saa fly` in the directory of the running skybench.
@@ -87,7 +91,10 @@ pub fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
 
 /// Runs `skybench run`.
 pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
-    let scene = match scene::load_file(&a.scene) {
+    let scene = match scene::load_file(&a.scene).and_then(|mut s| {
+        a.faults.apply(&mut s)?;
+        Ok(s)
+    }) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
@@ -131,7 +138,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
                 &scene,
                 cfg.clock,
                 None,
-                Default::default(),
+                a.faults.metadata(),
                 None,
             )
             .with_context(|| format!("{}: cannot record", path.display()))?,

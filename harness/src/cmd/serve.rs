@@ -2,6 +2,7 @@
 //! own — the RS400 line on a pty or a real port, optionally the vehicle link —
 //! for a real flight computer or a hand-started FSW.
 
+use super::faults::FaultArgs;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,6 +41,8 @@ pub struct ServeArgs {
     /// ways, scene, metadata), finalised on every exit including Ctrl-C.
     #[arg(long)]
     pub record: Option<PathBuf>,
+    #[command(flatten)]
+    pub faults: FaultArgs,
 }
 
 /// The FSW command line the evidence names for a serve session: the flight computer is
@@ -94,7 +97,10 @@ impl Observer for Console {
 
 /// Runs `skybench serve`.
 pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
-    let scene = match scene::load_file(&a.scene) {
+    let scene = match scene::load_file(&a.scene).and_then(|mut s| {
+        a.faults.apply(&mut s)?;
+        Ok(s)
+    }) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("{e}");
@@ -138,7 +144,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
                 &scene,
                 cfg.clock,
                 Some(vec![EXTERNAL_FSW.to_string()]),
-                Default::default(),
+                a.faults.metadata(),
                 Some(&mut console),
             )
             .with_context(|| format!("{}: cannot record", path.display()))?,

@@ -9,6 +9,7 @@ use skybench_harness::runner::ClockMode;
 use skybench_harness::signals;
 use skybench_harness::suite::{self, Partition, SceneStatus, SuiteConfig};
 
+use super::faults::FaultArgs;
 use super::run::{Clock, default_fsw, seconds};
 
 /// Arguments of `skybench suite`.
@@ -50,10 +51,17 @@ pub struct SuiteArgs {
     /// List the scenes (after partitioning) and exit.
     #[arg(long)]
     pub list: bool,
+    #[command(flatten)]
+    pub faults: FaultArgs,
 }
 
 /// Runs `skybench suite`.
 pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
+    // A bad --fault is the user's input error: stop before any scene runs.
+    if let Err(e) = a.faults.check() {
+        eprintln!("{e}");
+        return Ok(ExitCode::from(2));
+    }
     let paths = if a.paths.is_empty() {
         vec![PathBuf::from("scenes")]
     } else {
@@ -110,6 +118,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
         duration_s: a.duration,
         progress: true,
+        fault_overrides: a.faults.settings(),
         ..SuiteConfig::default()
     };
     if let Some(j) = a.jobs {

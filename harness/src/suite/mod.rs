@@ -148,6 +148,9 @@ pub struct SuiteConfig {
     pub progress: bool,
     /// Suite name in JUnit and metadata.
     pub name: String,
+    /// `[faults]` settings layered over every scene's (`--faults`, `--fault`; see
+    /// [`skybench::scene::override_faults`]).
+    pub fault_overrides: Vec<String>,
 }
 
 impl Default for SuiteConfig {
@@ -162,6 +165,7 @@ impl Default for SuiteConfig {
             duration_s: None,
             progress: false,
             name: "skybench".into(),
+            fault_overrides: Vec::new(),
         }
     }
 }
@@ -410,7 +414,13 @@ pub fn skip_reason(scene: &Scene) -> Option<String> {
 /// Loads, runs, scores and records one scene.
 pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> SceneResult {
     let t0 = Instant::now();
-    let scene = match scene::load_file(path) {
+    let overridden = |mut s: scene::Scene| -> Result<scene::Scene, scene::SceneError> {
+        if !cfg.fault_overrides.is_empty() {
+            s.faults = scene::override_faults(&s.faults, &cfg.fault_overrides)?;
+        }
+        Ok(s)
+    };
+    let scene = match scene::load_file(path).and_then(overridden) {
         Ok(s) => s,
         Err(e) => {
             let mut r = error(path, format!("scene does not load: {e}"));
@@ -437,6 +447,10 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     // The evidence is written as the scene runs: a power cut keeps all but the last chunk.
     let mut extra = BTreeMap::new();
     extra.insert("suite".to_string(), cfg.name.clone());
+    if !cfg.fault_overrides.is_empty() {
+        let json = serde_json::to_string(&cfg.fault_overrides).unwrap_or_default();
+        extra.insert("fault_overrides".to_string(), json);
+    }
     let mut recorder = evidence
         .map(|ev| record::StreamRecorder::create(ev, path, &scene, cfg.clock, None, extra, None));
     let result = match recorder.as_mut() {

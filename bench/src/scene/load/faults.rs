@@ -1,6 +1,9 @@
 //! The `[faults]` section: presets, probabilities in 0–1, windows, located errors.
 
+use std::path::Path;
+
 use super::{Cx, R};
+use crate::scene::SceneError;
 use crate::scene::model::{
     FaultWindow, Faults, GnssFaults, LineFaults, MavlinkFaults, SensorFaults, Vec3,
 };
@@ -33,6 +36,66 @@ pub fn default_mix() -> Faults {
     }
 }
 
+/// Origin name of command-line fault settings in error messages.
+const OVERRIDE_ORIGIN: &str = "--fault";
+
+/// Layers command-line fault settings over a scene's `[faults]`.
+///
+/// Each setting is `KEY=VALUE` with the key as it stands under `[faults]`
+/// (`sensor.dropout_probability=0.05`, `line.disconnect={from_s=10, duration_s=2}`,
+/// `preset=none`) and a TOML value (a bare word is taken as a string). They are
+/// checked exactly as the scene's own keys are; an error names the setting's line
+/// (1 = the first setting) and column in `--fault`.
+pub fn override_faults(base: &Faults, settings: &[String]) -> Result<Faults, SceneError> {
+    let mut text = String::new();
+    for (i, setting) in settings.iter().enumerate() {
+        let at = |msg: String| {
+            let start = text.len();
+            let mut shown = text.clone();
+            shown.push_str(setting);
+            SceneError::at(OVERRIDE_ORIGIN, &shown, start..start + setting.len(), msg)
+        };
+        if setting.contains(['\n', '\r']) {
+            return Err(at(format!("setting {}: must be one line", i + 1)));
+        }
+        let Some((key, value)) = setting.split_once('=') else {
+            return Err(at(format!(
+                "setting {}: expected KEY=VALUE (e.g. sensor.dropout_probability=0.05), got {setting:?}",
+                i + 1
+            )));
+        };
+        let (key, value) = (key.trim(), value.trim());
+        let key_ok = !key.is_empty()
+            && key
+                .split('.')
+                .all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
+        if !key_ok {
+            return Err(at(format!(
+                "setting {}: {key:?} is not a key under [faults] (e.g. sensor.dropout_probability)",
+                i + 1
+            )));
+        }
+        // A bare word (preset=default-mix) is meant as a string.
+        let is_toml = toml::from_str::<toml::Table>(&format!("v = {value}")).is_ok();
+        let value = if is_toml {
+            value.to_string()
+        } else {
+            toml::Value::String(value.to_string()).to_string()
+        };
+        text.push_str(&format!("{key} = {value}\n"));
+    }
+    let cx = Cx {
+        text: &text,
+        origin: OVERRIDE_ORIGIN,
+        base: Path::new("."),
+    };
+    let raw: RawFaults = toml::from_str(&text).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        cx.err(span, format!("faults: {}", e.message().trim_end()))
+    })?;
+    cx.faults_over(base.clone(), &raw)
+}
+
 impl Cx<'_> {
     /// A probability in [0, 1].
     fn prob(&self, v: &Option<Sp<f64>>, key: &str, default: f64) -> R<f64> {
@@ -56,11 +119,17 @@ impl Cx<'_> {
 
     /// Checks and converts `[faults]`; absent means all off.
     pub(super) fn faults(&self, f: Option<&RawFaults>) -> R<Faults> {
-        let Some(f) = f else {
-            return Ok(Faults::default());
-        };
+        match f {
+            Some(f) => self.faults_over(Faults::default(), f),
+            None => Ok(Faults::default()),
+        }
+    }
+
+    /// Checks `f` and layers it over `base`: a preset replaces `base`, then every key
+    /// given replaces its value.
+    fn faults_over(&self, base: Faults, f: &RawFaults) -> R<Faults> {
         let mut out = match &f.preset {
-            None => Faults::default(),
+            None => base,
             Some(p) => match p.v().as_str() {
                 "none" => Faults {
                     preset: Some("none".into()),
