@@ -258,3 +258,51 @@ fn faults_are_recorded_in_the_evidence_with_their_time() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// In realtime the paced line thread applies the line faults too: flipped bits reach the
+/// wire, the disconnect window carries nothing, latency holds every frame back, and the
+/// events come back to the outcome.
+#[test]
+fn line_faults_apply_in_realtime_too() {
+    let faults = "[faults.line]\nbit_flip_probability = 0.05\nlatency_ms = 40\n\
+                  disconnect = { from_s = 1, duration_s = 1 }\n";
+    let text = format!("{}\n{faults}", open_field_scene(3.0));
+    let cfg = RunConfig {
+        clock: skybench_harness::runner::ClockMode::Realtime,
+        ..cfg("")
+    };
+    let o = run(&scene(&text), &cfg).expect("run");
+    assert_eq!(o.reason, EndReason::Duration, "{:?}", o.reason);
+    assert!(kinds(&o, FaultKind::LineBitFlip) > 0);
+    assert_eq!(kinds(&o, FaultKind::LineLatency), 1);
+    // 20 Hz for the 1 s window (one frame more or less at the window's edges).
+    let lost = kinds(&o, FaultKind::LineDisconnect);
+    assert!(
+        (19..=21).contains(&lost),
+        "{lost} frames lost to the disconnect"
+    );
+    let to_fsw: Vec<_> = o
+        .rs400_raw
+        .iter()
+        .filter(|c| c.direction == WireDirection::ToFsw)
+        .collect();
+    assert!(!to_fsw.is_empty());
+    // Latency: nothing leaves before 40 ms; the window (plus the held-back tail) is empty.
+    assert!(
+        to_fsw.iter().all(|c| c.t_us >= 40_000),
+        "a frame left early"
+    );
+    let in_window = to_fsw
+        .iter()
+        .filter(|c| (1_100_000..2_000_000).contains(&c.t_us))
+        .count();
+    assert_eq!(in_window, 0, "bytes on a disconnected line");
+    // Flipped bits show as bytes no RS400 frame contains.
+    let frame_bytes = b"DIST:0123456789.-M\r\nER";
+    let odd = to_fsw
+        .iter()
+        .flat_map(|c| c.bytes.iter())
+        .filter(|b| !frame_bytes.contains(b))
+        .count();
+    assert!(odd > 0, "no faulted byte on the wire");
+}

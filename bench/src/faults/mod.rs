@@ -297,6 +297,11 @@ impl LineFaultModel {
         }
     }
 
+    /// A model with every line fault off.
+    pub fn disabled() -> Self {
+        Self::new(&LineFaults::default(), 0)
+    }
+
     /// Any line fault is switched on.
     pub fn enabled(&self) -> bool {
         let c = &self.cfg;

@@ -9,6 +9,7 @@
 //! master is non-blocking: a reader that opened the slave but stopped reading
 //! makes writes fail with `EAGAIN`, and those bytes are dropped and counted too.
 
+use crate::faults::{FaultEvent, LineFaultModel};
 use std::io::{Read, Write};
 use std::os::fd::{AsFd, OwnedFd};
 use std::path::{Path, PathBuf};
@@ -562,6 +563,8 @@ struct Shared {
     next_due_us: AtomicU64,
     stop: AtomicBool,
     tap: Mutex<Tap>,
+    /// Faults the line injected, not yet drained.
+    faults: Mutex<Vec<FaultEvent>>,
 }
 
 /// A thread owning a transport, a pacer and a device: the simulation submits
@@ -581,6 +584,20 @@ impl LineRunner {
         device: Rs400Device,
         source: MeasurementSource,
     ) -> Result<LineRunner, TransportError> {
+        Self::spawn_with_faults(transport, device, source, None)
+    }
+
+    /// As [`LineRunner::spawn`], with line faults applied to every measurement frame
+    /// before it is paced onto the line (bytes held back by latency leave when due, to
+    /// within the runner's 1 ms poll); the events are collected for
+    /// [`LineRunner::drain_fault_events`]. Host-command replies are not faulted (as in
+    /// lockstep).
+    pub fn spawn_with_faults(
+        transport: Transport,
+        device: Rs400Device,
+        source: MeasurementSource,
+        faults: Option<LineFaultModel>,
+    ) -> Result<LineRunner, TransportError> {
         let clock = MonotonicClock::new();
         let (tx, rx) = channel();
         let pacer = Pacer::new(&device.profile().serial_line(), transport.needs_pacing());
@@ -595,6 +612,7 @@ impl LineRunner {
             next_due_us: AtomicU64::new(device.next_measurement_due().unwrap_or(u64::MAX)),
             stop: AtomicBool::new(false),
             tap: Mutex::new(Tap::default()),
+            faults: Mutex::new(Vec::new()),
         });
         let device_path = transport.device_path().to_path_buf();
         let worker = Worker {
@@ -607,6 +625,7 @@ impl LineRunner {
             rx,
             max_late: 0,
             host_bytes: 0,
+            faults: faults.filter(LineFaultModel::enabled),
         };
         let handle = std::thread::Builder::new()
             .name("rs400-line".into())
@@ -668,6 +687,11 @@ impl LineRunner {
         std::mem::take(&mut tap.chunks)
     }
 
+    /// The line faults injected since the last call, oldest first.
+    pub fn drain_fault_events(&self) -> Vec<FaultEvent> {
+        std::mem::take(&mut *lock(&self.shared.faults))
+    }
+
     /// Bytes the tap could not keep because it was full (not drained in time).
     pub fn tap_dropped_bytes(&self) -> u64 {
         lock(&self.shared.tap).dropped_bytes
@@ -712,6 +736,7 @@ struct Worker {
     rx: Receiver<(u64, Option<f64>)>,
     max_late: u64,
     host_bytes: u64,
+    faults: Option<LineFaultModel>,
 }
 
 impl Worker {
@@ -747,7 +772,7 @@ impl Worker {
                         Some(due) if Duration::from_micros(due) <= now => {
                             let range = f(due);
                             if let Some(frame) = self.device.measurement(due, range) {
-                                self.send(Duration::from_micros(due), &frame);
+                                self.send_faulted(due, &frame);
                             }
                         }
                         Some(due) => self
@@ -759,7 +784,7 @@ impl Worker {
                 MeasurementSource::Channel => match self.rx.recv_timeout(POLL_INTERVAL) {
                     Ok((t, range)) => {
                         if let Some(frame) = self.device.measurement(t, range) {
-                            self.send(Duration::from_micros(t), &frame);
+                            self.send_faulted(t, &frame);
                         }
                     }
                     Err(RecvTimeoutError::Timeout) => {}
@@ -769,9 +794,39 @@ impl Worker {
                     }
                 },
             }
+            self.release_delayed();
             self.publish();
         }
         self.publish();
+    }
+
+    /// A measurement frame for sim time `t_us`, through the line faults when there are any.
+    fn send_faulted(&mut self, t_us: u64, frame: &[u8]) {
+        let Some(model) = self.faults.as_mut() else {
+            self.send(Duration::from_micros(t_us), frame);
+            return;
+        };
+        let mut events = Vec::new();
+        model.submit(t_us, frame, &mut events);
+        let due = model.due(t_us);
+        if !events.is_empty() {
+            lock(&self.shared.faults).extend(events);
+        }
+        if !due.is_empty() {
+            self.send(Duration::from_micros(t_us), &due);
+        }
+    }
+
+    /// Bytes held back by latency faults whose time has come.
+    fn release_delayed(&mut self) {
+        let now_us = self.now_us();
+        let Some(model) = self.faults.as_mut() else {
+            return;
+        };
+        let due = model.due(now_us);
+        if !due.is_empty() {
+            self.send(self.clock.now(), &due);
+        }
     }
 
     fn refresh_link(&mut self) {

@@ -422,7 +422,7 @@ pub struct RawFaults {
     pub preset: Option<Sp<String>>,
     /// Faults of the range finder's measurements.
     pub sensor: Option<RawSensorFaults>,
-    /// Faults of the RS400 serial line (lockstep only).
+    /// Faults of the RS400 serial line (both clock modes).
     pub line: Option<RawLineFaults>,
     /// Faults of the MAVLink state stream to the flight software.
     pub mavlink: Option<RawMavlinkFaults>,

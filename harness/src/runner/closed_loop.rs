@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 use skybench::airframe::{Autopilot, AutopilotEvent};
-use skybench::faults::{FaultEvent, FaultSet};
+use skybench::faults::{FaultEvent, FaultSet, LineFaultModel};
 use skybench::frames::{Geodetic, geodetic_to_ned};
 use skybench::link::{
     Command, FlightMode, LinkConfig, LinkError, LinkEvent, LinkStats, RawRecord, VehicleLink,
@@ -412,11 +412,18 @@ enum Line {
 
 impl Line {
     /// Realtime: start the paced thread now (its epoch is sim time 0), tapping the line's
-    /// traffic when `tap` (recording).
-    fn start(self, tap: bool) -> Result<Line, RunError> {
+    /// traffic when `tap` (recording); the thread applies the line faults `faults`.
+    /// The thread takes the model over; lockstep lines leave it where it is.
+    fn start(self, tap: bool, faults: &mut LineFaultModel) -> Result<Line, RunError> {
         match self {
             Line::Pending { transport, device } => {
-                let r = LineRunner::spawn(transport, device, MeasurementSource::Channel)?;
+                let model = std::mem::replace(faults, LineFaultModel::disabled());
+                let r = LineRunner::spawn_with_faults(
+                    transport,
+                    device,
+                    MeasurementSource::Channel,
+                    Some(model),
+                )?;
                 if tap {
                     r.enable_tap(TAP_LIMIT_BYTES);
                 }
@@ -427,8 +434,11 @@ impl Line {
     }
 
     /// Realtime: the line thread's traffic since the last call into `wire` (its clock is
-    /// sim time).
-    fn drain_tap(&self, wire: Option<&mut Vec<WireChunk>>) {
+    /// sim time), and the faults it injected into `faults`.
+    fn drain_tap(&self, wire: Option<&mut Vec<WireChunk>>, faults: &mut Vec<FaultEvent>) {
+        if let Line::Threaded(r) = self {
+            faults.extend(r.drain_fault_events());
+        }
         if let (Line::Threaded(r), Some(w)) = (self, wire) {
             w.extend(r.drain_tap().into_iter().map(|c| WireChunk {
                 t_us: c.t_us,
@@ -747,7 +757,7 @@ pub fn run_observed(
     }
 
     let started = Instant::now();
-    line = line.start(p.wire.is_some())?;
+    line = line.start(p.wire.is_some(), &mut p.faults.line)?;
     let mut t: SimTimeUs = 0;
     if p.reason.is_none() {
         // The FSW may have opened the line just now: see it before frame 0.
@@ -834,7 +844,7 @@ pub fn run_observed(
         if let Some(rate) = line.host(t, p.wire.as_mut()) {
             sim.set_shot_rate(rate);
         }
-        line.drain_tap(p.wire.as_mut());
+        line.drain_tap(p.wire.as_mut(), &mut p.faults.events);
         if cfg.keep_streams {
             p.poses.push((t, PoseRecord::of(sim.state())));
         }
@@ -903,7 +913,7 @@ pub fn run_observed(
     }
 
     let fsw_status = fsw.as_mut().and_then(|f| f.stop());
-    line.drain_tap(p.wire.as_mut());
+    line.drain_tap(p.wire.as_mut(), &mut p.faults.events);
     handed.hand(&p, obs);
     let (device_stats, line_timing) = line.finish(line_settings.baud);
     let sim_time_s = seconds(t);
