@@ -243,3 +243,31 @@ fn a_run_is_recorded_as_evidence() {
     assert!(ev.attachments.contains_key("scene.toml"));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A flight software that closes its RS400 port and opens it again: the bench keeps
+/// flying, counts the frames nobody read as dropped and the reopening as a reconnect, and
+/// the FSW reads frames again afterwards.
+#[test]
+fn a_flight_software_that_closes_and_reopens_the_line_is_served_again() {
+    let s = scene(&open_field_scene(8.0));
+    let cfg = RunConfig {
+        raw_log: true,
+        ..lockstep("--mode reopen --t1 2 --t2 2")
+    };
+    let o = run(&s, &cfg).expect("run");
+    assert_eq!(o.reason, EndReason::Duration, "{o:#?}");
+    assert!(o.device_stats.reconnects >= 1, "{:?}", o.device_stats);
+    // 20 Hz for the 2 s it was closed: about 40 frames of 15 bytes went nowhere.
+    assert!(o.device_stats.bytes_dropped >= 400, "{:?}", o.device_stats);
+    let log: Vec<&str> = o.fsw_output.iter().map(|l| l.text.as_str()).collect();
+    let reopened = log
+        .iter()
+        .position(|l| l.contains("reopened the rs400 line"))
+        .expect("the FSW reopened its port");
+    // After reopening, the FSW's periodic line reports frames read on the new port.
+    let frames_after = log.iter().skip(reopened + 1).find_map(|l| {
+        let rest = l.split("frames=").nth(1)?;
+        rest.split_whitespace().next()?.parse::<u64>().ok()
+    });
+    assert!(frames_after.is_some_and(|n| n > 0), "{log:#?}");
+}

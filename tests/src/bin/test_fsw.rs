@@ -43,6 +43,8 @@ enum Mode {
     NanSetpoints,
     /// From t1 on, yaw-rate setpoints of rate-dps far beyond the airframe's limit (clamped).
     WildSetpoints,
+    /// Follow the mission; close the RS400 line at t1 and open it again t2 seconds later.
+    Reopen,
 }
 
 #[derive(Parser, Debug)]
@@ -403,6 +405,27 @@ fn main() {
                         }
                     }
                     let heading = *heading.get_or_insert(f32::from(hdg) / 100.0);
+                    if a.mode == Mode::Reopen {
+                        if (t1_ms..t2_ms).contains(&t)
+                            && let Some(s) = serial.take()
+                        {
+                            eprintln!(
+                                "test_fsw: closed the rs400 line at t={t_s}s after {} frames",
+                                s.frames
+                            );
+                        } else if t >= t2_ms
+                            && serial.is_none()
+                            && let Some(path) = a.rs400.as_deref()
+                        {
+                            match Serial::open(path) {
+                                Ok(s) => {
+                                    eprintln!("test_fsw: reopened the rs400 line at t={t_s}s");
+                                    serial = Some(s);
+                                }
+                                Err(e) => eprintln!("test_fsw: reopening {path}: {e}"),
+                            }
+                        }
+                    }
                     match a.mode {
                         Mode::ExitMid if t >= t1_ms => {
                             eprintln!("test_fsw: exiting at t={t_s}s");
