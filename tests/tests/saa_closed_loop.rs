@@ -152,3 +152,45 @@ fn ridge_blocks_a_level_mission() {
         "a level flight at 50 m must hit the ridge's north flank: {hit:?}"
     );
 }
+
+/// Same scene, same seed, lockstep ⇒ the same flight, to the bit, with `saa fly` (a
+/// separate process reading a pty and a UDP socket): the bench waits until a tick's
+/// frames are readable on the pty before the state leaves, and sends a tick's messages
+/// in one datagram, so the FSW never sees half a tick. The fault scene adds seeded
+/// dropouts, spurious returns, GNSS noise and state loss.
+#[test]
+fn saa_lockstep_runs_repeat_exactly() {
+    let Some(bin) = saa_binary() else {
+        eprintln!("SKIPPED: saa binary not found; run `cargo build -p skybench-saa` first");
+        return;
+    };
+    for scene_rel in [
+        "scenes/paper/fig14-short.toml",
+        "scenes/faults/fig15-default-mix.toml",
+    ] {
+        let runs: Vec<Flown> = (0..3)
+            .map(|i| fly(scene_rel, Some((&bin, "pattern")), &format!("repeat-{i}")))
+            .collect();
+        let first = &runs[0];
+        assert!(first.verdict.passed, "{scene_rel}: {}", first.verdict);
+        for (i, other) in runs.iter().enumerate().skip(1) {
+            assert_eq!(
+                first.out.poses.len(),
+                other.out.poses.len(),
+                "{scene_rel} run {i}"
+            );
+            let diverged = first
+                .out
+                .poses
+                .iter()
+                .zip(&other.out.poses)
+                .position(|(a, b)| a != b);
+            assert_eq!(
+                diverged, None,
+                "{scene_rel}: run {i} diverges at tick {diverged:?}"
+            );
+            assert_eq!(first.out.shots, other.out.shots, "{scene_rel} run {i}");
+            assert_eq!(first.out.faults, other.out.faults, "{scene_rel} run {i}");
+        }
+    }
+}

@@ -406,7 +406,12 @@ pub struct VehicleLink {
     timesync_acked_ms: Option<u32>,
     requested: Vec<u32>,
     last_peer: (u8, u8),
+    /// While a tick sends its streams: the frames (and their names), sent together at the end.
+    batch: Option<Vec<(Vec<u8>, &'static str)>>,
 }
+
+/// Largest datagram a tick's batch fills before starting another (well under any MTU).
+const BATCH_DATAGRAM_BYTES: usize = 1200;
 
 impl VehicleLink {
     /// Opens the link at `cfg.address`.
@@ -438,6 +443,7 @@ impl VehicleLink {
             timesync_acked_ms: None,
             requested: Vec::new(),
             last_peer: (0, 0),
+            batch: None,
         })
     }
 
@@ -532,7 +538,18 @@ impl VehicleLink {
     }
 
     /// Advances the link to the telemetry's sim time and sends whatever streams are due.
+    ///
+    /// A tick's messages leave together (one UDP datagram up to
+    /// `BATCH_DATAGRAM_BYTES`, one write on a stream), so a flight software never sees
+    /// half a state: the attitude of time t with the position of the tick before.
     pub fn tick(&mut self, telemetry: &VehicleTelemetry) {
+        self.batch = Some(Vec::new());
+        self.tick_streams(telemetry);
+        self.flush_batch();
+        self.transport.flush();
+    }
+
+    fn tick_streams(&mut self, telemetry: &VehicleTelemetry) {
         self.now_ms = telemetry.time_boot_ms;
         self.telemetry = Some(*telemetry);
         let now_us = u64::from(telemetry.time_boot_ms) * 1000;
@@ -559,7 +576,45 @@ impl VehicleLink {
             self.send_by_id(id);
         }
         self.upload_timeouts();
-        self.transport.flush();
+    }
+
+    /// Sends the batch of the tick, in datagrams of at most `BATCH_DATAGRAM_BYTES`.
+    fn flush_batch(&mut self) {
+        let Some(frames) = self.batch.take() else {
+            return;
+        };
+        let mut datagram = Vec::new();
+        let mut names = Vec::new();
+        for (frame, name) in frames {
+            if !datagram.is_empty() && datagram.len() + frame.len() > BATCH_DATAGRAM_BYTES {
+                self.send_together(&datagram, &names);
+                datagram.clear();
+                names.clear();
+            }
+            datagram.extend_from_slice(&frame);
+            names.push(name);
+        }
+        if !datagram.is_empty() {
+            self.send_together(&datagram, &names);
+        }
+    }
+
+    /// One datagram (or write) holding the frames `names`.
+    fn send_together(&mut self, bytes: &[u8], names: &[&'static str]) {
+        let outcome = self.transport.send(bytes);
+        for name in names {
+            self.count_sent(&outcome, name);
+        }
+    }
+
+    fn count_sent(&mut self, outcome: &SendOutcome, name: &str) {
+        match outcome {
+            SendOutcome::Sent => {
+                *self.stats.messages_out.entry(name.to_string()).or_default() += 1;
+            }
+            SendOutcome::NoPeer => self.stats.dropped_no_peer += 1,
+            SendOutcome::Failed => self.stats.send_errors += 1,
+        }
     }
 
     /// Reads everything available without blocking and returns the accepted events.
@@ -1311,13 +1366,12 @@ impl VehicleLink {
         self.put_out(&frame, msg.message_name(), decoded);
     }
 
-    fn put_out(&mut self, frame: &[u8], name: &str, decoded: String) {
-        match self.transport.send(frame) {
-            SendOutcome::Sent => {
-                *self.stats.messages_out.entry(name.to_string()).or_default() += 1;
-            }
-            SendOutcome::NoPeer => self.stats.dropped_no_peer += 1,
-            SendOutcome::Failed => self.stats.send_errors += 1,
+    fn put_out(&mut self, frame: &[u8], name: &'static str, decoded: String) {
+        if let Some(frames) = self.batch.as_mut() {
+            frames.push((frame.to_vec(), name));
+        } else {
+            let outcome = self.transport.send(frame);
+            self.count_sent(&outcome, name);
         }
         if self.cfg.raw_log {
             self.raw.push(RawRecord {

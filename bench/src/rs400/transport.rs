@@ -8,10 +8,17 @@
 //! open; bytes are then dropped and counted instead of filling the buffer. The
 //! master is non-blocking: a reader that opened the slave but stopped reading
 //! makes writes fail with `EAGAIN`, and those bytes are dropped and counted too.
+//!
+//! A pty delivers asynchronously: `write` on the master queues the bytes and a
+//! kernel work item moves them to the slave's read buffer a little later (µs,
+//! or ms under load). Lockstep needs "every frame measured up to a state is
+//! readable before the state leaves", so [`Transport::settle`] waits until the
+//! slave's input queue (`FIONREAD` through a short-lived slave fd) holds the
+//! bytes written since the last call.
 
 use crate::faults::{FaultEvent, LineFaultModel};
 use std::io::{Read, Write};
-use std::os::fd::{AsFd, OwnedFd};
+use std::os::fd::{AsFd, AsRawFd, OwnedFd};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
@@ -95,7 +102,16 @@ pub struct PtyPort {
     slave_path: PathBuf,
     link: Option<PathBuf>,
     reader: bool,
+    /// Bytes written since the last [`PtyPort::settle`].
+    unsettled: usize,
 }
+
+nix::ioctl_read_bad!(
+    /// Bytes waiting in a tty's input queue (`FIONREAD`, as `TIOCINQ`).
+    input_queue_len,
+    nix::libc::FIONREAD,
+    nix::libc::c_int
+);
 
 impl PtyPort {
     /// Creates a pty pair (raw, non-blocking master) and optionally a symlink `link` to its slave.
@@ -127,7 +143,39 @@ impl PtyPort {
             slave_path,
             link,
             reader: false,
+            unsettled: 0,
         })
+    }
+
+    /// Waits, at most `timeout`, until the bytes written since the last call are readable
+    /// at the slave; true when they are (or there were none, or nobody reads), false on
+    /// the timeout — a reader that reads between writes, or a slave in canonical mode,
+    /// can keep the count below what was written.
+    fn settle(&mut self, timeout: Duration) -> bool {
+        let expect = std::mem::take(&mut self.unsettled);
+        if expect == 0 || !self.reader {
+            return true;
+        }
+        let flags = OFlag::O_RDONLY | OFlag::O_NOCTTY | OFlag::O_NONBLOCK;
+        let Ok(fd) = nix::fcntl::open(&self.slave_path, flags, nix::sys::stat::Mode::empty())
+        else {
+            return false;
+        };
+        let start = Instant::now();
+        loop {
+            let mut queued: nix::libc::c_int = 0;
+            // SAFETY: FIONREAD writes one c_int through the pointer, which lives on this frame.
+            if unsafe { input_queue_len(fd.as_raw_fd(), &mut queued) }.is_err() {
+                return false;
+            }
+            if usize::try_from(queued).is_ok_and(|q| q >= expect) {
+                return true;
+            }
+            if start.elapsed() >= timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_micros(20));
+        }
     }
 
     /// The slave device the flight software opens (e.g. `/dev/pts/7`).
@@ -178,11 +226,14 @@ impl PtyPort {
             };
         }
         match nix::unistd::write(self.master.as_fd(), bytes) {
-            Ok(n) => WriteOutcome {
-                written: n,
-                dropped: bytes.len() - n.min(bytes.len()),
-                error: false,
-            },
+            Ok(n) => {
+                self.unsettled += n;
+                WriteOutcome {
+                    written: n,
+                    dropped: bytes.len() - n.min(bytes.len()),
+                    error: false,
+                }
+            }
             Err(Errno::EAGAIN) | Err(Errno::EIO) => WriteOutcome {
                 written: 0,
                 dropped: bytes.len(),
@@ -471,6 +522,16 @@ impl Transport {
         match self {
             Transport::Pty(p) => p.write(bytes),
             Transport::Serial(s) => s.write(bytes),
+        }
+    }
+
+    /// Waits, at most `timeout`, until the bytes written since the last call are readable
+    /// by the far end (pty: in the slave's input queue; a serial port's UART sends them on
+    /// its own, so true at once). False on the timeout.
+    pub fn settle(&mut self, timeout: Duration) -> bool {
+        match self {
+            Transport::Pty(p) => p.settle(timeout),
+            Transport::Serial(_) => true,
         }
     }
 

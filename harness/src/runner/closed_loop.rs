@@ -119,6 +119,9 @@ impl Default for RunConfig {
 /// Most realtime line traffic held between two drains (one tick): far above any line's rate.
 const TAP_LIMIT_BYTES: usize = 16 << 20;
 
+/// Longest a lockstep tick waits for its RS400 frames to reach the FSW's side of the pty.
+pub const SETTLE_TIMEOUT: Duration = Duration::from_millis(10);
+
 /// Default bench address: UDP on loopback, an ephemeral port per run (parallel runs never collide).
 pub const DEFAULT_MAVLINK: &str = "udpin:127.0.0.1:0";
 
@@ -527,6 +530,16 @@ impl Line {
         }
     }
 
+    /// Lockstep: waits until the frames written since the last call are readable by the
+    /// FSW (a pty delivers asynchronously), so a state never overtakes its frames. False
+    /// when they were not within [`SETTLE_TIMEOUT`].
+    fn settle(&mut self) -> bool {
+        match self {
+            Line::Direct { transport, .. } => transport.settle(SETTLE_TIMEOUT),
+            _ => true,
+        }
+    }
+
     fn refresh(&mut self) {
         if let Line::Direct { transport, device } | Line::Pending { transport, device } = self
             && transport.refresh() == Some(LinkState::Connected)
@@ -757,6 +770,7 @@ pub fn run_observed(
     }
 
     let started = Instant::now();
+    let mut settle_warned = false;
     line = line.start(p.wire.is_some(), &mut p.faults.line)?;
     let mut t: SimTimeUs = 0;
     if p.reason.is_none() {
@@ -789,6 +803,14 @@ pub fn run_observed(
         }
         line.refresh();
         line.release(t, p.wire.as_mut(), &mut p.faults);
+        if !line.settle() && !settle_warned {
+            settle_warned = true;
+            tracing::warn!(
+                "rs400 pty: frames not readable by the FSW within {SETTLE_TIMEOUT:?} of \
+                 writing (it reads between states, or its port is canonical): lockstep \
+                 delivery of frames is no longer exact"
+            );
+        }
         if let Some(l) = link.as_mut() {
             let mut tel = telemetry(&scene.origin, t, sim.state());
             let ev = &mut p.faults.events;
