@@ -176,6 +176,24 @@ fn crash_exit_garbage_and_never_connect_end_in_clear_verdicts() {
     let never = run(&s, &cfg).expect("run");
     assert_eq!(never.reason, EndReason::FswNeverConnected);
     assert_eq!(never.sim_time_s, 0.0);
+
+    // MAVLink but no range finder: named as such, before any sim time passes.
+    let cfg = RunConfig {
+        connect_timeout: Duration::from_millis(800),
+        ..lockstep("--mode no-sensor")
+    };
+    let blind = run(&s, &cfg).expect("run");
+    assert_eq!(blind.reason, EndReason::FswNeverOpenedLine);
+    assert_eq!(blind.sim_time_s, 0.0);
+    assert_eq!(blind.exit_code(), 1);
+    assert!(
+        blind
+            .reason
+            .describe()
+            .contains("never opened the RS400 line"),
+        "{}",
+        blind.reason.describe()
+    );
 }
 
 #[test]

@@ -173,6 +173,8 @@ pub enum EndReason {
     FswStalled,
     /// The FSW sent no MAVLink message within the connect timeout.
     FswNeverConnected,
+    /// The FSW talked MAVLink but did not open the RS400 pty within the connect timeout.
+    FswNeverOpenedLine,
     /// Ctrl-C / SIGTERM.
     Interrupted,
 }
@@ -188,6 +190,7 @@ impl EndReason {
             EndReason::FswExitedEarly => "flight software exited early",
             EndReason::FswStalled => "flight software stalled",
             EndReason::FswNeverConnected => "flight software never connected",
+            EndReason::FswNeverOpenedLine => "flight software never opened the RS400 line",
             EndReason::Interrupted => "interrupted",
         }
     }
@@ -742,11 +745,13 @@ pub fn run_observed(
     let contact = ContactTest::new(&scene.vehicle.hull);
     let mut offboard = Offboard::new(cfg.offboard_timeout_s);
 
-    // Wait for the FSW's first message before sim time starts (both clocks:
-    // a realtime run must not fly half its mission while the FSW boots).
+    // Wait for the FSW's first message and for it to open the range finder's line
+    // before sim time starts (both clocks: a realtime run must not fly half its
+    // mission while the FSW boots; a sense-and-avoid FSW that never reads its sensor
+    // is named as such instead of flying blind into the first obstacle).
     if let (Some(l), Some(f)) = (link.as_mut(), fsw.as_mut()) {
         let t0 = Instant::now();
-        while l.stats().messages_in.is_empty() {
+        while l.stats().messages_in.is_empty() || line.state() != LinkState::Connected {
             line.refresh();
             for ev in l.poll_timeout(Duration::from_millis(10)) {
                 // Setpoints before t = 0 are not applied; commands (uploads) are.
@@ -763,7 +768,11 @@ pub fn run_observed(
                 break;
             }
             if t0.elapsed() > cfg.connect_timeout {
-                p.reason = Some(EndReason::FswNeverConnected);
+                p.reason = Some(if l.stats().messages_in.is_empty() {
+                    EndReason::FswNeverConnected
+                } else {
+                    EndReason::FswNeverOpenedLine
+                });
                 break;
             }
         }

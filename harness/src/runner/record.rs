@@ -66,6 +66,7 @@ pub fn run_facts(o: &RunOutcome) -> RunFacts {
             | EndReason::FswExitedEarly
             | EndReason::FswStalled
             | EndReason::FswNeverConnected
+            | EndReason::FswNeverOpenedLine
     );
     RunFacts {
         end_reason: o.reason.describe().to_string(),

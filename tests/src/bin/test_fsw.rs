@@ -45,6 +45,8 @@ enum Mode {
     WildSetpoints,
     /// Follow the mission; close the RS400 line at t1 and open it again t2 seconds later.
     Reopen,
+    /// Talk MAVLink (follow the mission) but never open the RS400 line.
+    NoSensor,
 }
 
 #[derive(Parser, Debug)]
@@ -314,7 +316,8 @@ fn main() {
             std::process::exit(2);
         }
     };
-    let mut serial = match a.rs400.as_deref().map(Serial::open) {
+    let rs400 = a.rs400.as_deref().filter(|_| a.mode != Mode::NoSensor);
+    let mut serial = match rs400.map(Serial::open) {
         Some(Ok(s)) => Some(s),
         Some(Err(e)) => {
             eprintln!("test_fsw: rs400: {e}");
