@@ -28,7 +28,13 @@ fn pose_of(p: &Placement) -> GeomPose {
     }
 }
 
+/// The terrain's colour in the replay (earth brown).
+const TERRAIN_COLOR: [f64; 4] = [0.55, 0.5, 0.4, 1.0];
+
 /// Converts the scene: every obstacle, the terrain and the mission path.
+///
+/// The one builder of `/scene` geometry: the run's evidence
+/// ([`crate::runner::record::scene_geometry`]) uses it too.
 pub fn convert_scene(scene: &Scene) -> ConvertedScene {
     let mut out = ConvertedScene::default();
     for o in &scene.obstacles {
@@ -86,7 +92,7 @@ pub fn convert_scene(scene: &Scene) -> ConvertedScene {
                 name: t.name.clone(),
                 pose: GeomPose::IDENTITY,
                 shape,
-                color: Some([0.45, 0.55, 0.40, 1.0]),
+                color: Some(TERRAIN_COLOR),
             }),
             Err(why) => out.skipped.push(format!("terrain {:?}: {why}", t.name)),
         }
@@ -100,45 +106,15 @@ pub fn convert_scene(scene: &Scene) -> ConvertedScene {
     out
 }
 
-/// The heightfield as a triangle mesh in NED (heights are up, so z = corner.z − h).
+/// The heightfield as a triangle mesh in NED: the bench's own triangulation, the one
+/// the physics world collides with, so the replay shows the ground the run flew over.
 fn terrain_mesh(t: &Terrain) -> Result<ShapeGeometry, String> {
-    if t.rows < 2 || t.cols < 2 {
-        return Err(format!("{} × {} grid is too small to draw", t.rows, t.cols));
-    }
-    if t.heights_m.len() != t.rows * t.cols {
-        return Err(format!(
-            "{} heights for a {} × {} grid",
-            t.heights_m.len(),
-            t.rows,
-            t.cols
-        ));
-    }
-    if u32::try_from(t.rows * t.cols).is_err() {
-        return Err("grid too large for 32-bit indices".into());
-    }
-    let dn = t.size_m.0 / (t.rows - 1) as f64;
-    let de = t.size_m.1 / (t.cols - 1) as f64;
-    let mut vertices = Vec::with_capacity(t.rows * t.cols);
-    for (k, h) in t.heights_m.iter().enumerate() {
-        let (r, c) = (k / t.cols, k % t.cols);
-        vertices.push([
-            t.corner.x + r as f64 * dn,
-            t.corner.y + c as f64 * de,
-            t.corner.z - h,
-        ]);
-    }
-    let mut triangles = Vec::with_capacity(2 * (t.rows - 1) * (t.cols - 1));
-    let idx = |r: usize, c: usize| (r * t.cols + c) as u32;
-    for r in 0..t.rows - 1 {
-        for c in 0..t.cols - 1 {
-            triangles.push([idx(r, c), idx(r + 1, c), idx(r, c + 1)]);
-            triangles.push([idx(r + 1, c), idx(r + 1, c + 1), idx(r, c + 1)]);
-        }
-    }
-    Ok(ShapeGeometry::Mesh {
-        vertices,
-        triangles,
-    })
+    skybench::world::terrain_triangles(t)
+        .map(|m| ShapeGeometry::Mesh {
+            vertices: m.vertices,
+            triangles: m.triangles,
+        })
+        .map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

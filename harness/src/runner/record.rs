@@ -17,8 +17,7 @@ use super::closed_loop::{
 };
 use super::fsw::Stream;
 use crate::evidence::{
-    Direction, EvidenceError, EvidenceSummary, EvidenceWriter, GeomPose, LogLevel,
-    ObstacleGeometry, RunMetadata, SceneGeometry, ShapeGeometry,
+    Direction, EvidenceError, EvidenceSummary, EvidenceWriter, LogLevel, RunMetadata, SceneGeometry,
 };
 use crate::score::{
     PoseSample, ReachedWaypoint, RunFacts, Score, ScoreError, ScoredRun, Scorer, Verdict,
@@ -153,91 +152,15 @@ pub fn scene_files(scene: &Scene, scene_text: &str) -> Vec<(String, PathBuf)> {
 /// The scene's obstacles (meshes loaded, terrain as a mesh) and mission for `/scene`.
 /// Obstacles whose mesh cannot be loaded are left out (the run already loaded them once).
 pub fn scene_geometry(scene: &Scene) -> SceneGeometry {
-    let mut obstacles = Vec::new();
-    for ob in &scene.obstacles {
-        let pose = GeomPose {
-            position: [
-                ob.pose.translation.x,
-                ob.pose.translation.y,
-                ob.pose.translation.z,
-            ],
-            orientation: {
-                let c = ob.pose.rotation.coords;
-                [c.x, c.y, c.z, c.w]
-            },
-        };
-        let v3 = |v: &skybench::scene::Vec3| [v.x, v.y, v.z];
-        let shape = match &ob.shape {
-            ObstacleShape::Box { half_extents_m } => ShapeGeometry::Box {
-                half_extents: v3(half_extents_m),
-            },
-            ObstacleShape::Sphere { radius_m } => ShapeGeometry::Sphere { radius: *radius_m },
-            ObstacleShape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => ShapeGeometry::Cylinder {
-                radius: *radius_m,
-                half_height: *half_height_m,
-            },
-            ObstacleShape::Capsule {
-                radius_m,
-                half_height_m,
-            } => ShapeGeometry::Capsule {
-                radius: *radius_m,
-                half_height: *half_height_m,
-            },
-            ObstacleShape::Wire {
-                from_m,
-                to_m,
-                diameter_m,
-            } => ShapeGeometry::Wire {
-                points: vec![v3(from_m), v3(to_m)],
-                diameter: *diameter_m,
-            },
-            ObstacleShape::Mesh(src) => match skybench::mesh::load(src) {
-                Ok(m) => ShapeGeometry::Mesh {
-                    vertices: m.vertices,
-                    triangles: m.triangles,
-                },
-                Err(e) => {
-                    tracing::warn!("evidence: obstacle `{}`: {e}", ob.name);
-                    continue;
-                }
-            },
-        };
-        obstacles.push(ObstacleGeometry {
-            name: ob.name.clone(),
-            pose,
-            shape,
-            color: None,
-        });
+    let converted = crate::evidence::convert_scene(scene);
+    for why in &converted.skipped {
+        tracing::warn!("evidence: {why}");
     }
-    if let Some(t) = &scene.terrain
-        && let Ok(m) = skybench::world::terrain_triangles(t)
-    {
-        obstacles.push(ObstacleGeometry {
-            name: t.name.clone(),
-            pose: GeomPose::IDENTITY,
-            shape: ShapeGeometry::Mesh {
-                vertices: m.vertices,
-                triangles: m.triangles,
-            },
-            color: Some([0.55, 0.5, 0.4, 1.0]),
-        });
-    }
-    let mut mission = vec![[
-        scene.vehicle.position.x,
-        scene.vehicle.position.y,
-        scene.vehicle.position.z,
-    ]];
-    mission.extend(
-        scene
-            .mission
-            .waypoints
-            .iter()
-            .map(|w| [w.position.x, w.position.y, w.position.z]),
-    );
-    SceneGeometry { obstacles, mission }
+    let mut geometry = converted.geometry;
+    // The replay's mission line starts where the vehicle does.
+    let start = scene.vehicle.position;
+    geometry.mission.insert(0, [start.x, start.y, start.z]);
+    geometry
 }
 
 fn clock_name(c: ClockMode) -> &'static str {
