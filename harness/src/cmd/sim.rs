@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use skybench::scene::{self, Scene};
-use skybench::sim::{self, ShotRecord, SimOptions, SimSummary};
+use skybench::sim::{self, SimOptions, SimSummary};
 use skybench_harness::plot::{self, BeamLine, TopView};
 
 /// Arguments of `skybench sim`.
@@ -55,7 +55,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<ExitCode> {
         {
             write_error = Some(e);
         }
-        beams.push(beam_line(rec, scene.sensor.max_range_m));
+        beams.push(plot::beam_line(rec, scene.sensor.max_range_m));
     })
     .with_context(|| format!("{}: cannot simulate", a.scene.display()))?;
     if let Some(e) = write_error {
@@ -97,49 +97,13 @@ fn make_parent(path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A reported return ends at the echo; no target draws the beam to maximum range.
-fn beam_line(rec: &ShotRecord, max_range_m: f64) -> BeamLine {
-    let o = rec.beam_origin;
-    let d = rec.beam_direction;
-    let length = rec.range_m.unwrap_or(max_range_m);
-    BeamLine {
-        from: (o[0], o[1]),
-        to: (o[0] + d[0] * length, o[1] + d[1] * length),
-        hit: rec.range_m.is_some(),
-    }
-}
-
 /// The FIG. 6-style top view of an open-loop run.
 pub fn top_view(scene: &Scene, summary: &SimSummary, beams: Vec<BeamLine>) -> TopView {
-    let obstacles = scene
-        .obstacles
-        .iter()
-        .filter_map(|o| {
-            let mesh = match &o.shape {
-                scene::ObstacleShape::Mesh(src) => {
-                    skybench::mesh::load(src).ok().map(|m| m.vertices)
-                }
-                _ => None,
-            };
-            plot::footprint_with_mesh(o, &o.pose, mesh.as_deref()).map(|f| (o.name.clone(), f))
-        })
-        .collect();
-    TopView {
-        title: format!(
-            "{} — top view ({} shots, {} returns)",
-            scene.name, summary.shots, summary.returns
-        ),
-        obstacles,
-        waypoints: scene
-            .mission
-            .waypoints
-            .iter()
-            .map(|w| (w.position.x, w.position.y))
-            .collect(),
-        path: summary.path.iter().map(|p| (p[0], p[1])).collect(),
-        beams,
-        mapped_points: Vec::new(),
-    }
+    let title = format!(
+        "{} — top view ({} shots, {} returns)",
+        scene.name, summary.shots, summary.returns
+    );
+    plot::open_loop_top_view(scene, title, &summary.path, beams)
 }
 
 fn print_summary(scene: &Scene, s: &SimSummary) {

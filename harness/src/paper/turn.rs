@@ -11,7 +11,7 @@ use skybench::sim::{self, ShotRecord, SimOptions, SimSummary};
 use skybench_saa::grid::world_point_from_range;
 
 use super::{PaperError, both_formats};
-use crate::plot::{self, BeamLine, TopView};
+use crate::plot::{self, TopView};
 
 /// The paper's turn rate, °/s.
 pub const PAPER_TURN_RATE_DPS: f64 = 18.0;
@@ -223,54 +223,21 @@ fn unwrap_headings(shots: &[&ShotRecord]) -> Vec<f64> {
     out
 }
 
-/// A reported return ends at the echo; no target draws the beam to maximum range.
-fn beam_line(rec: &ShotRecord, max_range_m: f64) -> BeamLine {
-    let o = rec.beam_origin;
-    let d = rec.beam_direction;
-    let length = rec.range_m.unwrap_or(max_range_m);
-    BeamLine {
-        from: (o[0], o[1]),
-        to: (o[0] + d[0] * length, o[1] + d[1] * length),
-        hit: rec.range_m.is_some(),
-    }
-}
-
 /// The FIG. 6-style top view of the run, with the eq. (5) points.
 fn top_view(run: &TurnRun) -> TopView {
     let scene = &run.scene;
-    let obstacles = scene
-        .obstacles
-        .iter()
-        .filter_map(|o| {
-            let mesh = match &o.shape {
-                scene::ObstacleShape::Mesh(src) => {
-                    skybench::mesh::load(src).ok().map(|m| m.vertices)
-                }
-                _ => None,
-            };
-            plot::footprint_with_mesh(o, &o.pose, mesh.as_deref()).map(|f| (o.name.clone(), f))
-        })
-        .collect();
     let r = &run.result;
+    let title = format!(
+        "FIG. 5/6 — {:.0}° turn at {:.0} °/s, {:.0} Hz: {} shots, {} returns (beams: black = return, red = none)",
+        r.heading_change_total_deg, r.turn_rate_dps, r.rate_hz, r.shots, r.returns
+    );
+    let beams = run
+        .shots
+        .iter()
+        .map(|s| plot::beam_line(s, scene.sensor.max_range_m));
     TopView {
-        title: format!(
-            "FIG. 5/6 — {:.0}° turn at {:.0} °/s, {:.0} Hz: {} shots, {} returns (beams: black = return, red = none)",
-            r.heading_change_total_deg, r.turn_rate_dps, r.rate_hz, r.shots, r.returns
-        ),
-        obstacles,
-        waypoints: scene
-            .mission
-            .waypoints
-            .iter()
-            .map(|w| (w.position.x, w.position.y))
-            .collect(),
-        path: run.summary.path.iter().map(|p| (p[0], p[1])).collect(),
-        beams: run
-            .shots
-            .iter()
-            .map(|s| beam_line(s, scene.sensor.max_range_m))
-            .collect(),
         mapped_points: run.mapped.iter().map(|p| (p[0], p[1])).collect(),
+        ..plot::open_loop_top_view(scene, title, &run.summary.path, beams)
     }
 }
 

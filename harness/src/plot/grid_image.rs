@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Format, PlotError, draw_err};
+use super::{Format, Picture, PlotError, draw_err, draw_legend, draw_picture};
 
 /// Grey levels the PNG raster is quantised to.
 const PNG_LEVELS: f32 = 64.0;
@@ -50,20 +50,21 @@ pub struct GreyMaps {
 /// Draws the figure to `path` (`.svg` or `.png`).
 pub fn draw_grey_maps(maps: &GreyMaps, path: &Path) -> Result<(), PlotError> {
     let n = maps.panels.len().max(1) as u32;
-    let size = (n * 560, 700);
-    match Format::of(path)? {
-        Format::Svg => render(
-            maps,
-            SVGBackend::new(path, size).into_drawing_area(),
-            path,
-            SVG_LEVELS,
-        ),
-        Format::Png => render(
-            maps,
-            BitMapBackend::new(path, size).into_drawing_area(),
-            path,
-            PNG_LEVELS,
-        ),
+    draw_picture(maps, path, (n * 560, 700))
+}
+
+impl Picture for GreyMaps {
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        path: &Path,
+        format: Format,
+    ) -> Result<(), PlotError> {
+        let levels = match format {
+            Format::Svg => SVG_LEVELS,
+            Format::Png => PNG_LEVELS,
+        };
+        render(self, root, path, levels)
     }
 }
 
@@ -94,12 +95,11 @@ fn grey(v: f32, levels: f32) -> RGBColor {
 
 fn render<DB: DrawingBackend>(
     maps: &GreyMaps,
-    root: DrawingArea<DB, Shift>,
+    root: &DrawingArea<DB, Shift>,
     path: &Path,
     levels: f32,
 ) -> Result<(), PlotError> {
     let e = |x| draw_err(path, x);
-    root.fill(&WHITE).map_err(e)?;
     let root = root.titled(&maps.title, ("sans-serif", 24)).map_err(e)?;
     let (_, h) = root.dim_in_pixel();
     let (maps_area, bar_area) = root.split_vertically(h.saturating_sub(80));
@@ -107,9 +107,7 @@ fn render<DB: DrawingBackend>(
     for (panel, area) in maps.panels.iter().zip(panels.iter()) {
         draw_panel(panel, area, path, levels)?;
     }
-    draw_bar(maps, &bar_area, path, levels)?;
-    root.present().map_err(e)?;
-    Ok(())
+    draw_bar(maps, &bar_area, path, levels)
 }
 
 fn draw_panel<DB: DrawingBackend>(
@@ -179,13 +177,7 @@ fn draw_panel<DB: DrawingBackend>(
             .map_err(e)?
             .label(&p.line_label)
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(e)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
     }
     Ok(())
 }

@@ -11,10 +11,17 @@ mod top_view;
 pub use grid_image::{GreyMaps, GreyPanel, draw_grey_maps, equal_scale};
 pub use series::{Series, Threshold, TimePlot, draw_time_plot};
 pub use top_view::{
-    BeamLine, Footprint, TopView, draw_top_view, footprint_of, footprint_with_mesh,
+    BeamLine, Footprint, TopView, beam_line, draw_top_view, footprint_of, footprint_with_mesh,
+    open_loop_top_view, scene_footprints,
 };
 
 use std::path::Path;
+
+use plotters::coord::{CoordTranslate, Shift};
+use plotters::prelude::{
+    BLACK, BitMapBackend, ChartContext, Color, DrawingArea, DrawingBackend, IntoDrawingArea,
+    SVGBackend, SeriesLabelPosition, WHITE,
+};
 
 /// Output format of a picture, from the file name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -60,6 +67,59 @@ impl Format {
             }),
         }
     }
+}
+
+/// A picture that draws itself on any plotters backend, so one drawing serves SVG and PNG.
+pub(crate) trait Picture {
+    /// Draws on `root` (already white); `path` names the file in errors, `format` is
+    /// the one being written (for choices a format needs, such as grey levels).
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        path: &Path,
+        format: Format,
+    ) -> Result<(), PlotError>;
+}
+
+/// Draws `picture` on a white `size` (pixels) canvas to `path`, SVG or PNG by its extension.
+pub(crate) fn draw_picture(
+    picture: &impl Picture,
+    path: &Path,
+    size: (u32, u32),
+) -> Result<(), PlotError> {
+    let format = Format::of(path)?;
+    match format {
+        Format::Svg => paint(picture, SVGBackend::new(path, size), path, format),
+        Format::Png => paint(picture, BitMapBackend::new(path, size), path, format),
+    }
+}
+
+fn paint<DB: DrawingBackend>(
+    picture: &impl Picture,
+    backend: DB,
+    path: &Path,
+    format: Format,
+) -> Result<(), PlotError> {
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+    picture.render(&root, path, format)?;
+    // Presenting reports the write error that dropping the backend would swallow.
+    root.present().map_err(|e| draw_err(path, e))
+}
+
+/// Draws the legend of `chart` at `position`: framed, on translucent white.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    path: &Path,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+        .map_err(|e| draw_err(path, e))
 }
 
 /// Wraps a backend error with the file it concerns.

@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Format, PlotError, draw_err};
+use super::{Format, Picture, PlotError, draw_err, draw_legend, draw_picture};
 
 /// One line of a time plot; `NaN` values leave gaps (e.g. no return).
 #[derive(Debug, Clone)]
@@ -53,24 +53,26 @@ const PALETTE: [RGBColor; 5] = [
 
 /// Draws a time plot to `path` (`.svg` or `.png`).
 pub fn draw_time_plot(plot: &TimePlot, path: &Path) -> Result<(), PlotError> {
-    let size = (1000, 500);
-    match Format::of(path)? {
-        Format::Svg => render(plot, SVGBackend::new(path, size).into_drawing_area(), path),
-        Format::Png => render(
-            plot,
-            BitMapBackend::new(path, size).into_drawing_area(),
-            path,
-        ),
+    draw_picture(plot, path, (1000, 500))
+}
+
+impl Picture for TimePlot {
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        path: &Path,
+        _format: Format,
+    ) -> Result<(), PlotError> {
+        render(self, root, path)
     }
 }
 
 fn render<DB: DrawingBackend>(
     plot: &TimePlot,
-    root: DrawingArea<DB, Shift>,
+    root: &DrawingArea<DB, Shift>,
     path: &Path,
 ) -> Result<(), PlotError> {
     let e = |x| draw_err(path, x);
-    root.fill(&WHITE).map_err(e)?;
     let finite = plot
         .series
         .iter()
@@ -99,7 +101,7 @@ fn render<DB: DrawingBackend>(
         v1 = v0 + 1.0;
     }
     let v1 = v1 + (v1 - v0) * 0.05;
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(&plot.title, ("sans-serif", 20))
         .margin(15)
         .x_label_area_size(40)
@@ -166,15 +168,7 @@ fn render<DB: DrawingBackend>(
             .label(&th.label)
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)
 }
 
 #[cfg(test)]

@@ -5,9 +5,10 @@ use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use skybench::scene::{Obstacle, ObstacleShape, Placement, Vec3};
+use skybench::scene::{Obstacle, ObstacleShape, Placement, Scene, Vec3};
+use skybench::sim::ShotRecord;
 
-use super::{Format, PlotError, draw_err};
+use super::{Format, Picture, PlotError, draw_err, draw_legend, draw_picture};
 
 /// An obstacle's outline projected on the horizontal plane (NED x, y).
 #[derive(Debug, Clone)]
@@ -108,6 +109,58 @@ pub fn footprint_with_mesh(
     })
 }
 
+/// The horizontal outlines of the scene's obstacles at their t = 0 placement, with
+/// their names; meshes are loaded for their outline, one that does not load is left out.
+pub fn scene_footprints(scene: &Scene) -> Vec<(String, Footprint)> {
+    scene
+        .obstacles
+        .iter()
+        .filter_map(|o| {
+            let mesh = match &o.shape {
+                ObstacleShape::Mesh(src) => skybench::mesh::load(src).ok().map(|m| m.vertices),
+                _ => None,
+            };
+            footprint_with_mesh(o, &o.pose, mesh.as_deref()).map(|f| (o.name.clone(), f))
+        })
+        .collect()
+}
+
+/// The beam of a shot: a reported return ends at the echo; no target draws the beam
+/// to maximum range.
+pub fn beam_line(rec: &ShotRecord, max_range_m: f64) -> BeamLine {
+    let o = rec.beam_origin;
+    let d = rec.beam_direction;
+    let length = rec.range_m.unwrap_or(max_range_m);
+    BeamLine {
+        from: (o[0], o[1]),
+        to: (o[0] + d[0] * length, o[1] + d[1] * length),
+        hit: rec.range_m.is_some(),
+    }
+}
+
+/// The FIG. 6-style top view of an open-loop run: the scene's obstacles and mission
+/// waypoints, the path flown (NED positions) and the beams of `shots`; no mapped points.
+pub fn open_loop_top_view(
+    scene: &Scene,
+    title: String,
+    path: &[[f64; 3]],
+    shots: impl IntoIterator<Item = BeamLine>,
+) -> TopView {
+    TopView {
+        title,
+        obstacles: scene_footprints(scene),
+        waypoints: scene
+            .mission
+            .waypoints
+            .iter()
+            .map(|w| (w.position.x, w.position.y))
+            .collect(),
+        path: path.iter().map(|p| (p[0], p[1])).collect(),
+        beams: shots.into_iter().collect(),
+        mapped_points: Vec::new(),
+    }
+}
+
 /// Andrew's monotone chain; returns the hull counter-clockwise.
 fn convex_hull(mut pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     pts.retain(|p| p.0.is_finite() && p.1.is_finite());
@@ -142,16 +195,17 @@ fn convex_hull(mut pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 
 /// Draws a top view to `path` (`.svg` or `.png`).
 pub fn draw_top_view(view: &TopView, path: &Path) -> Result<(), PlotError> {
-    let size = (1000, 900);
-    match Format::of(path)? {
-        Format::Svg => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            render(view, root, path)
-        }
-        Format::Png => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            render(view, root, path)
-        }
+    draw_picture(view, path, (1000, 900))
+}
+
+impl Picture for TopView {
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        path: &Path,
+        _format: Format,
+    ) -> Result<(), PlotError> {
+        render(self, root, path)
     }
 }
 
@@ -203,16 +257,15 @@ fn bounds(view: &TopView, aspect: f64) -> (f64, f64, f64, f64) {
 
 fn render<DB: DrawingBackend>(
     view: &TopView,
-    root: DrawingArea<DB, Shift>,
+    root: &DrawingArea<DB, Shift>,
     path: &Path,
 ) -> Result<(), PlotError> {
     let e = |x| draw_err(path, x);
-    root.fill(&WHITE).map_err(e)?;
     let (w, h) = root.dim_in_pixel();
     // Margins below: 60 px label area left and bottom, caption ~40 px.
     let aspect = (w as f64 - 80.0) / (h as f64 - 110.0);
     let (e0, e1, n0, n1) = bounds(view, aspect);
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(&view.title, ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(45)
@@ -352,15 +405,7 @@ fn render<DB: DrawingBackend>(
                 .map_err(e)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)
 }
 
 #[cfg(test)]
