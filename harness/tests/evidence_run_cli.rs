@@ -8,35 +8,13 @@ use std::time::{Duration, Instant};
 
 use skybench_harness::evidence::read_evidence;
 
-const SKYBENCH: &str = env!("CARGO_BIN_EXE_skybench");
+mod common;
 
-/// The e2e crate's test flight software, next to skybench in the target dir (built on demand).
-fn test_fsw() -> PathBuf {
-    let dir = Path::new(SKYBENCH)
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default();
-    let bin = dir.join("test_fsw");
-    if !bin.is_file() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let st = Command::new(cargo)
-            .args(["build", "-p", "skybench-e2e", "--bin", "test_fsw"])
-            .status();
-        assert!(st.is_ok_and(|s| s.success()), "building test_fsw failed");
-    }
-    bin
-}
+use common::{SKYBENCH, fsw_cmd};
 
-fn fsw_cmd() -> String {
-    format!(
-        "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --mode follow-mission",
-        test_fsw().display()
-    )
-}
-
+/// A fresh directory of this file's own, with the `meshes/` the scene refers to.
 fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("skybench-evrun-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = common::temp_dir("evrun", name);
     std::fs::create_dir_all(d.join("meshes")).expect("temp dir");
     d
 }

@@ -3,43 +3,19 @@
 //! poses of the chunks already on disk; the metadata and the scene attachment, written
 //! before the first tick, are there too.
 
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use skybench_harness::evidence::read_evidence;
 
-const SKYBENCH: &str = env!("CARGO_BIN_EXE_skybench");
+mod common;
 
-/// The e2e crate's test flight software, next to skybench in the target dir (built on demand).
-fn test_fsw() -> PathBuf {
-    let dir = Path::new(SKYBENCH)
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default();
-    let bin = dir.join("test_fsw");
-    if !bin.is_file() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let st = Command::new(cargo)
-            .args(["build", "-p", "skybench-e2e", "--bin", "test_fsw"])
-            .status();
-        assert!(st.is_ok_and(|s| s.success()), "building test_fsw failed");
-    }
-    bin
-}
+use common::{SKYBENCH, fsw_cmd};
 
 #[test]
 fn sigkill_mid_run_leaves_a_truncated_file_with_the_poses_on_disk() {
-    let fsw = format!(
-        "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --mode follow-mission",
-        test_fsw().display()
-    );
-    let dir = std::env::temp_dir().join(format!(
-        "skybench-evidence-stream-kill-{}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
+    let fsw = fsw_cmd();
+    let dir = common::temp_dir("evidence-stream-kill", "sigkill");
     let scene = dir.join("long.toml");
     std::fs::write(
         &scene,

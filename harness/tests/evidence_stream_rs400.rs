@@ -2,41 +2,22 @@
 //! reads frames and sends a host command; the file's `/rs400/raw` holds both directions
 //! with their times, the frames decode, and the command is there as sent.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::os::fd::AsFd;
+use std::io::{BufReader, Read, Write};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use skybench::rs400::{Decoder, Profile};
 
+mod common;
+
 #[test]
 fn serve_record_keeps_realtime_line_bytes_both_ways() {
-    let dir = std::env::temp_dir().join(format!(
-        "skybench-evidence-stream-rs400-{}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+    let dir = common::temp_dir("evidence-stream-rs400", "record");
     let scene = dir.join("scene.toml");
-    std::fs::write(
-        &scene,
-        r#"
-name = "serve-rs400-record"
-duration_s = 60
-[vehicle]
-position_m = [0, 0, -50]
-[sensor]
-rate_hz = 50
-[[obstacles]]
-name = "wall"
-box = { size_m = [2, 200, 100] }
-position_m = [150, 0, -50]
-[[mission.waypoints]]
-position_m = [100, 0, -50]
-"#,
-    )
-    .expect("write scene");
+    std::fs::write(&scene, common::wall_scene("serve-rs400-record", 50, None))
+        .expect("write scene");
     let rec = dir.join("serve.mcap");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_skybench"))
+    let mut child = Command::new(common::SKYBENCH)
         .arg("serve")
         .arg(&scene)
         .args(["--duration", "3", "--record"])
@@ -46,22 +27,7 @@ position_m = [100, 0, -50]
         .spawn()
         .expect("spawn serve");
     let mut out = BufReader::new(child.stdout.take().expect("stdout"));
-    let mut first = String::new();
-    out.read_line(&mut first).expect("read line");
-    let path = first
-        .strip_prefix("rs400: ")
-        .and_then(|r| r.split_whitespace().next())
-        .unwrap_or_else(|| panic!("unexpected first line {first:?}"))
-        .to_string();
-    let mut port = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .open(&path)
-        .expect("open pty");
-    let mut t = nix::sys::termios::tcgetattr(port.as_fd()).expect("tcgetattr");
-    nix::sys::termios::cfmakeraw(&mut t);
-    nix::sys::termios::tcsetattr(port.as_fd(), nix::sys::termios::SetArg::TCSANOW, &t)
-        .expect("tcsetattr");
+    let mut port = common::open_served_pty(&mut out);
     let mut received = Vec::new();
     let mut buf = [0u8; 512];
     let t0 = Instant::now();

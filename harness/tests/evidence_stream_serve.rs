@@ -8,33 +8,13 @@ use std::time::{Duration, Instant};
 
 use skybench_harness::evidence::read_evidence;
 
-const SKYBENCH: &str = env!("CARGO_BIN_EXE_skybench");
+mod common;
+
+use common::SKYBENCH;
 
 fn scene_file(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "skybench-evidence-stream-serve-{name}-{}",
-        std::process::id()
-    ));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("scene.toml");
-    std::fs::write(
-        &path,
-        r#"
-name = "serve-record"
-duration_s = 60
-[vehicle]
-position_m = [0, 0, -50]
-[sensor]
-rate_hz = 50
-[[obstacles]]
-name = "wall"
-box = { size_m = [2, 200, 100] }
-position_m = [150, 0, -50]
-[[mission.waypoints]]
-position_m = [100, 0, -50]
-"#,
-    )
-    .expect("write scene");
+    let path = common::temp_dir("evidence-stream-serve", name).join("scene.toml");
+    std::fs::write(&path, common::wall_scene("serve-record", 50, None)).expect("write scene");
     path
 }
 

@@ -1,33 +1,18 @@
 //! `skybench serve` over a real pty: a client opens the printed path, reads
 //! and decodes frames; Ctrl-C ends it cleanly; a rate the line cannot carry is refused.
 
-use std::io::{BufRead, BufReader, Read};
-use std::os::fd::AsFd;
+use std::io::{BufReader, Read};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use skybench::rs400::{Decoder, Profile, Reading};
 
+mod common;
+
 fn scene_file(name: &str, rate_hz: u32, baud: u32) -> std::path::PathBuf {
     let path =
         std::env::temp_dir().join(format!("skybench-serve-{name}-{}.toml", std::process::id()));
-    let text = format!(
-        r#"
-name = "serve-{name}"
-duration_s = 60
-[vehicle]
-position_m = [0, 0, -50]
-[sensor]
-rate_hz = {rate_hz}
-line = {{ baud = {baud} }}
-[[obstacles]]
-name = "wall"
-box = {{ size_m = [2, 200, 100] }}
-position_m = [150, 0, -50]
-[[mission.waypoints]]
-position_m = [100, 0, -50]
-"#
-    );
+    let text = common::wall_scene(&format!("serve-{name}"), rate_hz, Some(baud));
     std::fs::write(&path, text).expect("write scene");
     path
 }
@@ -35,7 +20,7 @@ position_m = [100, 0, -50]
 #[test]
 fn serve_streams_decodable_frames_on_a_pty_and_stops_on_ctrl_c() {
     let scene = scene_file("pty", 50, 115200);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_skybench"))
+    let mut child = Command::new(common::SKYBENCH)
         .args(["serve"])
         .arg(&scene)
         .args(["--rs400", "pty", "--duration", "30", "--stats"])
@@ -44,24 +29,9 @@ fn serve_streams_decodable_frames_on_a_pty_and_stops_on_ctrl_c() {
         .spawn()
         .expect("spawn serve");
     let mut out = BufReader::new(child.stdout.take().expect("stdout"));
-    let mut first = String::new();
-    out.read_line(&mut first).expect("read line");
-    let path = first
-        .strip_prefix("rs400: ")
-        .and_then(|r| r.split_whitespace().next())
-        .unwrap_or_else(|| panic!("unexpected first line {first:?}"))
-        .to_string();
 
     // An ordinary client: open the slave, raw 8N1, read for ~2 s.
-    let mut port = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .open(&path)
-        .expect("open pty");
-    let mut t = nix::sys::termios::tcgetattr(port.as_fd()).expect("tcgetattr");
-    nix::sys::termios::cfmakeraw(&mut t);
-    nix::sys::termios::tcsetattr(port.as_fd(), nix::sys::termios::SetArg::TCSANOW, &t)
-        .expect("tcsetattr");
+    let mut port = common::open_served_pty(&mut out);
     let mut dec = Decoder::new(&Profile::builtin());
     let mut readings = Vec::new();
     let t0 = Instant::now();
@@ -107,7 +77,7 @@ fn serve_streams_decodable_frames_on_a_pty_and_stops_on_ctrl_c() {
 #[test]
 fn serve_refuses_a_rate_the_line_cannot_carry() {
     let scene = scene_file("capacity", 200, 9600);
-    let out = Command::new(env!("CARGO_BIN_EXE_skybench"))
+    let out = Command::new(common::SKYBENCH)
         .args(["serve"])
         .arg(&scene)
         .output()

@@ -4,37 +4,12 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const SKYBENCH: &str = env!("CARGO_BIN_EXE_skybench");
+mod common;
 
-/// The e2e crate's test flight software, next to skybench in the target dir (built on demand).
-fn test_fsw() -> PathBuf {
-    let dir = Path::new(SKYBENCH)
-        .parent()
-        .map(Path::to_path_buf)
-        .unwrap_or_default();
-    let bin = dir.join("test_fsw");
-    if !bin.is_file() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let st = Command::new(cargo)
-            .args(["build", "-p", "skybench-e2e", "--bin", "test_fsw"])
-            .status();
-        assert!(st.is_ok_and(|s| s.success()), "building test_fsw failed");
-    }
-    bin
-}
-
-fn fsw_cmd() -> String {
-    format!(
-        "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --mode follow-mission",
-        test_fsw().display()
-    )
-}
+use common::{SKYBENCH, fsw_cmd};
 
 fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("skybench-suite-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
+    common::temp_dir("suite", name)
 }
 
 const PASSING: &str = r#"
