@@ -63,112 +63,104 @@ impl Picture for TimePlot {
         path: &Path,
         _format: Format,
     ) -> Result<(), PlotError> {
-        render(self, root, path)
-    }
-}
-
-fn render<DB: DrawingBackend>(
-    plot: &TimePlot,
-    root: &DrawingArea<DB, Shift>,
-    path: &Path,
-) -> Result<(), PlotError> {
-    let e = |x| draw_err(path, x);
-    let finite = plot
-        .series
-        .iter()
-        .flat_map(|s| s.points.iter())
-        .filter(|p| p.0.is_finite() && p.1.is_finite());
-    let (mut t0, mut t1, mut v0, mut v1) = (f64::MAX, f64::MIN, 0.0_f64, f64::MIN);
-    for &(t, v) in finite {
-        t0 = t0.min(t);
-        t1 = t1.max(t);
-        v0 = v0.min(v);
-        v1 = v1.max(v);
-    }
-    for th in &plot.thresholds {
-        v1 = v1.max(th.value);
-    }
-    if t0 > t1 {
-        (t0, t1) = (0.0, 1.0);
-    }
-    if t1 - t0 < 1e-9 {
-        t1 = t0 + 1.0;
-    }
-    if let Some(m) = plot.y_max {
-        v1 = v1.min(m);
-    }
-    if v1 <= v0 {
-        v1 = v0 + 1.0;
-    }
-    let v1 = v1 + (v1 - v0) * 0.05;
-    let mut chart = ChartBuilder::on(root)
-        .caption(&plot.title, ("sans-serif", 20))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(t0..t1, v0..v1)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc("time [s]")
-        .y_desc(&plot.y_label)
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(e)?;
-    for (i, s) in plot.series.iter().enumerate() {
-        let colour = PALETTE[i % PALETTE.len()];
-        let clip = |v: f64| v.min(v1);
-        if s.dots {
-            chart
-                .draw_series(
-                    s.points
-                        .iter()
-                        .filter(|p| p.1.is_finite())
-                        .map(|p| Circle::new((p.0, clip(p.1)), 2, colour.filled())),
-                )
-                .map_err(e)?
-                .label(&s.label)
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
-        } else {
-            // NaN splits the line into runs.
-            let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-            for &(t, v) in &s.points {
-                if v.is_finite() {
-                    if let Some(run) = runs.last_mut() {
-                        run.push((t, clip(v)));
+        let e = |x| draw_err(path, x);
+        let finite = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|p| p.0.is_finite() && p.1.is_finite());
+        let (mut t0, mut t1, mut v0, mut v1) = (f64::MAX, f64::MIN, 0.0_f64, f64::MIN);
+        for &(t, v) in finite {
+            t0 = t0.min(t);
+            t1 = t1.max(t);
+            v0 = v0.min(v);
+            v1 = v1.max(v);
+        }
+        for th in &self.thresholds {
+            v1 = v1.max(th.value);
+        }
+        if t0 > t1 {
+            (t0, t1) = (0.0, 1.0);
+        }
+        if t1 - t0 < 1e-9 {
+            t1 = t0 + 1.0;
+        }
+        if let Some(m) = self.y_max {
+            v1 = v1.min(m);
+        }
+        if v1 <= v0 {
+            v1 = v0 + 1.0;
+        }
+        let v1 = v1 + (v1 - v0) * 0.05;
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(t0..t1, v0..v1)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("time [s]")
+            .y_desc(&self.y_label)
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(e)?;
+        for (i, s) in self.series.iter().enumerate() {
+            let colour = PALETTE[i % PALETTE.len()];
+            let clip = |v: f64| v.min(v1);
+            if s.dots {
+                chart
+                    .draw_series(
+                        s.points
+                            .iter()
+                            .filter(|p| p.1.is_finite())
+                            .map(|p| Circle::new((p.0, clip(p.1)), 2, colour.filled())),
+                    )
+                    .map_err(e)?
+                    .label(&s.label)
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 3, colour.filled()));
+            } else {
+                // NaN splits the line into runs.
+                let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+                for &(t, v) in &s.points {
+                    if v.is_finite() {
+                        if let Some(run) = runs.last_mut() {
+                            run.push((t, clip(v)));
+                        }
+                    } else if runs.last().is_some_and(|r| !r.is_empty()) {
+                        runs.push(Vec::new());
                     }
-                } else if runs.last().is_some_and(|r| !r.is_empty()) {
-                    runs.push(Vec::new());
                 }
-            }
-            let mut first = true;
-            for run in runs.into_iter().filter(|r| !r.is_empty()) {
-                let series = chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        run,
-                        colour.stroke_width(2),
-                    )))
-                    .map_err(e)?;
-                if first {
-                    series.label(&s.label).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                    });
-                    first = false;
+                let mut first = true;
+                for run in runs.into_iter().filter(|r| !r.is_empty()) {
+                    let series = chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            run,
+                            colour.stroke_width(2),
+                        )))
+                        .map_err(e)?;
+                    if first {
+                        series.label(&s.label).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                        });
+                        first = false;
+                    }
                 }
             }
         }
+        for th in &self.thresholds {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(t0, th.value), (t1, th.value)],
+                    BLACK.stroke_width(1),
+                )))
+                .map_err(e)?
+                .label(&th.label)
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        }
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)
     }
-    for th in &plot.thresholds {
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(t0, th.value), (t1, th.value)],
-                BLACK.stroke_width(1),
-            )))
-            .map_err(e)?
-            .label(&th.label)
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)
 }
 
 #[cfg(test)]

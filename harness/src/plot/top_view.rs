@@ -205,7 +205,152 @@ impl Picture for TopView {
         path: &Path,
         _format: Format,
     ) -> Result<(), PlotError> {
-        render(self, root, path)
+        let e = |x| draw_err(path, x);
+        let (w, h) = root.dim_in_pixel();
+        // Margins below: 60 px label area left and bottom, caption ~40 px.
+        let aspect = (w as f64 - 80.0) / (h as f64 - 110.0);
+        let (e0, e1, n0, n1) = bounds(self, aspect);
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(e0..e1, n0..n1)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("y east [m]")
+            .y_desc("x north [m]")
+            .light_line_style(TRANSPARENT)
+            .draw()
+            .map_err(e)?;
+
+        let obstacle_fill = RGBColor(120, 140, 170).mix(0.45);
+        let obstacle_edge = RGBColor(60, 70, 90);
+        for (name, f) in &self.obstacles {
+            let label_at = match f {
+                Footprint::Circle { centre, radius } => {
+                    let ring: Vec<(f64, f64)> = (0..=48)
+                        .map(|i| {
+                            let a = i as f64 / 48.0 * std::f64::consts::TAU;
+                            (centre.1 + radius * a.sin(), centre.0 + radius * a.cos())
+                        })
+                        .collect();
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            ring.clone(),
+                            obstacle_fill.filled(),
+                        )))
+                        .map_err(e)?;
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(ring, obstacle_edge)))
+                        .map_err(e)?;
+                    (centre.1 + radius, centre.0 + radius)
+                }
+                Footprint::Polygon(p) => {
+                    let ring: Vec<(f64, f64)> = p.iter().map(|(n, ea)| (*ea, *n)).collect();
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            ring.clone(),
+                            obstacle_fill.filled(),
+                        )))
+                        .map_err(e)?;
+                    let mut closed = ring.clone();
+                    if let Some(first) = ring.first() {
+                        closed.push(*first);
+                    }
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(closed, obstacle_edge)))
+                        .map_err(e)?;
+                    ring.iter()
+                        .copied()
+                        .fold((f64::MIN, f64::MIN), |a, b| (a.0.max(b.0), a.1.max(b.1)))
+                }
+                Footprint::Segment(a, b) => {
+                    let line = vec![(a.1, a.0), (b.1, b.0)];
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            line,
+                            RGBColor(200, 120, 0).stroke_width(3),
+                        )))
+                        .map_err(e)?;
+                    (b.1, b.0)
+                }
+            };
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    name.clone(),
+                    label_at,
+                    ("sans-serif", 13).into_font(),
+                )))
+                .map_err(e)?;
+        }
+
+        for b in &self.beams {
+            let colour = if b.hit {
+                BLACK.mix(0.55)
+            } else {
+                RED.mix(0.35)
+            };
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(b.from.1, b.from.0), (b.to.1, b.to.0)],
+                    colour,
+                )))
+                .map_err(e)?;
+        }
+        let hits = self
+            .beams
+            .iter()
+            .filter(|b| b.hit)
+            .map(|b| Circle::new((b.to.1, b.to.0), 2, BLACK.filled()));
+        chart.draw_series(hits).map_err(e)?;
+        if !self.mapped_points.is_empty() {
+            chart
+                .draw_series(
+                    self.mapped_points
+                        .iter()
+                        .map(|p| Cross::new((p.1, p.0), 3, MAGENTA)),
+                )
+                .map_err(e)?
+                .label("mapped points")
+                .legend(|(x, y)| Cross::new((x, y), 3, MAGENTA));
+        }
+
+        if !self.waypoints.is_empty() {
+            let pts: Vec<(f64, f64)> = self.waypoints.iter().map(|(n, ea)| (*ea, *n)).collect();
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    pts.clone(),
+                    GREEN.mix(0.8).stroke_width(1),
+                )))
+                .map_err(e)?
+                .label("mission")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
+            chart
+                .draw_series(pts.iter().map(|p| {
+                    EmptyElement::at(*p)
+                        + plotters::element::Rectangle::new([(-4, -4), (4, 4)], BLACK.filled())
+                }))
+                .map_err(e)?;
+        }
+        if !self.path.is_empty() {
+            let pts: Vec<(f64, f64)> = self.path.iter().map(|(n, ea)| (*ea, *n)).collect();
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    pts.clone(),
+                    BLUE.stroke_width(2),
+                )))
+                .map_err(e)?
+                .label("flown path")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+            if let Some(start) = pts.first() {
+                chart
+                    .draw_series(std::iter::once(Circle::new(*start, 5, BLUE.filled())))
+                    .map_err(e)?;
+            }
+        }
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)
     }
 }
 
@@ -253,159 +398,6 @@ fn bounds(view: &TopView, aspect: f64) -> (f64, f64, f64, f64) {
         n1 += grow;
     }
     (e0, e1, n0, n1)
-}
-
-fn render<DB: DrawingBackend>(
-    view: &TopView,
-    root: &DrawingArea<DB, Shift>,
-    path: &Path,
-) -> Result<(), PlotError> {
-    let e = |x| draw_err(path, x);
-    let (w, h) = root.dim_in_pixel();
-    // Margins below: 60 px label area left and bottom, caption ~40 px.
-    let aspect = (w as f64 - 80.0) / (h as f64 - 110.0);
-    let (e0, e1, n0, n1) = bounds(view, aspect);
-    let mut chart = ChartBuilder::on(root)
-        .caption(&view.title, ("sans-serif", 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(e0..e1, n0..n1)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc("y east [m]")
-        .y_desc("x north [m]")
-        .light_line_style(TRANSPARENT)
-        .draw()
-        .map_err(e)?;
-
-    let obstacle_fill = RGBColor(120, 140, 170).mix(0.45);
-    let obstacle_edge = RGBColor(60, 70, 90);
-    for (name, f) in &view.obstacles {
-        let label_at = match f {
-            Footprint::Circle { centre, radius } => {
-                let ring: Vec<(f64, f64)> = (0..=48)
-                    .map(|i| {
-                        let a = i as f64 / 48.0 * std::f64::consts::TAU;
-                        (centre.1 + radius * a.sin(), centre.0 + radius * a.cos())
-                    })
-                    .collect();
-                chart
-                    .draw_series(std::iter::once(Polygon::new(
-                        ring.clone(),
-                        obstacle_fill.filled(),
-                    )))
-                    .map_err(e)?;
-                chart
-                    .draw_series(std::iter::once(PathElement::new(ring, obstacle_edge)))
-                    .map_err(e)?;
-                (centre.1 + radius, centre.0 + radius)
-            }
-            Footprint::Polygon(p) => {
-                let ring: Vec<(f64, f64)> = p.iter().map(|(n, ea)| (*ea, *n)).collect();
-                chart
-                    .draw_series(std::iter::once(Polygon::new(
-                        ring.clone(),
-                        obstacle_fill.filled(),
-                    )))
-                    .map_err(e)?;
-                let mut closed = ring.clone();
-                if let Some(first) = ring.first() {
-                    closed.push(*first);
-                }
-                chart
-                    .draw_series(std::iter::once(PathElement::new(closed, obstacle_edge)))
-                    .map_err(e)?;
-                ring.iter()
-                    .copied()
-                    .fold((f64::MIN, f64::MIN), |a, b| (a.0.max(b.0), a.1.max(b.1)))
-            }
-            Footprint::Segment(a, b) => {
-                let line = vec![(a.1, a.0), (b.1, b.0)];
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        line,
-                        RGBColor(200, 120, 0).stroke_width(3),
-                    )))
-                    .map_err(e)?;
-                (b.1, b.0)
-            }
-        };
-        chart
-            .draw_series(std::iter::once(Text::new(
-                name.clone(),
-                label_at,
-                ("sans-serif", 13).into_font(),
-            )))
-            .map_err(e)?;
-    }
-
-    for b in &view.beams {
-        let colour = if b.hit {
-            BLACK.mix(0.55)
-        } else {
-            RED.mix(0.35)
-        };
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(b.from.1, b.from.0), (b.to.1, b.to.0)],
-                colour,
-            )))
-            .map_err(e)?;
-    }
-    let hits = view
-        .beams
-        .iter()
-        .filter(|b| b.hit)
-        .map(|b| Circle::new((b.to.1, b.to.0), 2, BLACK.filled()));
-    chart.draw_series(hits).map_err(e)?;
-    if !view.mapped_points.is_empty() {
-        chart
-            .draw_series(
-                view.mapped_points
-                    .iter()
-                    .map(|p| Cross::new((p.1, p.0), 3, MAGENTA)),
-            )
-            .map_err(e)?
-            .label("mapped points")
-            .legend(|(x, y)| Cross::new((x, y), 3, MAGENTA));
-    }
-
-    if !view.waypoints.is_empty() {
-        let pts: Vec<(f64, f64)> = view.waypoints.iter().map(|(n, ea)| (*ea, *n)).collect();
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                pts.clone(),
-                GREEN.mix(0.8).stroke_width(1),
-            )))
-            .map_err(e)?
-            .label("mission")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
-        chart
-            .draw_series(pts.iter().map(|p| {
-                EmptyElement::at(*p)
-                    + plotters::element::Rectangle::new([(-4, -4), (4, 4)], BLACK.filled())
-            }))
-            .map_err(e)?;
-    }
-    if !view.path.is_empty() {
-        let pts: Vec<(f64, f64)> = view.path.iter().map(|(n, ea)| (*ea, *n)).collect();
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                pts.clone(),
-                BLUE.stroke_width(2),
-            )))
-            .map_err(e)?
-            .label("flown path")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-        if let Some(start) = pts.first() {
-            chart
-                .draw_series(std::iter::once(Circle::new(*start, 5, BLUE.filled())))
-                .map_err(e)?;
-        }
-    }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, path)
 }
 
 #[cfg(test)]
