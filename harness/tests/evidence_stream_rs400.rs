@@ -2,8 +2,8 @@
 //! reads frames and sends a host command; the file's `/rs400/raw` holds both directions
 //! with their times, the frames decode, and the command is there as sent.
 
-use std::io::{BufReader, Read, Write};
-use std::process::{Command, Stdio};
+use std::io::{Read, Write};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use skybench::rs400::{Decoder, Profile};
@@ -17,17 +17,13 @@ fn serve_record_keeps_realtime_line_bytes_both_ways() {
     std::fs::write(&scene, common::wall_scene("serve-rs400-record", 50, None))
         .expect("write scene");
     let rec = dir.join("serve.mcap");
-    let mut child = Command::new(common::SKYBENCH)
+    let mut serve = Command::new(common::SKYBENCH);
+    serve
         .arg("serve")
         .arg(&scene)
         .args(["--duration", "3", "--record"])
-        .arg(&rec)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn serve");
-    let mut out = BufReader::new(child.stdout.take().expect("stdout"));
-    let mut port = common::open_served_pty(&mut out);
+        .arg(&rec);
+    let (mut child, mut out, mut port) = common::spawn_serve_pty(serve);
     let mut received = Vec::new();
     let mut buf = [0u8; 512];
     let t0 = Instant::now();

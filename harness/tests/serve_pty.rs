@@ -1,8 +1,8 @@
 //! `skybench serve` over a real pty: a client opens the printed path, reads
 //! and decodes frames; Ctrl-C ends it cleanly; a rate the line cannot carry is refused.
 
-use std::io::{BufReader, Read};
-use std::process::{Command, Stdio};
+use std::io::Read;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use skybench::rs400::{Decoder, Profile, Reading};
@@ -20,18 +20,13 @@ fn scene_file(name: &str, rate_hz: u32, baud: u32) -> std::path::PathBuf {
 #[test]
 fn serve_streams_decodable_frames_on_a_pty_and_stops_on_ctrl_c() {
     let scene = scene_file("pty", 50, 115200);
-    let mut child = Command::new(common::SKYBENCH)
+    let mut serve = Command::new(common::SKYBENCH);
+    serve
         .args(["serve"])
         .arg(&scene)
-        .args(["--rs400", "pty", "--duration", "30", "--stats"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn serve");
-    let mut out = BufReader::new(child.stdout.take().expect("stdout"));
-
+        .args(["--rs400", "pty", "--duration", "30", "--stats"]);
     // An ordinary client: open the slave, raw 8N1, read for ~2 s.
-    let mut port = common::open_served_pty(&mut out);
+    let (mut child, mut out, mut port) = common::spawn_serve_pty(serve);
     let mut dec = Decoder::new(&Profile::builtin());
     let mut readings = Vec::new();
     let t0 = Instant::now();

@@ -4,10 +4,10 @@
 #![allow(dead_code)]
 
 use std::fs::File;
-use std::io::BufRead;
+use std::io::{BufRead, BufReader};
 use std::os::fd::AsFd;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, ChildStdout, Command, Stdio};
 
 /// The `skybench` binary under test.
 pub const SKYBENCH: &str = env!("CARGO_BIN_EXE_skybench");
@@ -68,6 +68,20 @@ position_m = [150, 0, -50]
 position_m = [100, 0, -50]
 "#
     )
+}
+
+/// Spawns `serve` (a `skybench serve …` command) with its stdout piped and stderr
+/// dropped, and opens the pty it prints (see [`open_served_pty`]): the child, the rest of
+/// its stdout and the client's end of the line.
+pub fn spawn_serve_pty(mut serve: Command) -> (Child, BufReader<ChildStdout>, File) {
+    let mut child = serve
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn serve");
+    let mut out = BufReader::new(child.stdout.take().expect("stdout"));
+    let port = open_served_pty(&mut out);
+    (child, out, port)
 }
 
 /// Reads the first line `skybench serve` prints (`rs400: PATH …`) from its stdout and
