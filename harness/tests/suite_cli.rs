@@ -178,3 +178,43 @@ fn partitions_cover_every_scene_exactly_once() {
     ]);
     assert_eq!(code, 2);
 }
+
+/// `--out DIR` leaves what a CI artifact needs: the evidence per scene, the report
+/// pictures beside it, and an `index.html` with the table and the pictures.
+#[test]
+fn out_dir_holds_evidence_pictures_and_an_index() {
+    let dir = temp_dir("out");
+    std::fs::write(dir.join("a-pass.toml"), PASSING).expect("write");
+    std::fs::write(dir.join("b-fail.toml"), FAILING).expect("write");
+    let out = dir.join("artifacts");
+    let (code, text) = suite(&[
+        dir.to_str().unwrap_or(""),
+        "--fsw",
+        &fsw_cmd(),
+        "--out",
+        out.to_str().unwrap_or(""),
+    ]);
+    assert_eq!(code, 1, "{text}");
+    for scene in ["a-pass", "b-fail"] {
+        assert!(
+            out.join(format!("{scene}.mcap")).is_file(),
+            "{scene} evidence"
+        );
+        for pic in ["top", "clearance", "safety-time", "ranges"] {
+            for ext in ["svg", "png"] {
+                let f = out.join(scene).join(format!("{pic}.{ext}"));
+                assert!(f.is_file(), "{}", f.display());
+            }
+        }
+    }
+    let index = std::fs::read_to_string(out.join("index.html")).expect("index written");
+    assert!(index.contains("1 passed, 1 failed"), "{index}");
+    assert!(index.contains("<img src=\"a-pass/top.svg\""), "{index}");
+    assert!(
+        index.contains("<img src=\"b-fail/clearance.svg\""),
+        "{index}"
+    );
+    assert!(index.contains("class=\"FAIL\">FAIL"), "{index}");
+    assert!(index.contains("href=\"b-fail.mcap\""), "{index}");
+    assert!(text.contains("index.html"), "{text}");
+}

@@ -149,5 +149,11 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         std::fs::write(path, text + "\n")
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
+    if let Some(dir) = &a.out {
+        let index = dir.join("index.html");
+        std::fs::write(&index, suite::html_index(&report, dir))
+            .with_context(|| format!("{}: cannot write", index.display()))?;
+        println!("report: {}", index.display());
+    }
     Ok(ExitCode::from(report.exit_code()))
 }

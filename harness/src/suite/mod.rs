@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use skybench::scene::{self, Scene};
 
-pub use output::{json_summary, junit_xml, summary_table};
+pub use output::{html_index, json_summary, junit_xml, summary_table};
 
 use crate::runner::record::{self, Judged};
 use crate::runner::{self, ClockMode, EndReason, FswSpec, RunConfig};
@@ -215,6 +215,8 @@ pub struct SceneResult {
     pub fsw_output_tail: Vec<String>,
     /// The evidence file written.
     pub evidence: Option<PathBuf>,
+    /// The pictures drawn from the evidence (`skybench report`): `DIR/<name>/`.
+    pub report_dir: Option<PathBuf>,
 }
 
 /// The results of a suite.
@@ -390,6 +392,7 @@ fn base(path: &Path, status: SceneStatus, message: String) -> SceneResult {
         end_reason: None,
         fsw_output_tail: Vec::new(),
         evidence: None,
+        report_dir: None,
     }
 }
 
@@ -492,7 +495,10 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     r.fsw_output_tail = outcome.fsw_output_tail.clone();
     if let (Some(ev), Some(rec)) = (evidence, recorder) {
         match rec.and_then(|rec| rec.finish(&outcome, &judged)) {
-            Ok(_) => r.evidence = Some(ev.to_path_buf()),
+            Ok(_) => {
+                r.evidence = Some(ev.to_path_buf());
+                draw_pictures(&mut r, ev);
+            }
             Err(e) => {
                 r.status = SceneStatus::Error;
                 r.message = format!("{}; evidence not written: {e}", r.message);
@@ -501,6 +507,20 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     }
     r.wall_time_s = t0.elapsed().as_secs_f64();
     r
+}
+
+/// Draws the report pictures of a scene's evidence beside it (`DIR/<name>/`, as
+/// `skybench report` would), so a CI artifact shows flight path, clearance profile and
+/// faults beside the numbers. A picture that cannot be drawn is noted in the message;
+/// it never changes the verdict.
+fn draw_pictures(r: &mut SceneResult, evidence: &Path) {
+    let dir = evidence.with_extension("");
+    let drawn =
+        crate::report::load_run(evidence).and_then(|run| crate::report::draw_report(&run, &dir));
+    match drawn {
+        Ok(_) => r.report_dir = Some(dir),
+        Err(e) => r.message.push_str(&format!("; pictures not drawn: {e}")),
+    }
 }
 
 fn from_verdict(path: &Path, j: &Judged) -> SceneResult {

@@ -1,6 +1,7 @@
 //! What a suite hands to people and CI: the summary table, JUnit XML and the JSON summary.
 
 use std::fmt::Write as _;
+use std::path::Path;
 use std::time::Duration;
 
 use quick_junit::{NonSuccessKind, Property, Report, TestCase, TestCaseStatus, TestSuite};
@@ -197,4 +198,109 @@ pub fn json_summary(rep: &SuiteReport) -> serde_json::Value {
         "wall_time_s": rep.wall_time_s,
         "scenes": rep.results,
     })
+}
+
+/// Text safe inside HTML.
+fn html(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// `path` relative to `base` when it lies below it, for links that survive moving the
+/// artifact directory.
+fn relative(path: &Path, base: &Path) -> String {
+    path.strip_prefix(base)
+        .unwrap_or(path)
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// The pictures of a scene's report, in the order shown.
+const PICTURES: [(&str, &str); 5] = [
+    ("top", "top view: flown path, obstacles, beams"),
+    ("clearance", "hull clearance to the nearest obstacle"),
+    ("safety-time", "safety-zone time"),
+    ("ranges", "reported vs true range"),
+    ("faults", "injected faults"),
+];
+
+/// `index.html` of a suite's output directory: the results table, then per scene its
+/// verdict, message, evidence link and report pictures (SVG, linked relative to `out_dir`,
+/// so the directory can be published as a CI artifact as it is).
+pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
+    let mut out = String::new();
+    let title = format!("{}: {} scenes", rep.name, rep.results.len());
+    let _ = write!(
+        out,
+        "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title>\n\
+         <style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}\
+         td,th{{border:1px solid #ccc;padding:4px 8px;text-align:left}}\
+         .PASS{{color:#070}}.FAIL{{color:#b00}}.ERROR{{color:#b00}}.SKIP{{color:#777}}\
+         figure{{display:inline-block;margin:0 1em 1em 0}}img{{width:480px}}</style></head><body>\n\
+         <h1>{}</h1>\n<p>{} passed, {} failed, {} skipped, {} could not run — {:.1} s{}</p>\n",
+        html(&title),
+        html(&title),
+        rep.count(SceneStatus::Passed),
+        rep.count(SceneStatus::Failed),
+        rep.count(SceneStatus::Skipped),
+        rep.count(SceneStatus::Error),
+        rep.wall_time_s,
+        if rep.interrupted {
+            " (interrupted)"
+        } else {
+            ""
+        },
+    );
+    out.push_str(
+        "<table><tr><th>scene</th><th>verdict</th><th>min clearance</th><th>min safety t</th>\
+         <th>duration</th><th>end</th><th>evidence</th></tr>\n",
+    );
+    for (i, r) in rep.results.iter().enumerate() {
+        let word = status_word(r.status);
+        let evidence = r.evidence.as_deref().map_or("—".to_string(), |e| {
+            let rel = html(&relative(e, out_dir));
+            format!("<a href=\"{rel}\">{rel}</a>")
+        });
+        let clearance = match (&r.min_clearance_m, &r.min_clearance_obstacle) {
+            (Some(_), Some(ob)) => format!("{} ({})", opt(r.min_clearance_m, "m"), html(ob)),
+            _ => opt(r.min_clearance_m, "m"),
+        };
+        let _ = writeln!(
+            out,
+            "<tr><td><a href=\"#s{i}\">{}</a></td><td class=\"{word}\">{word}</td><td>{clearance}</td>\
+             <td>{}</td><td>{}</td><td>{}</td><td>{evidence}</td></tr>",
+            html(&r.path.display().to_string()),
+            opt(r.min_safety_time_s, "s"),
+            opt(r.sim_time_s, "s"),
+            html(r.end_reason.as_deref().unwrap_or("—")),
+        );
+    }
+    out.push_str("</table>\n");
+    for (i, r) in rep.results.iter().enumerate() {
+        let word = status_word(r.status);
+        let _ = writeln!(
+            out,
+            "<h2 id=\"s{i}\">{} <span class=\"{word}\">{word}</span></h2>\n<p>{}</p>",
+            html(&r.path.display().to_string()),
+            html(&r.message),
+        );
+        let Some(dir) = &r.report_dir else {
+            continue;
+        };
+        for (name, caption) in PICTURES {
+            let svg = dir.join(format!("{name}.svg"));
+            if svg.is_file() {
+                let rel = html(&relative(&svg, out_dir));
+                let _ = writeln!(
+                    out,
+                    "<figure><a href=\"{rel}\"><img src=\"{rel}\" alt=\"{caption}\"></a>\
+                     <figcaption>{caption}</figcaption></figure>"
+                );
+            }
+        }
+    }
+    out.push_str("</body></html>\n");
+    out
 }
