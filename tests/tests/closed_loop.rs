@@ -289,3 +289,24 @@ fn a_flight_software_that_closes_and_reopens_the_line_is_served_again() {
     });
     assert!(frames_after.is_some_and(|n| n > 0), "{log:#?}");
 }
+
+/// An FSW that reads its RS400 port as bytes arrive (a reader thread polling every
+/// millisecond) races the bench's wait for delivery before each state (the wait looks
+/// for the bytes in the pty's input queue, which the reader empties). The run must
+/// still complete with every frame delivered and none dropped; a wait that loses the
+/// race only times out (and after a few misses in a row the bench stops waiting).
+#[test]
+fn an_eagerly_reading_flight_software_gets_every_frame_in_lockstep() {
+    let s = scene(&open_field_scene(20.0));
+    let o = run(&s, &lockstep("--mode follow-mission --eager-serial")).expect("run");
+    assert!(!o.reason.is_failure(), "{:?}", o.reason);
+    // 20 s at 20 Hz: every frame reached the line, none dropped.
+    assert!(o.device_stats.frames_sent >= 399, "{:?}", o.device_stats);
+    assert_eq!(o.device_stats.bytes_dropped, 0, "{:?}", o.device_stats);
+    println!(
+        "eager reader: {} ticks in {:.3} s wall (RTF {:.0}×)",
+        o.poses.len(),
+        o.wall_time_s,
+        o.real_time_factor
+    );
+}

@@ -121,6 +121,8 @@ const TAP_LIMIT_BYTES: usize = 16 << 20;
 
 /// Longest a lockstep tick waits for its RS400 frames to reach the FSW's side of the pty.
 pub const SETTLE_TIMEOUT: Duration = Duration::from_millis(10);
+/// Consecutive waits that time out before the run stops waiting (see the loop).
+const SETTLE_MISSES_BEFORE_GIVING_UP: u32 = 3;
 
 /// Default bench address: UDP on loopback, an ephemeral port per run (parallel runs never collide).
 pub const DEFAULT_MAVLINK: &str = "udpin:127.0.0.1:0";
@@ -779,7 +781,7 @@ pub fn run_observed(
     }
 
     let started = Instant::now();
-    let mut settle_warned = false;
+    let (mut settling, mut settle_misses) = (true, 0u32);
     line = line.start(p.wire.is_some(), &mut p.faults.line)?;
     let mut t: SimTimeUs = 0;
     if p.reason.is_none() {
@@ -812,13 +814,20 @@ pub fn run_observed(
         }
         line.refresh();
         line.release(t, p.wire.as_mut(), &mut p.faults);
-        if !line.settle() && !settle_warned {
-            settle_warned = true;
-            tracing::warn!(
-                "rs400 pty: frames not readable by the FSW within {SETTLE_TIMEOUT:?} of \
-                 writing (it reads between states, or its port is canonical): lockstep \
-                 delivery of frames is no longer exact"
-            );
+        if settling {
+            settle_misses = if line.settle() { 0 } else { settle_misses + 1 };
+            // An FSW that reads its port as bytes arrive (a reader thread) keeps the
+            // slave's queue below what was written: every wait would time out. Stop
+            // waiting after a few misses in a row rather than slow every tick.
+            if settle_misses >= SETTLE_MISSES_BEFORE_GIVING_UP {
+                settling = false;
+                tracing::warn!(
+                    "rs400 pty: frames not seen in the FSW's input queue within \
+                     {SETTLE_TIMEOUT:?}, {settle_misses} ticks in a row (it reads as bytes \
+                     arrive, or its port is canonical): no longer waiting for delivery \
+                     before each state"
+                );
+            }
         }
         if let Some(l) = link.as_mut() {
             let mut tel = telemetry(&scene.origin, t, sim.state());

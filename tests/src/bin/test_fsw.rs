@@ -76,6 +76,10 @@ struct Args {
     /// Commanded yaw rate, degrees per second.
     #[arg(long, default_value_t = 10.0)]
     rate_dps: f64,
+    /// Read the RS400 port on every loop turn, as bytes arrive (a reader thread's
+    /// behaviour), instead of only when a state arrives.
+    #[arg(long)]
+    eager_serial: bool,
 }
 
 /// Our MAVLink ids: same system as the autopilot, the obstacle-avoidance component.
@@ -310,6 +314,14 @@ fn main() {
         std::process::exit(2);
     };
     let mut mav = match Mav::open(addr) {
+        // A reader thread sees bytes within a millisecond: poll that often.
+        Ok(m) if a.eager_serial => match m.sock.set_read_timeout(Some(Duration::from_millis(1))) {
+            Ok(()) => m,
+            Err(e) => {
+                eprintln!("test_fsw: mavlink {addr}: {e}");
+                std::process::exit(2);
+            }
+        },
         Ok(m) => m,
         Err(e) => {
             eprintln!("test_fsw: mavlink {addr}: {e}");
@@ -350,6 +362,11 @@ fn main() {
                 },
             ));
             last_list = Instant::now();
+        }
+        if a.eager_serial
+            && let Some(s) = serial.as_mut()
+        {
+            s.drain();
         }
         for msg in mav.recv() {
             match msg {
