@@ -231,7 +231,11 @@ pub fn draw_report(run: &LoadedRun, dir: &Path) -> Result<ReportFiles, ReportErr
 fn fault_timeline(run: &LoadedRun) -> Option<TimePlot> {
     let mut rows: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for fault in &run.file.faults {
-        let kind = fault.value.get("kind").and_then(|k| k.as_str()).unwrap_or("?");
+        let kind = fault
+            .value
+            .get("kind")
+            .and_then(|k| k.as_str())
+            .unwrap_or("?");
         let row = match rows.iter().position(|(k, _)| k == kind) {
             Some(i) => i,
             None => {
