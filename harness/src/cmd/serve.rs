@@ -11,7 +11,9 @@ use std::time::Instant;
 use anyhow::Context;
 use skybench::rs400::transport::LinkState;
 use skybench::scene;
-use skybench_harness::runner::{self, ClockMode, Observer, Ready, Rs400Port, RunConfig, Status};
+use skybench_harness::runner::{
+    self, ClockMode, Observer, Ready, Recorded, Rs400Port, RunConfig, Status,
+};
 use skybench_harness::signals;
 
 /// Arguments of `skybench serve`.
@@ -49,9 +51,13 @@ pub struct ServeArgs {
 /// outside the bench.
 pub const EXTERNAL_FSW: &str = "external";
 
-/// Prints where to connect, then a status line on stderr about twice a second.
+/// Prints where to connect, then a status line on stderr about twice a second (with the
+/// number of faults injected so far, and the latest one, when the scene has faults).
+#[derive(Default)]
 struct Console {
     last: Option<Instant>,
+    faults: usize,
+    last_fault: Option<String>,
 }
 
 impl Observer for Console {
@@ -74,8 +80,12 @@ impl Observer for Console {
             LinkState::Disconnected => "disconnected",
         };
         let d = &s.device;
+        let faults = match &self.last_fault {
+            Some(f) => format!(" faults={} (last: {f})", self.faults),
+            None => String::new(),
+        };
         eprint!(
-            "\rt={:8.1}s frames={} no-target={} host-cmds={} line-errors={} line={line}{}   ",
+            "\rt={:8.1}s frames={} no-target={} host-cmds={} line-errors={} line={line}{}{faults}   ",
             s.sim_time_s,
             d.frames_sent,
             d.no_target_frames,
@@ -92,6 +102,13 @@ impl Observer for Console {
             }
         );
         let _ = std::io::stderr().flush();
+    }
+
+    fn record(&mut self, new: &Recorded<'_>) {
+        if let Some(f) = new.faults.last() {
+            self.faults += new.faults.len();
+            self.last_fault = Some(format!("{:?} at {:.1} s", f.kind, f.t_us as f64 * 1e-6));
+        }
     }
 }
 
@@ -134,7 +151,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         keep_streams: a.record.is_some(),
         ..RunConfig::default()
     };
-    let mut console = Console { last: None };
+    let mut console = Console::default();
     // The evidence is written as the session goes: a power cut keeps all but the last chunk.
     let mut recorder = match &a.record {
         Some(path) => Some(
@@ -153,7 +170,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     };
     let result = match recorder.as_mut() {
         Some(r) => runner::run_observed(&scene, &cfg, r),
-        None => runner::run_observed(&scene, &cfg, &mut Console { last: None }),
+        None => runner::run_observed(&scene, &cfg, &mut Console::default()),
     };
     let mut outcome = match result {
         Ok(o) => o,

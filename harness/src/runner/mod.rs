@@ -11,6 +11,6 @@ pub mod record;
 pub mod vehicle;
 
 pub use closed_loop::{
-    ClockMode, EndReason, FswSpec, LineTiming, Observer, Ready, Rs400Port, RunConfig, RunError,
-    RunOutcome, Status, WireChunk, WireDirection, run, run_observed,
+    ClockMode, EndReason, FswSpec, LineTiming, Observer, Ready, Recorded, Rs400Port, RunConfig,
+    RunError, RunOutcome, Status, WireChunk, WireDirection, run, run_observed,
 };
