@@ -186,13 +186,19 @@ fn out_dir_holds_evidence_pictures_and_an_index() {
     let dir = temp_dir("out");
     std::fs::write(dir.join("a-pass.toml"), PASSING).expect("write");
     std::fs::write(dir.join("b-fail.toml"), FAILING).expect("write");
+    let faulted = PASSING.replace("short-pass", "faulted")
+        + "[faults]\npreset = \"default-mix\"\n[faults.sensor]\ndropout_probability = 0.2\n";
+    std::fs::write(dir.join("c-faults.toml"), faulted).expect("write");
     let out = dir.join("artifacts");
+    let junit = dir.join("junit.xml");
     let (code, text) = suite(&[
         dir.to_str().unwrap_or(""),
         "--fsw",
         &fsw_cmd(),
         "--out",
         out.to_str().unwrap_or(""),
+        "--junit",
+        junit.to_str().unwrap_or(""),
     ]);
     assert_eq!(code, 1, "{text}");
     for scene in ["a-pass", "b-fail"] {
@@ -208,7 +214,36 @@ fn out_dir_holds_evidence_pictures_and_an_index() {
         }
     }
     let index = std::fs::read_to_string(out.join("index.html")).expect("index written");
-    assert!(index.contains("1 passed, 1 failed"), "{index}");
+    assert!(index.contains("2 passed, 1 failed"), "{index}");
+    // The faulted scene: its faults in the table, their timeline among its pictures,
+    // and in JUnit as properties.
+    assert!(index.contains("preset default-mix"), "{index}");
+    assert!(
+        index.contains("<img src=\"c-faults/faults.svg\""),
+        "{index}"
+    );
+    let xml = std::fs::read_to_string(&junit).expect("junit");
+    let report = quick_junit::Report::deserialize_from_str(&xml).expect("JUnit parses");
+    let case = report
+        .test_suites
+        .iter()
+        .flat_map(|s| s.test_cases.iter())
+        .find(|t| t.name.as_str() == "c-faults")
+        .expect("c-faults case");
+    let prop = |name: &str| {
+        case.properties
+            .iter()
+            .find(|p| p.name.as_str() == name)
+            .map(|p| p.value.as_str().to_string())
+    };
+    assert!(
+        prop("faults").is_some_and(|f| f.contains("sensor")),
+        "{xml}"
+    );
+    assert!(
+        prop("faults_injected").is_some_and(|n| n.parse::<usize>().is_ok_and(|n| n > 0)),
+        "{xml}"
+    );
     assert!(index.contains("<img src=\"a-pass/top.svg\""), "{index}");
     assert!(
         index.contains("<img src=\"b-fail/clearance.svg\""),

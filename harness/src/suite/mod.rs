@@ -217,6 +217,10 @@ pub struct SceneResult {
     pub evidence: Option<PathBuf>,
     /// The pictures drawn from the evidence (`skybench report`): `DIR/<name>/`.
     pub report_dir: Option<PathBuf>,
+    /// Fault families active in the run (`preset default-mix`, `sensor`, …).
+    pub active_faults: Vec<String>,
+    /// Faults injected during the run.
+    pub faults_injected: usize,
 }
 
 /// The results of a suite.
@@ -393,6 +397,8 @@ fn base(path: &Path, status: SceneStatus, message: String) -> SceneResult {
         fsw_output_tail: Vec::new(),
         evidence: None,
         report_dir: None,
+        active_faults: Vec::new(),
+        faults_injected: 0,
     }
 }
 
@@ -493,6 +499,8 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     r.sim_time_s = Some(outcome.sim_time_s);
     r.end_reason = Some(outcome.reason.describe().to_string());
     r.fsw_output_tail = outcome.fsw_output_tail.clone();
+    r.active_faults = outcome.active_faults.clone();
+    r.faults_injected = outcome.faults.len();
     if let (Some(ev), Some(rec)) = (evidence, recorder) {
         match rec.and_then(|rec| rec.finish(&outcome, &judged)) {
             Ok(_) => {

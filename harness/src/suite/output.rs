@@ -170,6 +170,13 @@ pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
         if let Some(e) = &r.evidence {
             tc.add_property(Property::new("evidence", e.display().to_string()));
         }
+        if !r.active_faults.is_empty() {
+            tc.add_property(Property::new("faults", r.active_faults.join(", ")));
+            tc.add_property(Property::new(
+                "faults_injected",
+                r.faults_injected.to_string(),
+            ));
+        }
         if !r.fsw_output_tail.is_empty() {
             tc.set_system_out(r.fsw_output_tail.join("\n"));
         }
@@ -255,7 +262,7 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
     );
     out.push_str(
         "<table><tr><th>scene</th><th>verdict</th><th>min clearance</th><th>min safety t</th>\
-         <th>duration</th><th>end</th><th>evidence</th></tr>\n",
+         <th>duration</th><th>end</th><th>faults</th><th>evidence</th></tr>\n",
     );
     for (i, r) in rep.results.iter().enumerate() {
         let word = status_word(r.status);
@@ -267,10 +274,19 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
             (Some(_), Some(ob)) => format!("{} ({})", opt(r.min_clearance_m, "m"), html(ob)),
             _ => opt(r.min_clearance_m, "m"),
         };
+        let faults = if r.active_faults.is_empty() {
+            "—".to_string()
+        } else {
+            format!(
+                "{} ({} injected)",
+                html(&r.active_faults.join(", ")),
+                r.faults_injected
+            )
+        };
         let _ = writeln!(
             out,
             "<tr><td><a href=\"#s{i}\">{}</a></td><td class=\"{word}\">{word}</td><td>{clearance}</td>\
-             <td>{}</td><td>{}</td><td>{}</td><td>{evidence}</td></tr>",
+             <td>{}</td><td>{}</td><td>{}</td><td>{faults}</td><td>{evidence}</td></tr>",
             html(&r.path.display().to_string()),
             opt(r.min_safety_time_s, "s"),
             opt(r.sim_time_s, "s"),
