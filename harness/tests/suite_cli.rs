@@ -253,3 +253,33 @@ fn out_dir_holds_evidence_pictures_and_an_index() {
     assert!(index.contains("href=\"b-fail.mcap\""), "{index}");
     assert!(text.contains("index.html"), "{text}");
 }
+
+/// `--repeat N` runs every scene N times in lockstep: a deterministic FSW passes, one
+/// that reads the wall clock fails as not reproducible, with the time of divergence.
+#[test]
+fn repeat_finds_a_flight_software_that_does_not_repeat() {
+    let dir = temp_dir("repeat");
+    let scene = dir.join("a-pass.toml");
+    std::fs::write(&scene, PASSING).expect("write");
+    let scene = scene.to_str().unwrap_or("");
+    let fsw_cmd_owned = fsw_cmd();
+    let (code, text) = suite(&[scene, "--fsw", &fsw_cmd_owned, "--repeat", "3"]);
+    assert_eq!(code, 0, "{text}");
+    let wall_clock = fsw_cmd().replace("follow-mission", "wall-clock --t1 1 --t2 30");
+    let (code, text) = suite(&[scene, "--fsw", &wall_clock, "--repeat", "2"]);
+    assert_eq!(code, 1, "{text}");
+    assert!(
+        text.contains("not reproducible: run 2 diverges from run 1 at t = "),
+        "{text}"
+    );
+    for bad in [
+        &["--repeat", "0"][..],
+        &["--repeat", "2", "--clock", "realtime"],
+    ] {
+        let mut args = vec![scene, "--fsw", &fsw_cmd_owned];
+        args.extend_from_slice(bad);
+        let (code, text) = suite(&args);
+        assert_eq!(code, 2, "{bad:?}: {text}");
+        assert!(text.contains("--repeat"), "{bad:?}: {text}");
+    }
+}

@@ -51,6 +51,10 @@ pub struct SuiteArgs {
     /// List the scenes (after partitioning) and exit.
     #[arg(long)]
     pub list: bool,
+    /// Run every scene N times (lockstep only): a scene whose runs differ fails as not
+    /// reproducible, naming when they diverge.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub repeat: usize,
     #[command(flatten)]
     pub faults: FaultArgs,
 }
@@ -60,6 +64,14 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
     // A bad --fault is the user's input error: stop before any scene runs.
     if let Err(e) = a.faults.check() {
         eprintln!("{e}");
+        return Ok(ExitCode::from(2));
+    }
+    if a.repeat == 0 || (a.repeat > 1 && a.clock != Clock::Lockstep) {
+        eprintln!(
+            "--repeat {}: expected at least 1, and more than 1 only with --clock lockstep \
+             (realtime runs never repeat exactly)",
+            a.repeat
+        );
         return Ok(ExitCode::from(2));
     }
     let paths = if a.paths.is_empty() {
@@ -119,6 +131,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         duration_s: a.duration,
         progress: true,
         fault_overrides: a.faults.settings(),
+        repeat: a.repeat,
         ..SuiteConfig::default()
     };
     if let Some(j) = a.jobs {

@@ -120,7 +120,7 @@ impl Default for RunConfig {
 const TAP_LIMIT_BYTES: usize = 16 << 20;
 
 /// Longest a lockstep tick waits for its RS400 frames to reach the FSW's side of the pty.
-pub const SETTLE_TIMEOUT: Duration = Duration::from_millis(10);
+pub const SETTLE_TIMEOUT: Duration = Duration::from_millis(50);
 /// Consecutive waits that time out before the run stops waiting (see the loop).
 const SETTLE_MISSES_BEFORE_GIVING_UP: u32 = 3;
 

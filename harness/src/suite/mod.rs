@@ -151,6 +151,9 @@ pub struct SuiteConfig {
     /// `[faults]` settings layered over every scene's (`--faults`, `--fault`; see
     /// [`skybench::scene::override_faults`]).
     pub fault_overrides: Vec<String>,
+    /// Runs per scene (≥ 1; lockstep): runs after the first must repeat it exactly, or the
+    /// scene fails as not reproducible.
+    pub repeat: usize,
 }
 
 impl Default for SuiteConfig {
@@ -166,6 +169,7 @@ impl Default for SuiteConfig {
             progress: false,
             name: "skybench".into(),
             fault_overrides: Vec::new(),
+            repeat: 1,
         }
     }
 }
@@ -492,6 +496,14 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         Ok(j) => from_verdict(path, j),
         Err(e) => error(path, format!("scoring failed: {e}")),
     };
+    if let Some(why) = repeat_check(&scene, &run_cfg, &outcome, cfg.repeat) {
+        r.status = SceneStatus::Failed;
+        r.message = if r.message == "all criteria hold" {
+            why
+        } else {
+            format!("{why}; {}", r.message)
+        };
+    }
     if outcome.reason == EndReason::Interrupted {
         r.status = SceneStatus::Skipped;
         r.message = format!("interrupted at {:.1} s", outcome.sim_time_s);
@@ -515,6 +527,59 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     }
     r.wall_time_s = t0.elapsed().as_secs_f64();
     r
+}
+
+/// Runs the scene `repeat − 1` more times and names the first that differs from `first`
+/// (poses, shots, injected faults) and when, or `None` when all repeat it exactly.
+fn repeat_check(
+    scene: &scene::Scene,
+    run_cfg: &RunConfig,
+    first: &runner::RunOutcome,
+    repeat: usize,
+) -> Option<String> {
+    for k in 2..=repeat {
+        let again = match runner::run(scene, run_cfg) {
+            Ok(o) => o,
+            Err(e) => return Some(format!("not reproducible: run {k} could not run: {e}")),
+        };
+        if let Some(t_s) = first_divergence(first, &again) {
+            return Some(format!(
+                "not reproducible: run {k} diverges from run 1 at t = {t_s:.3} s"
+            ));
+        }
+    }
+    None
+}
+
+/// Sim time of the first pose, shot or fault in which two runs differ, seconds.
+fn first_divergence(a: &runner::RunOutcome, b: &runner::RunOutcome) -> Option<f64> {
+    let pose = a
+        .poses
+        .iter()
+        .zip(&b.poses)
+        .find(|(x, y)| x != y)
+        .map(|(x, _)| x.0 as f64 * 1e-6);
+    let shot = a
+        .shots
+        .iter()
+        .zip(&b.shots)
+        .find(|(x, y)| x != y)
+        .map(|(x, _)| x.t_s);
+    let fault = a
+        .faults
+        .iter()
+        .zip(&b.faults)
+        .find(|(x, y)| x != y)
+        .map(|(x, _)| x.t_us as f64 * 1e-6);
+    let first = [pose, shot, fault].into_iter().flatten().reduce(f64::min);
+    // Runs of different length differ where the shorter one ends.
+    let ends = |o: &runner::RunOutcome| o.sim_time_s;
+    first.or_else(|| {
+        (a.poses.len() != b.poses.len()
+            || a.shots.len() != b.shots.len()
+            || a.faults.len() != b.faults.len())
+        .then(|| ends(a).min(ends(b)))
+    })
 }
 
 /// Draws the report pictures of a scene's evidence beside it (`DIR/<name>/`, as

@@ -47,6 +47,9 @@ enum Mode {
     Reopen,
     /// Talk MAVLink (follow the mission) but never open the RS400 line.
     NoSensor,
+    /// From t1 on, a yaw rate taken from the wall clock: a flight software whose
+    /// lockstep runs cannot repeat.
+    WallClock,
 }
 
 #[derive(Parser, Debug)]
@@ -463,6 +466,13 @@ fn main() {
                             mav.send(&setpoint(t, 1535, [0.0; 3], f32::NAN));
                             // A rejected setpoint may not count as an answer: acknowledge too.
                             mav.send(&ack(t));
+                        }
+                        Mode::WallClock if t >= t1_ms => {
+                            let nanos = std::time::SystemTime::now()
+                                .duration_since(std::time::UNIX_EPOCH)
+                                .map_or(0, |d| d.subsec_nanos());
+                            let rate = f64::from(nanos % 1000) / 1000.0 * a.rate_dps;
+                            mav.send(&setpoint(t, 1535, [0.0; 3], rate.to_radians() as f32));
                         }
                         Mode::WildSetpoints if t >= t1_ms => {
                             mav.send(&setpoint(t, 1535, [0.0; 3], a.rate_dps.to_radians() as f32));
