@@ -252,6 +252,22 @@ fn out_dir_holds_evidence_pictures_and_an_index() {
     assert!(index.contains("class=\"FAIL\">FAIL"), "{index}");
     assert!(index.contains("href=\"b-fail.mcap\""), "{index}");
     assert!(text.contains("index.html"), "{text}");
+    // SHA256SUMS covers every file written, in `sha256sum -c` format.
+    let sums = std::fs::read_to_string(out.join("SHA256SUMS")).expect("checksums");
+    for name in [
+        "index.html",
+        "a-pass.mcap",
+        "b-fail/top.svg",
+        "c-faults/faults.png",
+    ] {
+        let line = sums
+            .lines()
+            .find(|l| l.ends_with(&format!("  {name}")))
+            .unwrap_or_else(|| panic!("{name} not in SHA256SUMS:\n{sums}"));
+        let bytes = std::fs::read(out.join(name)).expect("file");
+        let hex = skybench_harness::evidence::sha256_hex(&bytes);
+        assert_eq!(line, format!("{hex}  {name}"));
+    }
 }
 
 /// `--repeat N` runs every scene N times in lockstep: a deterministic FSW passes, one

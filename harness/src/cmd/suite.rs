@@ -167,6 +167,8 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         std::fs::write(&index, suite::html_index(&report, dir))
             .with_context(|| format!("{}: cannot write", index.display()))?;
         println!("report: {}", index.display());
+        let sums = suite::write_checksums(dir)?;
+        println!("checksums: {}", sums.display());
     }
     Ok(ExitCode::from(report.exit_code()))
 }

@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use skybench::scene::{self, Scene};
 
-pub use output::{html_index, json_summary, junit_xml, summary_table};
+pub use output::{
+    CHECKSUMS_NAME, html_index, json_summary, junit_xml, summary_table, write_checksums,
+};
 
 use crate::runner::record::{self, Judged};
 use crate::runner::{self, ClockMode, EndReason, FswSpec, RunConfig};

@@ -1,7 +1,7 @@
 //! What a suite hands to people and CI: the summary table, JUnit XML and the JSON summary.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use quick_junit::{NonSuccessKind, Property, Report, TestCase, TestCaseStatus, TestSuite};
@@ -319,4 +319,44 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
     }
     out.push_str("</body></html>\n");
     out
+}
+
+/// Name of the checksum file a suite writes into its output directory.
+pub const CHECKSUMS_NAME: &str = "SHA256SUMS";
+
+/// Writes `dir/SHA256SUMS`: the SHA-256 of every file under `dir` (evidence, pictures,
+/// index, and JUnit/JSON when written there), sorted by path, in the format
+/// `sha256sum -c` checks — so what lands in a certification file can be shown to be
+/// what the suite produced.
+pub fn write_checksums(dir: &Path) -> Result<PathBuf, SuiteError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| SuiteError::Path { path, source }
+    };
+    let mut files = Vec::new();
+    let mut pending = vec![dir.to_path_buf()];
+    while let Some(d) = pending.pop() {
+        for entry in std::fs::read_dir(&d).map_err(io(&d))? {
+            let path = entry.map_err(io(&d))?.path();
+            if path.is_dir() {
+                pending.push(path);
+            } else if path.is_file() && path != dir.join(CHECKSUMS_NAME) {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    let mut out = String::new();
+    for f in &files {
+        let bytes = std::fs::read(f).map_err(io(f))?;
+        let _ = writeln!(
+            out,
+            "{}  {}",
+            crate::evidence::sha256_hex(&bytes),
+            relative(f, dir)
+        );
+    }
+    let sums = dir.join(CHECKSUMS_NAME);
+    std::fs::write(&sums, out).map_err(io(&sums))?;
+    Ok(sums)
 }
