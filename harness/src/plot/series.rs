@@ -41,6 +41,9 @@ pub struct TimePlot {
     pub thresholds: Vec<Threshold>,
     /// Upper limit of the value axis (values above are clipped), if any.
     pub y_max: Option<f64>,
+    /// Names for the whole values 1, 2, … of the value axis (a plot of categories, such
+    /// as one row per fault kind); empty for a numeric axis.
+    pub y_categories: Vec<String>,
 }
 
 const PALETTE: [RGBColor; 5] = [
@@ -96,16 +99,29 @@ impl Picture for TimePlot {
             .caption(&self.title, ("sans-serif", 20))
             .margin(15)
             .x_label_area_size(40)
-            .y_label_area_size(60)
+            // Category names ("SensorSpurious") need more room than numbers.
+            .y_label_area_size(if self.y_categories.is_empty() { 60 } else { 150 })
             .build_cartesian_2d(t0..t1, v0..v1)
             .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc("time [s]")
+        let categories = &self.y_categories;
+        let y_name = |v: &f64| {
+            let row = v.round();
+            match categories.get((row as usize).wrapping_sub(1)) {
+                Some(name) if (v - row).abs() < 1e-6 && row >= 1.0 => name.clone(),
+                _ if categories.is_empty() => format!("{v}"),
+                _ => String::new(),
+            }
+        };
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc("time [s]")
             .y_desc(&self.y_label)
             .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(e)?;
+            .y_label_formatter(&y_name);
+        if !categories.is_empty() {
+            // One tick per row: 0 … n + 1 on the axis, the rows at 1 … n.
+            mesh.y_labels(categories.len() + 2);
+        }
+        mesh.draw().map_err(e)?;
         for (i, s) in self.series.iter().enumerate() {
             let colour = PALETTE[i % PALETTE.len()];
             let clip = |v: f64| v.min(v1);
@@ -191,10 +207,22 @@ mod tests {
                 value: 2.0,
             }],
             y_max: None,
+            y_categories: Vec::new(),
         };
         let p = dir.join("c.svg");
         draw_time_plot(&plot, &p).unwrap();
         let svg = std::fs::read_to_string(&p).unwrap();
         assert!(svg.contains("clearance") && svg.contains("time [s]"));
+        // A category axis names its rows instead of numbering them.
+        let rows = TimePlot {
+            y_categories: vec!["SensorDropout".into(), "LineBitFlip".into()],
+            y_max: Some(3.0),
+            ..plot
+        };
+        let p = dir.join("rows.svg");
+        draw_time_plot(&rows, &p).unwrap();
+        let svg = std::fs::read_to_string(&p).unwrap();
+        assert!(svg.contains("SensorDropout") && svg.contains("LineBitFlip"));
+        assert!(!svg.contains(">2.5<"), "no numeric ticks on a category axis");
     }
 }

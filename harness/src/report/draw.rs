@@ -155,6 +155,7 @@ pub fn draw_report(run: &LoadedRun, dir: &Path) -> Result<ReportFiles, ReportErr
                 }],
                 thresholds: c_thr,
                 y_max: c_max.is_finite().then(|| (c_max * 4.0).max(60.0)),
+                y_categories: Vec::new(),
             },
         ),
         (
@@ -175,6 +176,7 @@ pub fn draw_report(run: &LoadedRun, dir: &Path) -> Result<ReportFiles, ReportErr
                     value: expect.min_safety_time_s,
                 }],
                 y_max: Some((expect.min_safety_time_s * 5.0).max(10.0)),
+                y_categories: Vec::new(),
             },
         ),
         (
@@ -209,6 +211,7 @@ pub fn draw_report(run: &LoadedRun, dir: &Path) -> Result<ReportFiles, ReportErr
                     value: run.scene.sensor.max_range_m,
                 }],
                 y_max: Some(run.scene.sensor.max_range_m * 1.1),
+                y_categories: Vec::new(),
             },
         ),
     ];
@@ -251,13 +254,14 @@ fn fault_timeline(run: &LoadedRun) -> Option<TimePlot> {
         return None;
     }
     let height = rows.len() as f64 + 1.0;
+    let categories = rows.iter().map(|(kind, _)| kind.clone()).collect();
     Some(TimePlot {
         title: format!(
             "{}: injected faults ({} events)",
             run.scene.name,
             run.file.faults.len()
         ),
-        y_label: "fault kind (row)".into(),
+        y_label: "fault kind".into(),
         series: rows
             .into_iter()
             .map(|(kind, points)| Series {
@@ -268,5 +272,6 @@ fn fault_timeline(run: &LoadedRun) -> Option<TimePlot> {
             .collect(),
         thresholds: Vec::new(),
         y_max: Some(height),
+        y_categories: categories,
     })
 }
