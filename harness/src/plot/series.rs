@@ -100,7 +100,11 @@ impl Picture for TimePlot {
             .margin(15)
             .x_label_area_size(40)
             // Category names ("SensorSpurious") need more room than numbers.
-            .y_label_area_size(if self.y_categories.is_empty() { 60 } else { 150 })
+            .y_label_area_size(if self.y_categories.is_empty() {
+                60
+            } else {
+                150
+            })
             .build_cartesian_2d(t0..t1, v0..v1)
             .map_err(e)?;
         let categories = &self.y_categories;
@@ -223,6 +227,9 @@ mod tests {
         draw_time_plot(&rows, &p).unwrap();
         let svg = std::fs::read_to_string(&p).unwrap();
         assert!(svg.contains("SensorDropout") && svg.contains("LineBitFlip"));
-        assert!(!svg.contains(">2.5<"), "no numeric ticks on a category axis");
+        assert!(
+            !svg.contains(">2.5<"),
+            "no numeric ticks on a category axis"
+        );
     }
 }
