@@ -310,3 +310,64 @@ fn an_eagerly_reading_flight_software_gets_every_frame_in_lockstep() {
         o.real_time_factor
     );
 }
+
+/// The report's top view keeps every beam with a return and thins the misses to at
+/// most `MAX_MISS_BEAMS`, saying so in its title (a 200 Hz minute is 12 000 beams).
+#[test]
+fn the_report_top_view_thins_misses_but_keeps_every_return() {
+    use skybench_harness::report::{MAX_MISS_BEAMS, load_run, top_view};
+    // North at 15 m/s towards a tower 800 m ahead: 360 m range reaches it after ~29 s,
+    // so about 580 shots miss and the last ~200 return.
+    let text = r#"
+name = "thin"
+seed = 3
+duration_s = 40
+[vehicle]
+position_m = [0, 0, -50]
+heading_deg = 0
+[sensor]
+rate_hz = 20
+[[obstacles]]
+name = "tower"
+reflectivity = 0.9
+cylinder = { radius_m = 10, height_m = 100 }
+position_m = [800, 0, -50]
+[[mission.waypoints]]
+position_m = [700, 0, -50]
+"#;
+    let dir = std::env::temp_dir().join(format!("skybench-e2e-thin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let scene_path = dir.join("scene.toml");
+    std::fs::write(&scene_path, text).expect("scene");
+    let s = scene(text);
+    let o = run(
+        &s,
+        &RunConfig {
+            raw_log: true,
+            ..lockstep("--mode follow-mission")
+        },
+    )
+    .expect("run");
+    let mcap = dir.join("run.mcap");
+    skybench_harness::runner::record::write_evidence(&mcap, &scene_path, &s, &o).expect("record");
+    let view = top_view(&load_run(&mcap).expect("load"));
+    let returns = o.shots.iter().filter(|s| s.range_m.is_some()).count();
+    let misses = o.shots.len() - returns;
+    assert!(
+        misses > MAX_MISS_BEAMS && returns > 0,
+        "{misses} misses, {returns} returns"
+    );
+    let drawn_hits = view.beams.iter().filter(|b| b.hit).count();
+    let drawn_misses = view.beams.len() - drawn_hits;
+    assert_eq!(drawn_hits, returns);
+    assert!(
+        drawn_misses <= MAX_MISS_BEAMS && drawn_misses >= MAX_MISS_BEAMS / 2,
+        "{drawn_misses}"
+    );
+    assert!(
+        view.title.contains(&format!("of {misses} misses drawn")),
+        "{}",
+        view.title
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -31,8 +31,11 @@ fn vec3(v: &serde_json::Value, key: &str) -> Option<[f64; 3]> {
     ])
 }
 
-/// The top view: obstacles, planned path (start and waypoints), flown path, every beam
-/// (black hit, red none) and the points a flight software could have mapped from the
+/// Most beams without a return the top view draws (all returns are drawn).
+pub const MAX_MISS_BEAMS: usize = 400;
+
+/// The top view: obstacles, planned path (start and waypoints), flown path, the beams
+/// (black hit, every one; red none, thinned to at most `MAX_MISS_BEAMS`) and the points a flight software could have mapped from the
 /// reported ranges: eq. (5), beam origin + range × beam direction of the recorded pose.
 pub fn top_view(run: &LoadedRun) -> TopView {
     let scene = &run.scene;
@@ -62,12 +65,28 @@ pub fn top_view(run: &LoadedRun) -> TopView {
         .collect();
     let mut beams = Vec::new();
     let mut mapped_points = Vec::new();
+    // At 200 Hz a minute of misses drawn to maximum range buries the picture in red:
+    // keep every hit, and every k-th miss so that at most MAX_MISS_BEAMS are drawn.
+    let misses = run
+        .file
+        .truth
+        .iter()
+        .filter(|t| f(&t.value, "range_m").is_none())
+        .count();
+    let every = misses.div_ceil(MAX_MISS_BEAMS).max(1);
+    let mut miss_index = 0usize;
     for t in &run.file.truth {
         let v = &t.value;
         let (Some(o), Some(d)) = (vec3(v, "beam_origin"), vec3(v, "beam_direction")) else {
             continue;
         };
         let reported = f(v, "range_m");
+        if reported.is_none() {
+            miss_index += 1;
+            if (miss_index - 1) % every != 0 {
+                continue;
+            }
+        }
         let reach = reported.unwrap_or(scene.sensor.max_range_m);
         let end = [0, 1, 2].map(|i| o[i] + d[i] * reach);
         beams.push(BeamLine {
@@ -79,9 +98,14 @@ pub fn top_view(run: &LoadedRun) -> TopView {
             mapped_points.push((end[0], end[1]));
         }
     }
+    let thinned = if every > 1 {
+        format!("; 1 in {every} of {misses} misses drawn")
+    } else {
+        String::new()
+    };
     TopView {
         title: format!(
-            "{}: top view (planned, flown, beams, mapped points)",
+            "{}: top view (planned, flown, beams, mapped points{thinned})",
             scene.name
         ),
         obstacles,

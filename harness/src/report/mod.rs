@@ -10,7 +10,7 @@ use std::path::{Component, Path, PathBuf};
 use nalgebra::{Quaternion, UnitQuaternion};
 use skybench::scene::{Scene, Vec3};
 
-pub use draw::{ReportFiles, draw_report};
+pub use draw::{MAX_MISS_BEAMS, ReportFiles, draw_report, top_view};
 
 use crate::evidence::{EvidenceError, EvidenceFile, read_evidence};
 use crate::runner::record::{SCENE_ATTACHMENT_KEY, VerdictRecord};
