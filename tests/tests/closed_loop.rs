@@ -361,7 +361,7 @@ position_m = [700, 0, -50]
     let drawn_misses = view.beams.len() - drawn_hits;
     assert_eq!(drawn_hits, returns);
     assert!(
-        drawn_misses <= MAX_MISS_BEAMS && drawn_misses >= MAX_MISS_BEAMS / 2,
+        (MAX_MISS_BEAMS / 2..=MAX_MISS_BEAMS).contains(&drawn_misses),
         "{drawn_misses}"
     );
     assert!(

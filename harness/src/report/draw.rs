@@ -83,7 +83,7 @@ pub fn top_view(run: &LoadedRun) -> TopView {
         let reported = f(v, "range_m");
         if reported.is_none() {
             miss_index += 1;
-            if (miss_index - 1) % every != 0 {
+            if !(miss_index - 1).is_multiple_of(every) {
                 continue;
             }
         }
