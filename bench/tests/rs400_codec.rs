@@ -288,3 +288,43 @@ fn capacity_refusal_names_the_numbers() {
         .is_ok()
     );
 }
+
+/// A profile whose own frames cannot be read back — its terminator also occurs inside a
+/// frame, or the no-target text holds the unit placeholder twice — is refused at load,
+/// naming the key (fuzz finding: `no_target = "--{U}\r\n{U}\n"` with `terminator = "\n"`
+/// validated, and every no-target frame then decoded as garbage).
+#[test]
+fn profiles_whose_frames_do_not_read_back_are_refused() {
+    for (toml, key) in [
+        (
+            "[frame]\nterminator = \"\\n\"\nno_target = \"--{U}\\r\\n{U}\\n\"\n",
+            "frame.no_target",
+        ),
+        (
+            "[frame]\nterminator = \"\\n\"\nno_target = \"--\\n--\\n\"\n",
+            "frame.no_target",
+        ),
+        (
+            "[frame]\nprefix = \"D=\"\nterminator = \"=\"\nno_target = \"none=\"\n",
+            "frame.prefix",
+        ),
+        (
+            "[frame]\nerror_prefix = \"ERRX\"\nterminator = \"X\"\nno_target = \"none X\"\n",
+            "frame.error_prefix",
+        ),
+    ] {
+        let e = Profile::from_toml_over_builtin(toml, "test").expect_err(toml);
+        let msg = e.to_string();
+        assert!(msg.contains(key), "{toml}: {msg}");
+    }
+    // The fuzz input itself.
+    let crash = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../fuzz/corpus/rs400_profile/regression-terminator-inside-no-target"
+    ))
+    .expect("regression input");
+    let end = crash.iter().position(|&b| b == 0).unwrap_or(crash.len());
+    let text = String::from_utf8_lossy(&crash[..end]);
+    let e = Profile::from_toml_over_builtin(&text, "fuzz").expect_err("refused");
+    assert!(e.to_string().contains("frame.no_target"), "{e}");
+}

@@ -431,6 +431,67 @@ impl Profile {
                 ),
             ));
         }
+        if f.no_target.matches("{U}").count() > 1 {
+            return Err(bad(
+                "frame.no_target",
+                "may hold the unit placeholder {U} at most once".into(),
+            ));
+        }
+        self.check_frames_decode(&bad)
+    }
+
+    /// Every kind of frame this profile makes (ranges in each unit, no target, errors)
+    /// must read back as exactly that one frame with this profile's decoder: a
+    /// terminator that also occurs inside a frame (`no_target = "--\r\n--\n"` with
+    /// `terminator = "\n"`) would cut it in two on the wire (fuzz finding).
+    fn check_frames_decode(
+        &self,
+        bad: &dyn Fn(&str, String) -> ProfileError,
+    ) -> Result<(), ProfileError> {
+        use super::codec::{Codec, Decoder, Reading};
+        let codec = Codec::new(self);
+        let max_code = 10u16.saturating_pow(u32::from(self.frame.error_digits)) - 1;
+        let mut frames: Vec<(&str, Reading)> = Vec::new();
+        for unit in Unit::ALL {
+            frames.push(("frame.no_target", Reading::NoTarget));
+            for value in [0.0, 1.0, codec.max_value()] {
+                frames.push(("frame.prefix", Reading::Range { value, unit }));
+            }
+        }
+        frames.push(("frame.error_prefix", Reading::Error(0)));
+        frames.push(("frame.error_prefix", Reading::Error(max_code)));
+        for unit in Unit::ALL {
+            let mut decoder = Decoder::new(self);
+            for (key, reading) in &frames {
+                let bytes = match reading {
+                    Reading::NoTarget => codec.no_target_frame(unit),
+                    Reading::Range { value, .. } => match codec.encode_range(*value, unit) {
+                        Ok(b) => b,
+                        // A value the field cannot carry is sent as an error frame.
+                        Err(_) => continue,
+                    },
+                    Reading::Error(c) => codec.error_frame(*c),
+                };
+                let got = decoder.feed(&bytes);
+                let expected_kind = match reading {
+                    Reading::Range { .. } => got
+                        .first()
+                        .is_some_and(|r| matches!(r, Reading::Range { .. })),
+                    other => got.first() == Some(other),
+                };
+                if got.len() != 1 || !expected_kind || decoder.pending() != 0 {
+                    return Err(bad(
+                        key,
+                        format!(
+                            "the frame {:?} does not read back as one frame with this profile \
+                             (its terminator {:?} must occur only at the end of every frame)",
+                            String::from_utf8_lossy(&bytes),
+                            self.frame.terminator
+                        ),
+                    ));
+                }
+            }
+        }
         Ok(())
     }
 
