@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 
 use skybench::scene::{Scene, SceneError, override_faults};
+use skybench_harness::runner::record::fault_override_metadata;
 
 /// Fault overrides on the command line (layered over each scene's `[faults]`).
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -41,12 +42,6 @@ impl FaultArgs {
 
     /// Evidence metadata naming the overrides (`extra.fault_overrides`), if any.
     pub fn metadata(&self) -> BTreeMap<String, String> {
-        let settings = self.settings();
-        let mut extra = BTreeMap::new();
-        if !settings.is_empty() {
-            let json = serde_json::to_string(&settings).unwrap_or_default();
-            extra.insert("fault_overrides".to_string(), json);
-        }
-        extra
+        fault_override_metadata(&self.settings())
     }
 }

@@ -23,6 +23,17 @@ use crate::score::{
     PoseSample, ReachedWaypoint, RunFacts, Score, ScoreError, ScoredRun, Scorer, Verdict,
 };
 
+/// Evidence metadata naming command-line fault settings (`extra.fault_overrides`, a JSON
+/// list in order of application); empty when there are none.
+pub fn fault_override_metadata(settings: &[String]) -> BTreeMap<String, String> {
+    let mut extra = BTreeMap::new();
+    if !settings.is_empty() {
+        let json = serde_json::to_string(settings).unwrap_or_default();
+        extra.insert("fault_overrides".to_string(), json);
+    }
+    extra
+}
+
 /// Metadata key (under `extra.`) naming the attachment that holds the scene file.
 pub const SCENE_ATTACHMENT_KEY: &str = "scene_attachment";
 

@@ -460,12 +460,8 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         ..RunConfig::default()
     };
     // The evidence is written as the scene runs: a power cut keeps all but the last chunk.
-    let mut extra = BTreeMap::new();
+    let mut extra = record::fault_override_metadata(&cfg.fault_overrides);
     extra.insert("suite".to_string(), cfg.name.clone());
-    if !cfg.fault_overrides.is_empty() {
-        let json = serde_json::to_string(&cfg.fault_overrides).unwrap_or_default();
-        extra.insert("fault_overrides".to_string(), json);
-    }
     let mut recorder = evidence
         .map(|ev| record::StreamRecorder::create(ev, path, &scene, cfg.clock, None, extra, None));
     let result = match recorder.as_mut() {

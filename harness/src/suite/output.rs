@@ -25,6 +25,23 @@ fn status_word(s: SceneStatus) -> &'static str {
     }
 }
 
+/// "N passed, N failed, N skipped, N could not run — T s", as the table and the index end.
+fn counts_line(rep: &SuiteReport) -> String {
+    format!(
+        "{} passed, {} failed, {} skipped, {} could not run — {:.1} s{}",
+        rep.count(SceneStatus::Passed),
+        rep.count(SceneStatus::Failed),
+        rep.count(SceneStatus::Skipped),
+        rep.count(SceneStatus::Error),
+        rep.wall_time_s,
+        if rep.interrupted {
+            " (interrupted)"
+        } else {
+            ""
+        }
+    )
+}
+
 /// The table printed at the end of a suite: scene, verdict, min clearance, min safety-zone
 /// time, sim duration, wall time; then one line per failed, skipped or broken scene; then totals.
 pub fn summary_table(rep: &SuiteReport) -> String {
@@ -99,18 +116,9 @@ pub fn summary_table(rep: &SuiteReport) -> String {
         .unwrap_or_default();
     let _ = writeln!(
         out,
-        "\n{} scenes{part}: {} passed, {} failed, {} skipped, {} could not run — {:.1} s{}",
+        "\n{} scenes{part}: {}",
         rep.results.len(),
-        rep.count(SceneStatus::Passed),
-        rep.count(SceneStatus::Failed),
-        rep.count(SceneStatus::Skipped),
-        rep.count(SceneStatus::Error),
-        rep.wall_time_s,
-        if rep.interrupted {
-            " (interrupted)"
-        } else {
-            ""
-        }
+        counts_line(rep)
     );
     out
 }
@@ -246,19 +254,10 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
          td,th{{border:1px solid #ccc;padding:4px 8px;text-align:left}}\
          .PASS{{color:#070}}.FAIL{{color:#b00}}.ERROR{{color:#b00}}.SKIP{{color:#777}}\
          figure{{display:inline-block;margin:0 1em 1em 0}}img{{width:480px}}</style></head><body>\n\
-         <h1>{}</h1>\n<p>{} passed, {} failed, {} skipped, {} could not run — {:.1} s{}</p>\n",
+         <h1>{}</h1>\n<p>{}</p>\n",
         html(&title),
         html(&title),
-        rep.count(SceneStatus::Passed),
-        rep.count(SceneStatus::Failed),
-        rep.count(SceneStatus::Skipped),
-        rep.count(SceneStatus::Error),
-        rep.wall_time_s,
-        if rep.interrupted {
-            " (interrupted)"
-        } else {
-            ""
-        },
+        html(&counts_line(rep)),
     );
     out.push_str(
         "<table><tr><th>scene</th><th>verdict</th><th>min clearance</th><th>min safety t</th>\
