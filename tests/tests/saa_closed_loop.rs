@@ -20,8 +20,6 @@
 //! (`target/<profile>/saa`, one level above `deps/`). The test is skipped with
 //! a message when it is missing: run `cargo build -p skybench-saa` first.
 
-use std::path::Path;
-
 use skybench::scene::{Vec3, Waypoint, load_file};
 
 mod support;
@@ -35,20 +33,9 @@ fn assert_passes(scene_rel: &str) {
 }
 
 fn assert_passes_with(scene_rel: &str, strategy: &str) {
-    let Some(bin) = saa_binary() else {
-        eprintln!(
-            "SKIPPED: saa binary not found next to the test executable; run `cargo build -p skybench-saa` first"
-        );
+    let Some(f) = fly_with_saa(scene_rel, strategy) else {
         return;
     };
-    let name = Path::new(scene_rel)
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("scene")
-        .to_string();
-    let name = format!("{name}-{strategy}");
-    let f = fly(scene_rel, Some((&bin, strategy)), &name);
-    report(scene_rel, strategy, &f);
     assert!(
         f.verdict.passed,
         "{scene_rel} [{strategy}]: {}FSW output tail {:?}",

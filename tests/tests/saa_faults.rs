@@ -13,8 +13,6 @@
 //! `cargo build -p skybench-saa` first). Decision logs land in
 //! `target/saa-faults/<scene>-<strategy>.jsonl`.
 
-use std::path::Path;
-
 mod support;
 use support::*;
 
@@ -24,23 +22,9 @@ const LOG_DIR: &str = "saa-faults";
 /// Flies `scene_rel` with `saa fly` and asserts the verdict passes and the
 /// faults named in `families` were active and injected.
 fn assert_passes_under_faults(scene_rel: &str, families: &[&str]) {
-    let Some(bin) = saa_binary() else {
-        eprintln!(
-            "SKIPPED: saa binary not found next to the test executable; run `cargo build -p skybench-saa` first"
-        );
+    let Some(f) = fly_with_saa(scene_rel, "pattern") else {
         return;
     };
-    let name = Path::new(scene_rel)
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("scene")
-        .to_string();
-    let f = fly(
-        scene_rel,
-        Some((&bin, "pattern")),
-        &format!("{name}-pattern"),
-    );
-    report(scene_rel, "pattern", &f);
     eprintln!(
         "faults: {:?}, {} injected",
         f.out.active_faults,

@@ -140,3 +140,26 @@ pub fn report(scene_rel: &str, strategy: &str, f: &Flown) {
         f.out.offboard_time_s, f.verdict
     );
 }
+
+/// Flies `scene_rel` with `saa fly --strategy strategy` (log `<stem>-<strategy>`) and
+/// prints its results row; `None`, with a SKIPPED line, when the saa binary is missing.
+pub fn fly_with_saa(scene_rel: &str, strategy: &str) -> Option<Flown> {
+    let Some(bin) = saa_binary() else {
+        eprintln!(
+            "SKIPPED: saa binary not found next to the test executable; run `cargo build -p skybench-saa` first"
+        );
+        return None;
+    };
+    let name = Path::new(scene_rel)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("scene")
+        .to_string();
+    let f = fly(
+        scene_rel,
+        Some((&bin, strategy)),
+        &format!("{name}-{strategy}"),
+    );
+    report(scene_rel, strategy, &f);
+    Some(f)
+}
