@@ -14,4 +14,6 @@ pub mod mesh;
 pub mod rs400;
 pub mod scene;
 pub mod sim;
+pub mod time;
+pub mod wire;
 pub mod world;

@@ -16,13 +16,8 @@ use crate::airframe::{
 };
 use crate::beam::{Beam, BeamError, Shot};
 use crate::scene::{Scene, Vec3};
+use crate::time::{SimTimeUs, US_PER_S, derive_seed};
 use crate::world::{World, WorldError};
-
-/// Simulated time, integer microseconds since the start of the run.
-pub type SimTimeUs = u64;
-
-/// Microseconds per second.
-pub const US_PER_S: u64 = 1_000_000;
 
 /// Default rate of the autopilot's control updates, Hz. Commands are held
 /// between updates; the airframe integrates exact arcs within them.
@@ -305,13 +300,6 @@ impl Simulation {
     }
 }
 
-/// Splits one scene seed into independent streams (SplitMix64 of seed and stream).
-pub fn derive_seed(seed: u64, stream: u64) -> u64 {
-    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
 
 /// Closest true range of a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -713,11 +713,11 @@ fn default_udpout_form_streams_to_the_listening_fsw_and_hears_back() {
     let raw = link.drain_raw_log();
     assert!(
         raw.iter()
-            .any(|r| r.direction == Direction::Out && r.name == "ATTITUDE" && r.bytes[0] == 0xFD)
+            .any(|r| r.direction == Direction::ToFsw && r.name == "ATTITUDE" && r.bytes[0] == 0xFD)
     );
     assert!(
         raw.iter()
-            .any(|r| r.direction == Direction::In && r.name == "SET_POSITION_TARGET_LOCAL_NED")
+            .any(|r| r.direction == Direction::FromFsw && r.name == "SET_POSITION_TARGET_LOCAL_NED")
     );
     assert!(link.drain_raw_log().is_empty());
     link.set_mode(FlightMode::Offboard);

@@ -5,7 +5,8 @@
 use skybench::faults::FaultKind;
 use skybench::scene::{Scene, load_str};
 use skybench_e2e::{open_field_scene, tower_ahead_scene};
-use skybench_harness::runner::{EndReason, FswSpec, RunConfig, RunOutcome, WireDirection, run};
+use skybench::wire::Direction;
+use skybench_harness::runner::{EndReason, FswSpec, RunConfig, RunOutcome, run};
 
 fn scene(text: &str) -> Scene {
     load_str(text, "e2e", std::path::Path::new(".")).expect("scene")
@@ -34,7 +35,7 @@ fn fly(faults: &str, args: &str) -> RunOutcome {
 fn to_fsw(o: &RunOutcome) -> Vec<u8> {
     o.rs400_raw
         .iter()
-        .filter(|c| c.direction == WireDirection::ToFsw)
+        .filter(|c| c.direction == Direction::ToFsw)
         .flat_map(|c| c.bytes.iter().copied())
         .collect()
 }
@@ -87,7 +88,7 @@ fn line_disconnect_silences_the_wire_in_its_window() {
     let in_window = cut
         .rs400_raw
         .iter()
-        .filter(|c| c.direction == WireDirection::ToFsw)
+        .filter(|c| c.direction == Direction::ToFsw)
         .filter(|c| (2_000_000..3_000_000).contains(&c.t_us))
         .count();
     assert_eq!(in_window, 0);
@@ -284,7 +285,7 @@ fn line_faults_apply_in_realtime_too() {
     let to_fsw: Vec<_> = o
         .rs400_raw
         .iter()
-        .filter(|c| c.direction == WireDirection::ToFsw)
+        .filter(|c| c.direction == Direction::ToFsw)
         .collect();
     assert!(!to_fsw.is_empty());
     // Latency: nothing leaves before 40 ms; the window (plus the held-back tail) is empty.

@@ -21,7 +21,7 @@ use crate::scene::{
     FaultWindow, Faults, GeoOrigin, GnssFaults, LineFaults, MavlinkFaults, Scene, SensorFaults,
     Vec3,
 };
-use crate::sim::{SimTimeUs, US_PER_S, derive_seed};
+use crate::time::{SimTimeUs, US_PER_S, derive_seed};
 
 /// Seed stream of the sensor faults (1 = gusts, 2 = beam noise).
 pub const SENSOR_STREAM: u64 = 0x6661_0001;

@@ -33,6 +33,8 @@ use mavlink::dialects::common::{
 use mavlink::{MavHeader, Message, MessageData};
 use serde::Serialize;
 
+pub use crate::wire::Direction;
+
 pub use address::{DEFAULT_ADDRESS, LinkAddress, peer_address};
 pub use error::LinkError;
 pub use mission::{MAV_CMD_NAV_WAYPOINT, MissionFrame, MissionItem};
@@ -160,15 +162,6 @@ pub enum LinkEvent {
     Setpoint(Setpoint),
     /// An accepted command.
     Command(Command),
-}
-
-/// Direction of a raw-log record.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum Direction {
-    /// Flight software → bench.
-    In,
-    /// Bench → flight software.
-    Out,
 }
 
 /// One message (or rejected byte run) on the wire, for the evidence writer.
@@ -734,7 +727,7 @@ impl VehicleLink {
     fn log_in(&mut self, bytes: &[u8], name: &str, decoded: String) {
         if self.cfg.raw_log {
             self.raw.push(RawRecord {
-                direction: Direction::In,
+                direction: Direction::FromFsw,
                 time_boot_ms: self.now_ms,
                 bytes: bytes.to_vec(),
                 name: name.to_string(),
@@ -1375,7 +1368,7 @@ impl VehicleLink {
         }
         if self.cfg.raw_log {
             self.raw.push(RawRecord {
-                direction: Direction::Out,
+                direction: Direction::ToFsw,
                 time_boot_ms: self.now_ms,
                 bytes: frame.to_vec(),
                 name: name.to_string(),

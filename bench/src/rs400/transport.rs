@@ -17,6 +17,7 @@
 //! bytes written since the last call.
 
 use crate::faults::{FaultEvent, LineFaultModel};
+use crate::wire::{Direction, WireChunk};
 use std::io::{Read, Write};
 use std::os::fd::{AsFd, AsRawFd, OwnedFd};
 use std::path::{Path, PathBuf};
@@ -570,39 +571,18 @@ pub struct RunnerStats {
     pub host_bytes: u64,
 }
 
-/// Which way a tapped piece of line traffic went.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum TapDirection {
-    /// Written by the device to the line (to the flight software).
-    ToHost,
-    /// Received from the host (the flight software).
-    FromHost,
-}
-
-/// Bytes the runner thread wrote to or read from the line, with the clock time (µs since
-/// the runner's start; sim time in realtime mode) of the first byte.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct TapChunk {
-    /// Clock time of the first byte, µs.
-    pub t_us: u64,
-    /// Which way.
-    pub direction: TapDirection,
-    /// The bytes.
-    pub bytes: Vec<u8>,
-}
-
 /// The evidence tap: traffic held until the owner drains it, at most `limit` bytes (the
 /// rest is counted, not kept, so a consumer that stops draining cannot exhaust memory).
 #[derive(Default)]
 struct Tap {
     limit: usize,
     held: usize,
-    chunks: Vec<TapChunk>,
+    chunks: Vec<WireChunk>,
     dropped_bytes: u64,
 }
 
 impl Tap {
-    fn push(&mut self, t_us: u64, direction: TapDirection, bytes: &[u8]) {
+    fn push(&mut self, t_us: u64, direction: Direction, bytes: &[u8]) {
         if self.limit == 0 || bytes.is_empty() {
             return;
         }
@@ -611,7 +591,7 @@ impl Tap {
             return;
         }
         self.held += bytes.len();
-        self.chunks.push(TapChunk {
+        self.chunks.push(WireChunk {
             t_us,
             direction,
             bytes: bytes.to_vec(),
@@ -742,7 +722,7 @@ impl LineRunner {
     }
 
     /// The traffic tapped since the last call, oldest first.
-    pub fn drain_tap(&self) -> Vec<TapChunk> {
+    pub fn drain_tap(&self) -> Vec<WireChunk> {
         let mut tap = lock(&self.shared.tap);
         tap.held = 0;
         std::mem::take(&mut tap.chunks)
@@ -820,7 +800,7 @@ impl Worker {
                 self.host_bytes += n as u64;
                 let now = self.now_us();
                 let got = buf.get(..n).unwrap_or(&[]);
-                lock(&self.shared.tap).push(now, TapDirection::FromHost, got);
+                lock(&self.shared.tap).push(now, Direction::FromFsw, got);
                 let reply = self.device.on_host_bytes(now, got);
                 if !reply.is_empty() {
                     self.send(self.clock.now(), &reply);
@@ -929,7 +909,7 @@ impl Worker {
             }
         });
         if let Some(t_us) = first_us {
-            lock(&self.shared.tap).push(t_us, TapDirection::ToHost, &written);
+            lock(&self.shared.tap).push(t_us, Direction::ToFsw, &written);
         }
     }
 

@@ -7,25 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::util;
 
-/// Which way bytes travelled on a link, seen from the flight software under test.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Direction {
-    /// From the bench to the flight software (range frames, vehicle state).
-    ToFsw,
-    /// From the flight software to the bench (commands, setpoints).
-    FromFsw,
-}
-
-impl Direction {
-    /// The JSON name used in records (`to_fsw`, `from_fsw`).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Direction::ToFsw => "to_fsw",
-            Direction::FromFsw => "from_fsw",
-        }
-    }
-}
+pub use skybench::wire::Direction;
 
 /// Severity of a `/log` line (maps onto `foxglove.Log.Level`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]

@@ -14,15 +14,15 @@ use skybench::link::{
     Command, FlightMode, LinkConfig, LinkError, LinkEvent, LinkStats, RawRecord, VehicleLink,
 };
 use skybench::rs400::transport::{
-    LineRunner, LinkState, MeasurementSource, TapDirection, Transport, TransportError,
+    LineRunner, LinkState, MeasurementSource, Transport, TransportError,
 };
 use skybench::rs400::{
     DeviceError, DeviceStats, Profile, ProfileError, Rs400Device, check_line_capacity,
 };
 use skybench::scene::{Scene, Vec3};
-use skybench::sim::{
-    PoseRecord, ShotRecord, SimError, SimOptions, SimTimeUs, Simulation, US_PER_S,
-};
+use skybench::sim::{PoseRecord, ShotRecord, SimError, SimOptions, Simulation};
+use skybench::time::{SimTimeUs, US_PER_S};
+use skybench::wire::{Direction, WireChunk};
 
 use super::contact::ContactTest;
 use super::fsw::{FswError, FswProcess, OutputLine, Placeholders, describe_exit, expand_command};
@@ -278,26 +278,6 @@ pub struct RunOutcome {
     pub faults: Vec<FaultEvent>,
 }
 
-/// Which way bytes went on the RS400 line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum WireDirection {
-    /// Device to flight software (range frames, replies).
-    ToFsw,
-    /// Flight software to device (host commands).
-    FromFsw,
-}
-
-/// Bytes written to or read from the RS400 line at one sim time.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct WireChunk {
-    /// Sim time, µs.
-    pub t_us: SimTimeUs,
-    /// Direction.
-    pub direction: WireDirection,
-    /// The bytes as written or read.
-    pub bytes: Vec<u8>,
-}
-
 impl RunOutcome {
     /// The process exit code: 0 success, 1 failure, 130 interrupted.
     pub fn exit_code(&self) -> u8 {
@@ -448,14 +428,7 @@ impl Line {
             faults.extend(r.drain_fault_events());
         }
         if let (Line::Threaded(r), Some(w)) = (self, wire) {
-            w.extend(r.drain_tap().into_iter().map(|c| WireChunk {
-                t_us: c.t_us,
-                direction: match c.direction {
-                    TapDirection::ToHost => WireDirection::ToFsw,
-                    TapDirection::FromHost => WireDirection::FromFsw,
-                },
-                bytes: c.bytes,
-            }));
+            w.extend(r.drain_tap());
         }
     }
 
@@ -474,10 +447,10 @@ impl Line {
                 break;
             }
             let got = buf.get(..n).unwrap_or(&[]);
-            record_wire(&mut wire, now_us, WireDirection::FromFsw, got);
+            record_wire(&mut wire, now_us, Direction::FromFsw, got);
             let reply = device.on_host_bytes(now_us, got);
             if !reply.is_empty() {
-                record_wire(&mut wire, now_us, WireDirection::ToFsw, &reply);
+                record_wire(&mut wire, now_us, Direction::ToFsw, &reply);
                 write_counted(transport, device, &reply);
             }
         }
@@ -502,11 +475,11 @@ impl Line {
                         faults.line.submit(t_us, &frame, &mut faults.events);
                         let due = faults.line.due(t_us);
                         if !due.is_empty() {
-                            record_wire(&mut wire, t_us, WireDirection::ToFsw, &due);
+                            record_wire(&mut wire, t_us, Direction::ToFsw, &due);
                             write_counted(transport, device, &due);
                         }
                     } else {
-                        record_wire(&mut wire, t_us, WireDirection::ToFsw, &frame);
+                        record_wire(&mut wire, t_us, Direction::ToFsw, &frame);
                         write_counted(transport, device, &frame);
                     }
                 }
@@ -529,7 +502,7 @@ impl Line {
             let due = faults.line.due(now_us);
             if !due.is_empty() {
                 let mut wire = wire;
-                record_wire(&mut wire, now_us, WireDirection::ToFsw, &due);
+                record_wire(&mut wire, now_us, Direction::ToFsw, &due);
                 write_counted(transport, device, &due);
             }
         }
@@ -600,7 +573,7 @@ impl Line {
 fn record_wire(
     wire: &mut Option<&mut Vec<WireChunk>>,
     t_us: SimTimeUs,
-    direction: WireDirection,
+    direction: Direction,
     bytes: &[u8],
 ) {
     if let Some(w) = wire.as_deref_mut() {

@@ -12,5 +12,5 @@ pub mod vehicle;
 
 pub use closed_loop::{
     ClockMode, EndReason, FswSpec, LineTiming, Observer, Ready, Recorded, Rs400Port, RunConfig,
-    RunError, RunOutcome, Status, WireChunk, WireDirection, run, run_observed,
+    RunError, RunOutcome, Status, run, run_observed,
 };

@@ -6,7 +6,7 @@
 use skybench::airframe::{AirframeState, FlightCommand, Lateral, Vertical};
 use skybench::link::Setpoint;
 use skybench::scene::Vec3;
-use skybench::sim::SimTimeUs;
+use skybench::time::SimTimeUs;
 
 /// Below this horizontal speed a velocity setpoint gives no course, m/s.
 const MIN_HORIZONTAL_MPS: f64 = 1e-3;

@@ -8,12 +8,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use skybench::frames::body_to_world;
-use skybench::link::Direction as LinkDirection;
 use skybench::rs400::{Decoder, Profile, Reading};
 use skybench::scene::{ObstacleShape, Scene};
 
 use super::closed_loop::{
-    ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status, WireDirection,
+    ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status,
 };
 use super::fsw::Stream;
 use crate::evidence::{
@@ -307,10 +306,7 @@ fn write_streams(
         w.beam(t_us, s.beam_origin, end, s.detected)?;
     }
     for c in new.wire {
-        let dir = match c.direction {
-            WireDirection::ToFsw => Direction::ToFsw,
-            WireDirection::FromFsw => Direction::FromFsw,
-        };
+        let dir = c.direction;
         w.rs400_bytes(c.t_us, dir, &c.bytes)?;
         if dir == Direction::ToFsw
             && let Some(d) = decoder.as_deref_mut()
@@ -321,11 +317,7 @@ fn write_streams(
         }
     }
     for r in new.mavlink {
-        let dir = match r.direction {
-            LinkDirection::In => Direction::FromFsw,
-            LinkDirection::Out => Direction::ToFsw,
-        };
-        w.mavlink(u64::from(r.time_boot_ms) * 1000, dir, &r.bytes, &r.decoded)?;
+        w.mavlink(u64::from(r.time_boot_ms) * 1000, r.direction, &r.bytes, &r.decoded)?;
     }
     for f in new.faults {
         let record = FaultRecord {

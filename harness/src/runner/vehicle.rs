@@ -5,7 +5,7 @@ use skybench::airframe::AirframeState;
 use skybench::frames::{Geodetic, geodetic_to_ned, ned_to_geodetic};
 use skybench::link::{MissionFrame, MissionItem, VehicleTelemetry};
 use skybench::scene::{GeoOrigin, Mission, Vec3, Waypoint};
-use skybench::sim::{SimTimeUs, US_PER_S};
+use skybench::time::{SimTimeUs, US_PER_S};
 
 /// Acceptance radius given to uploaded items that carry none, metres.
 const DEFAULT_ACCEPTANCE_M: f64 = 10.0;
