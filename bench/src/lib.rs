@@ -11,6 +11,7 @@ pub mod faults;
 pub mod frames;
 pub mod link;
 pub mod mesh;
+pub mod rig;
 pub mod rs400;
 pub mod scene;
 pub mod sim;

@@ -9,8 +9,9 @@ use std::time::{Duration, Instant};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use skybench::rig::{LineRunner, MeasurementSource};
 use skybench::rs400::host::{HostEvent, HostParser};
-use skybench::rs400::transport::{LineRunner, LinkState, MeasurementSource, Transport};
+use skybench::rs400::transport::{LinkState, Transport};
 use skybench::rs400::{Decoder, Profile, Reading, Rs400Device};
 
 /// The scripted measurement k: a range in metres, `None` (no target) every 7th.

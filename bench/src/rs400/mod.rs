@@ -5,7 +5,7 @@
 //! - [`host`]: parser of host commands.
 //! - [`device`]: the emulated device's state machine (no I/O).
 //! - [`line`]: baud pacing and the line-capacity check.
-//! - [`transport`]: pty and real serial ports, reconnects, and the threaded [`transport::LineRunner`].
+//! - [`transport`]: pty and real serial ports and their reconnects (what to write, and when, is the pump's: [`crate::rig`]).
 
 pub mod codec;
 pub mod device;

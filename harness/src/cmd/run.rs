@@ -66,7 +66,7 @@ pub struct RunArgs {
 
 /// The default FSW: `saa fly` in the directory of the running skybench.
 pub fn default_fsw() -> anyhow::Result<String> {
-    let dir = runner::closed_loop::exe_dir().unwrap_or_else(|| PathBuf::from("."));
+    let dir = runner::exe_dir().unwrap_or_else(|| PathBuf::from("."));
     let saa = dir.join("saa");
     if !saa.is_file() {
         anyhow::bail!(
@@ -118,7 +118,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         mavlink: Some(
             a.mavlink
                 .clone()
-                .unwrap_or_else(|| runner::closed_loop::DEFAULT_MAVLINK.to_string()),
+                .unwrap_or_else(|| runner::DEFAULT_MAVLINK.to_string()),
         ),
         rs400: Rs400Port::Pty { link: None },
         duration_s: a.duration,
@@ -208,13 +208,11 @@ pub fn run_failed(
     {
         eprintln!("{w}");
     }
-    match e {
-        runner::RunError::Sim(_) | runner::RunError::Profile(_) | runner::RunError::Device(_) => {
-            eprintln!("{}: {e}", scene_path.display());
-            Ok(ExitCode::from(2))
-        }
-        e => Err(e).context(format!("{}: cannot {verb}", scene_path.display())),
+    if e.is_bad_scene() {
+        eprintln!("{}: {e}", scene_path.display());
+        return Ok(ExitCode::from(2));
     }
+    Err(e).context(format!("{}: cannot {verb}", scene_path.display()))
 }
 
 /// Prints the verdict: pass/fail and every failed criterion with value and threshold.

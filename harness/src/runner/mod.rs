@@ -1,16 +1,15 @@
 //! The closed-loop engine behind `skybench run` and `skybench serve`: the
-//! simulation, the RS400 line and the MAVLink vehicle link on one clock
-//! (realtime or lockstep), the flight software supervised as a child process,
-//! and the stop conditions. See `docs/closed-loop.md`.
+//! bench's rig (simulation, RS400 line, vehicle link) on one clock (realtime or
+//! lockstep), the flight software supervised as a child process, and the stop
+//! conditions. See `docs/closed-loop.md`.
 
 pub mod closed_loop;
+pub mod config;
 pub mod contact;
 pub mod fsw;
-pub mod offboard;
+pub mod outcome;
 pub mod record;
-pub mod vehicle;
 
-pub use closed_loop::{
-    ClockMode, EndReason, FswSpec, LineTiming, Observer, Ready, Recorded, Rs400Port, RunConfig,
-    RunError, RunOutcome, Status, run, run_observed,
-};
+pub use closed_loop::{exe_dir, run, run_observed};
+pub use config::{ClockMode, DEFAULT_MAVLINK, FswSpec, Rs400Port, RunConfig};
+pub use outcome::{EndReason, LineTiming, Observer, Ready, Recorded, RunError, RunOutcome, Status};

@@ -11,10 +11,8 @@ use skybench::frames::body_to_world;
 use skybench::rs400::{Decoder, Profile, Reading};
 use skybench::scene::{ObstacleShape, Scene};
 
-use super::closed_loop::{
-    ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status,
-};
 use super::fsw::Stream;
+use super::{ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status};
 use crate::evidence::{
     Direction, EvidenceError, EvidenceSummary, EvidenceWriter, LogLevel, RunMetadata, SceneGeometry,
 };
@@ -174,10 +172,7 @@ pub fn scene_geometry(scene: &Scene) -> SceneGeometry {
 }
 
 fn clock_name(c: ClockMode) -> &'static str {
-    match c {
-        ClockMode::Realtime => "realtime",
-        ClockMode::Lockstep => "lockstep",
-    }
+    c.name()
 }
 
 /// Scores the outcome, then writes the evidence (see [`write_evidence_judged`]).
@@ -317,7 +312,12 @@ fn write_streams(
         }
     }
     for r in new.mavlink {
-        w.mavlink(u64::from(r.time_boot_ms) * 1000, r.direction, &r.bytes, &r.decoded)?;
+        w.mavlink(
+            u64::from(r.time_boot_ms) * 1000,
+            r.direction,
+            &r.bytes,
+            &r.decoded,
+        )?;
     }
     for f in new.faults {
         let record = FaultRecord {

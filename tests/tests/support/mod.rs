@@ -85,7 +85,7 @@ pub fn fly_scene(scene: Scene, path: &Path, fsw: Option<(&Path, &str)>, log_name
             ),
             log: Some(out_dir.join(format!("{log_name}.stderr.txt"))),
         }),
-        mavlink: fsw.map(|_| skybench_harness::runner::closed_loop::DEFAULT_MAVLINK.to_string()),
+        mavlink: fsw.map(|_| skybench_harness::runner::DEFAULT_MAVLINK.to_string()),
         scene_path: Some(path.to_path_buf()),
         ..RunConfig::default()
     };

@@ -1,11 +1,11 @@
 //! The airframe as the vehicle link sees it: telemetry from the airframe
 //! state, the scene's mission as MAVLink items and uploaded items back.
 
-use skybench::airframe::AirframeState;
-use skybench::frames::{Geodetic, geodetic_to_ned, ned_to_geodetic};
-use skybench::link::{MissionFrame, MissionItem, VehicleTelemetry};
-use skybench::scene::{GeoOrigin, Mission, Vec3, Waypoint};
-use skybench::time::{SimTimeUs, US_PER_S};
+use crate::airframe::AirframeState;
+use crate::frames::{Geodetic, geodetic_to_ned, ned_to_geodetic};
+use crate::link::{MissionFrame, MissionItem, VehicleTelemetry};
+use crate::scene::{GeoOrigin, Mission, Vec3, Waypoint};
+use crate::time::SimTimeUs;
 
 /// Acceptance radius given to uploaded items that carry none, metres.
 const DEFAULT_ACCEPTANCE_M: f64 = 10.0;
@@ -35,11 +35,6 @@ pub fn telemetry(origin: &GeoOrigin, t_us: SimTimeUs, s: &AirframeState) -> Vehi
         rel_alt_m: -s.position.z,
         time_unix_usec: 0,
     }
-}
-
-/// Sim time in seconds.
-pub fn seconds(t_us: SimTimeUs) -> f64 {
-    t_us as f64 / US_PER_S as f64
 }
 
 /// The scene's waypoints as NAV_WAYPOINT items (altitude above MSL).

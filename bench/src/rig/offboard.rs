@@ -3,10 +3,10 @@
 //! limits; after `timeout` without one the autopilot returns to the mission.
 //! See `docs/vehicle-link.md` ("Offboard semantics") and `docs/closed-loop.md`.
 
-use skybench::airframe::{AirframeState, FlightCommand, Lateral, Vertical};
-use skybench::link::Setpoint;
-use skybench::scene::Vec3;
-use skybench::time::SimTimeUs;
+use crate::airframe::{AirframeState, FlightCommand, Lateral, Vertical};
+use crate::link::Setpoint;
+use crate::scene::Vec3;
+use crate::time::SimTimeUs;
 
 /// Below this horizontal speed a velocity setpoint gives no course, m/s.
 const MIN_HORIZONTAL_MPS: f64 = 1e-3;
@@ -141,7 +141,7 @@ pub fn command_of(sp: &Setpoint, state: &AirframeState, hold_z: f64) -> FlightCo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skybench::link::SetpointFrame;
+    use crate::link::SetpointFrame;
 
     fn sp(t: u32) -> Setpoint {
         Setpoint {
@@ -157,9 +157,8 @@ mod tests {
     fn state() -> AirframeState {
         let text = "name = \"o\"\nduration_s = 10\n[vehicle]\nposition_m = [0, 0, -50]\n\
                     [[mission.waypoints]]\nposition_m = [500, 0, -50]\n";
-        let scene =
-            skybench::scene::load_str(text, "test", std::path::Path::new(".")).expect("scene");
-        let sim = skybench::sim::Simulation::new(&scene, &Default::default()).expect("sim");
+        let scene = crate::scene::load_str(text, "test", std::path::Path::new(".")).expect("scene");
+        let sim = crate::sim::Simulation::new(&scene, &Default::default()).expect("sim");
         *sim.state()
     }
 
