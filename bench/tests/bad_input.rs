@@ -4,7 +4,7 @@
 //!
 //! Manifest lines are `file | line:col | message fragment` or
 //! `file | ok | N triangles`. To see what every case produces now (when adding a
-//! case), run `BAD_INPUT_PRINT=1 cargo test -p skybench --test bad_input -- --nocapture`.
+//! case), run `BAD_INPUT_PRINT=1 cargo test -p skybench --test integration bad_input:: -- --nocapture`.
 
 use std::path::{Path, PathBuf};
 

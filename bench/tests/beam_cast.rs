@@ -1,8 +1,6 @@
 //! The candidate cast gives exactly what casting every sub-ray alone with parry gives.
 
-mod beam_support;
-
-use beam_support::*;
+use crate::beam_support::*;
 use rand::{RngExt, SeedableRng};
 use skybench::beam::{Beam, BeamParams, CastMethod, cast::cast_sub_rays};
 use skybench::scene::model::*;

@@ -1,8 +1,6 @@
 //! Mount geometry of the beam: the paper's eq. (5) and its special case eq. (6).
 
-mod beam_support;
-
-use beam_support::*;
+use crate::beam_support::*;
 use nalgebra::UnitQuaternion;
 use skybench::beam::{beam_ray, range_to_world_point};
 use skybench::frames::body_to_world;

@@ -1,8 +1,6 @@
 //! The RS400 beam model: footprint, range statistics, maximum range, wires, edges, seeds.
 
-mod beam_support;
-
-use beam_support::*;
+use crate::beam_support::*;
 use skybench::beam::{Beam, BeamParams, footprint_diameter_m};
 use skybench::scene::model::*;
 use skybench::world::World;

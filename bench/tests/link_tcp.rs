@@ -2,8 +2,7 @@
 //! uses the mavlink crate's own `tcpout:` connection.
 #![allow(deprecated)]
 
-#[path = "link_common.rs"]
-mod common;
+use crate::link_common as common;
 
 use std::sync::mpsc;
 use std::time::{Duration, Instant};

@@ -3,8 +3,7 @@
 //! input and the lockstep acknowledgment rule.
 #![allow(deprecated)]
 
-#[path = "link_common.rs"]
-mod common;
+use crate::link_common as common;
 
 use std::f64::consts::FRAC_PI_2;
 

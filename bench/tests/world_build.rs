@@ -1,8 +1,6 @@
 //! The world built from a scene: every shape where the scene says, accessors, and bad input refused.
 
-mod beam_support;
-
-use beam_support::*;
+use crate::beam_support::*;
 use skybench::scene::model::*;
 use skybench::world::{World, WorldError};
 

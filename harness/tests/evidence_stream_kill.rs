@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use skybench_harness::evidence::read_evidence;
 
-mod common;
+use crate::common;
 
 use common::{SKYBENCH, fsw_cmd};
 

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use skybench::rs400::{Decoder, Profile};
 
-mod common;
+use crate::common;
 
 #[test]
 fn serve_record_keeps_realtime_line_bytes_both_ways() {

@@ -1,10 +1,9 @@
 //! Replays every seed of the fuzz corpora (`fuzz/corpus/<target>/`) through
 //! the same entry points the libFuzzer targets call (`fuzz/src/lib.rs`,
-//! included here by path), so `cargo test` catches a regression on any seed
+//! included by path in `integration.rs`), so `cargo test` catches a regression on any seed
 //! without nightly, libFuzzer or sanitizers.
 
-#[path = "../../fuzz/src/lib.rs"]
-mod fuzz_entry;
+use crate::fuzz_entry;
 
 use std::path::Path;
 

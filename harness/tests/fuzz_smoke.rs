@@ -11,8 +11,7 @@
 //! names the target, seed and mutant and leaves the input in
 //! `target/fuzz-smoke-failures/` for `cargo fuzz run <target> FILE`.
 
-#[path = "../../fuzz/src/lib.rs"]
-mod fuzz_entry;
+use crate::fuzz_entry;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};

@@ -1,13 +1,11 @@
 //! Clearance scoring: continuous check through thin obstacles, the FIG. 14
 //! straight flight, exactness of the broad phase against brute force, CPA and tau.
 
-mod score_support;
-
 use std::path::Path;
 
+use crate::score_support::{obstacle, scene, straight};
 use nalgebra::UnitQuaternion;
 use parry3d::query::{ClosestPoints, closest_points};
-use score_support::{obstacle, scene, straight};
 use skybench::frames::{body_to_world, from_glam, pose_to_glam};
 use skybench::scene::model::*;
 use skybench::world::World;

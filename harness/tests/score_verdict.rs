@@ -1,9 +1,7 @@
 //! Verdicts on crafted scores and on scored flights: criteria, thresholds, waypoint
 //! radius, max time, could-not-run, JSON round trip and the human lines.
 
-mod score_support;
-
-use score_support::{obstacle, scene, straight};
+use crate::score_support::{obstacle, scene, straight};
 use skybench::scene::model::*;
 use skybench_harness::score::{
     Outcome, ReachedWaypoint, RunFacts, SafetyTimeAt, Score, Scorer, Verdict,

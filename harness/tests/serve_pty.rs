@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use skybench::rs400::{Decoder, Profile, Reading};
 
-mod common;
+use crate::common;
 
 fn scene_file(name: &str, rate_hz: u32, baud: u32) -> std::path::PathBuf {
     let path =

@@ -22,8 +22,7 @@
 
 use skybench::scene::{Vec3, Waypoint, load_file};
 
-mod support;
-use support::*;
+use crate::support::*;
 
 /// Decision logs of this file's runs land in `target/<LOG_DIR>/`.
 const LOG_DIR: &str = "saa-closed-loop";
@@ -33,7 +32,7 @@ fn assert_passes(scene_rel: &str) {
 }
 
 fn assert_passes_with(scene_rel: &str, strategy: &str) {
-    let Some(f) = fly_with_saa(scene_rel, strategy) else {
+    let Some(f) = fly_with_saa(LOG_DIR, scene_rel, strategy) else {
         return;
     };
     assert!(
@@ -44,7 +43,7 @@ fn assert_passes_with(scene_rel: &str, strategy: &str) {
 }
 
 fn assert_blocks(scene_rel: &str) {
-    let f = fly(scene_rel, None, "none");
+    let f = fly(LOG_DIR, scene_rel, None, "none");
     report(scene_rel, "none (autopilot only)", &f);
     let t = f
         .score
@@ -127,7 +126,7 @@ fn ridge_blocks_a_level_mission() {
         position: Vec3::new(750.0, 0.0, -50.0),
         acceptance_radius_m: 20.0,
     }];
-    let f = fly_scene(scene, &path, None, "none-ridge-level");
+    let f = fly_scene(LOG_DIR, scene, &path, None, "none-ridge-level");
     report("scenes/extra/ridge.toml", "none, level at 50 m", &f);
     let hit = f
         .score
@@ -156,7 +155,14 @@ fn saa_lockstep_runs_repeat_exactly() {
         "scenes/faults/fig15-default-mix.toml",
     ] {
         let runs: Vec<Flown> = (0..3)
-            .map(|i| fly(scene_rel, Some((&bin, "pattern")), &format!("repeat-{i}")))
+            .map(|i| {
+                fly(
+                    LOG_DIR,
+                    scene_rel,
+                    Some((&bin, "pattern")),
+                    &format!("repeat-{i}"),
+                )
+            })
             .collect();
         let first = &runs[0];
         assert!(first.verdict.passed, "{scene_rel}: {}", first.verdict);

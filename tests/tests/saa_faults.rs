@@ -13,8 +13,7 @@
 //! `cargo build -p skybench-saa` first). Decision logs land in
 //! `target/saa-faults/<scene>-<strategy>.jsonl`.
 
-mod support;
-use support::*;
+use crate::support::*;
 
 /// Decision logs of this file's runs land in `target/<LOG_DIR>/`.
 const LOG_DIR: &str = "saa-faults";
@@ -22,7 +21,7 @@ const LOG_DIR: &str = "saa-faults";
 /// Flies `scene_rel` with `saa fly` and asserts the verdict passes and the
 /// faults named in `families` were active and injected.
 fn assert_passes_under_faults(scene_rel: &str, families: &[&str]) {
-    let Some(f) = fly_with_saa(scene_rel, "pattern") else {
+    let Some(f) = fly_with_saa(LOG_DIR, scene_rel, "pattern") else {
         return;
     };
     eprintln!(

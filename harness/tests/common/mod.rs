@@ -39,8 +39,8 @@ pub fn fsw_cmd() -> String {
 
 /// A fresh, empty `skybench-{prefix}-{pid}-{name}` in the system temp dir.
 ///
-/// Each test file passes its own `prefix`: the test binaries run at once, and their
-/// directories must not collide (nor those of two runs, hence the pid).
+/// Each test file passes its own `prefix`: all of them run at once in one test binary
+/// (one pid), so their directories must not collide (nor those of two runs, hence the pid).
 pub fn temp_dir(prefix: &str, name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("skybench-{prefix}-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

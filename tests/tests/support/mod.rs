@@ -1,6 +1,6 @@
 //! Shared by the closed-loop `saa fly` tests: find the binary, fly a scene in
 //! lockstep, judge it with the harness's scorer, print a results-table row.
-//! Each test file names its log directory under `target/` as `LOG_DIR`.
+//! Each test file passes its own log directory under `target/` (its `LOG_DIR`).
 #![allow(dead_code)]
 
 use skybench::frames::{body_to_world, direction};
@@ -66,14 +66,22 @@ pub struct Flown {
     pub verdict: Verdict,
 }
 
-pub fn fly(scene_rel: &str, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
+/// Flies `scene_rel` (relative to the repository), logging to `target/<log_dir>/`.
+pub fn fly(log_dir: &str, scene_rel: &str, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
     let path = repo().join(scene_rel);
     let scene = load_file(&path).expect("scene loads");
-    fly_scene(scene, &path, fsw, log_name)
+    fly_scene(log_dir, scene, &path, fsw, log_name)
 }
 
-pub fn fly_scene(scene: Scene, path: &Path, fsw: Option<(&Path, &str)>, log_name: &str) -> Flown {
-    let out_dir = repo().join("target").join(super::LOG_DIR);
+/// Flies a loaded `scene` (read from `path`), logging to `target/<log_dir>/`.
+pub fn fly_scene(
+    log_dir: &str,
+    scene: Scene,
+    path: &Path,
+    fsw: Option<(&Path, &str)>,
+    log_name: &str,
+) -> Flown {
+    let out_dir = repo().join("target").join(log_dir);
     let _ = std::fs::create_dir_all(&out_dir);
     let cfg = RunConfig {
         clock: ClockMode::Lockstep,
@@ -143,7 +151,7 @@ pub fn report(scene_rel: &str, strategy: &str, f: &Flown) {
 
 /// Flies `scene_rel` with `saa fly --strategy strategy` (log `<stem>-<strategy>`) and
 /// prints its results row; `None`, with a SKIPPED line, when the saa binary is missing.
-pub fn fly_with_saa(scene_rel: &str, strategy: &str) -> Option<Flown> {
+pub fn fly_with_saa(log_dir: &str, scene_rel: &str, strategy: &str) -> Option<Flown> {
     let Some(bin) = saa_binary() else {
         eprintln!(
             "SKIPPED: saa binary not found next to the test executable; run `cargo build -p skybench-saa` first"
@@ -156,6 +164,7 @@ pub fn fly_with_saa(scene_rel: &str, strategy: &str) -> Option<Flown> {
         .unwrap_or("scene")
         .to_string();
     let f = fly(
+        log_dir,
         scene_rel,
         Some((&bin, strategy)),
         &format!("{name}-{strategy}"),

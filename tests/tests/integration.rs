@@ -1,0 +1,16 @@
+//! The end-to-end tests, one binary (as ripgrep does): each file below was its
+//! own test binary, and linking the bench and the harness into every one of
+//! them dominated `cargo test` on a small machine.
+//!
+//! Process-wide state is shared now: temp paths carry a per-file prefix (and the
+//! pid), and no test installs signal handlers, sets env vars or changes directory.
+
+// Helpers, compiled once for all the tests.
+/// Flying a scene with `saa fly` and judging it, shared by the saa closed-loop tests.
+mod support;
+
+// The tests, one module per former test binary.
+mod closed_loop;
+mod faults_e2e;
+mod saa_closed_loop;
+mod saa_faults;
