@@ -8,7 +8,8 @@ use crate::scene::{Manoeuvre, Mission, Vec3, Vehicle, Waypoint};
 
 use super::command::{FlightCommand, Lateral, Vertical};
 use super::guidance::{self, course_to, horizontal_distance, leg_geometry};
-use super::kinematics::{Airframe, AirframeConfig, AirframeState};
+use super::kinematics::{Airframe, AirframeConfig};
+use super::state::AirframeState;
 
 /// Times within this of a scripted switch count as at the switch, seconds
 /// (absorbs the airframe clock's snapping to its 10 ms grid).

@@ -4,7 +4,7 @@
 use crate::scene::Vec3;
 
 use super::guidance;
-use super::kinematics::AirframeState;
+use super::state::AirframeState;
 
 /// Lateral (horizontal) part of a command.
 #[derive(Debug, Clone, Copy, PartialEq)]

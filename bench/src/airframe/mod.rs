@@ -9,9 +9,11 @@ pub mod autopilot;
 pub mod command;
 pub mod guidance;
 pub mod kinematics;
+pub mod state;
 pub mod wind;
 
 pub use autopilot::{Autopilot, AutopilotConfig, AutopilotError, AutopilotEvent, advance};
 pub use command::{FlightCommand, Lateral, Vertical};
-pub use kinematics::{Airframe, AirframeConfig, AirframeError, AirframeState, arc_displacement};
+pub use kinematics::{Airframe, AirframeConfig, AirframeError, arc_displacement};
+pub use state::AirframeState;
 pub use wind::WindField;
