@@ -5,6 +5,7 @@ mod beam_support;
 use beam_support::*;
 use rand::{RngExt, SeedableRng};
 use skybench::beam::{Beam, BeamParams, CastMethod, cast::cast_sub_rays};
+use skybench::mesh::MeshSource;
 use skybench::scene::model::*;
 use skybench::world::{MeshTriangles, World};
 

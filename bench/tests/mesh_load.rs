@@ -2,8 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
-use skybench::mesh::{self, MeshData, MeshError};
-use skybench::scene::{MeshSource, Vec3};
+use skybench::mesh::{self, MeshData, MeshError, MeshSource};
+use skybench::scene::Vec3;
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use skybench::mesh::{MeshError, load};
-use skybench::scene::{MeshSource, Vec3};
+use skybench::mesh::{MeshError, MeshSource, load};
+use skybench::scene::Vec3;
 
 fn load_file(name: &str) -> Result<skybench::mesh::MeshData, MeshError> {
     load(&MeshSource {

@@ -5,8 +5,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skybench::rs400::line::{check_line_capacity, max_frame_len};
 use skybench::rs400::profile::Unit;
-use skybench::rs400::{Codec, Decoder, Profile, Reading};
-use skybench::scene::{Parity, SerialLine};
+use skybench::rs400::{Codec, Decoder, Parity, Profile, Reading, SerialLine};
 
 fn codec() -> Codec {
     Codec::new(&Profile::builtin())

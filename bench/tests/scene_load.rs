@@ -2,7 +2,8 @@
 
 use std::path::Path;
 
-use skybench::scene::{Hull, ObstacleShape, Parity, RangeNoise, Vec3, load_str};
+use skybench::rs400::Parity;
+use skybench::scene::{Hull, ObstacleShape, RangeNoise, Vec3, load_str};
 
 const FULL: &str = r#"
 name = "full"

@@ -3,6 +3,7 @@
 mod beam_support;
 
 use beam_support::*;
+use skybench::mesh::MeshSource;
 use skybench::scene::model::*;
 use skybench::world::{World, WorldError};
 

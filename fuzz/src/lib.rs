@@ -12,9 +12,10 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use skybench::link::{LinkConfig, LinkEvent, VehicleLink, VehicleTelemetry};
+use skybench::mesh::MeshSource;
 use skybench::rs400::host::HostParser;
 use skybench::rs400::{Decoder, Profile, Reading, Rs400Device};
-use skybench::scene::{MeshSource, Vec3};
+use skybench::scene::Vec3;
 use skybench_saa::fly::rs400::Rs400Parser;
 
 /// The directory relative scene paths resolve against while fuzzing: the bench's

@@ -12,6 +12,7 @@ use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use skybench::frames::body_to_world;
+use skybench::rs400::{Parity, SerialLine};
 use skybench::scene::model::*;
 use skybench_harness::score::{PoseSample, RunFacts, ScoreOptions, Scorer};
 

@@ -8,7 +8,9 @@
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
-use crate::scene::MeshSource;
+mod source;
+
+pub use source::MeshSource;
 
 /// A triangle mesh ready for the world: obstacle-frame vertices (NED axes, metres).
 #[derive(Debug, Clone, PartialEq)]

@@ -11,7 +11,7 @@ use super::codec::Codec;
 use super::host::{HostCommand, HostEvent, HostParser, IgnoreReason};
 use super::line::{CapacityError, check_line_capacity};
 use super::profile::{PowerOn, Profile, Unit};
-use crate::scene::SerialLine;
+use super::serial_line::SerialLine;
 
 /// Errors creating a device.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::codec::Codec;
 use super::profile::Profile;
-use crate::scene::{Parity, SerialLine};
+use super::serial_line::{Parity, SerialLine};
 
 /// How long before a byte's slot the pacer stops sleeping and starts spinning.
 /// OS sleeps overshoot by tens of µs (timer slack, scheduling); 200 µs of

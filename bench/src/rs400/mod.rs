@@ -4,6 +4,7 @@
 //! - [`codec`]: frame encoding and the tolerant streaming decoder.
 //! - [`host`]: parser of host commands.
 //! - [`device`]: the emulated device's state machine (no I/O).
+//! - [`SerialLine`]: the line's settings (baud, framing) that a scene gives and a profile defaults.
 //! - [`line`]: baud pacing and the line-capacity check.
 //! - [`transport`]: pty and real serial ports, reconnects, and the threaded [`transport::LineRunner`].
 
@@ -12,9 +13,11 @@ pub mod device;
 pub mod host;
 pub mod line;
 pub mod profile;
+mod serial_line;
 pub mod transport;
 
 pub use codec::{Codec, CodecError, Decoder, Reading};
 pub use device::{DeviceError, DeviceStats, Rs400Device};
 pub use line::{CapacityError, check_line_capacity, max_frame_len};
 pub use profile::{Profile, ProfileError, Unit};
+pub use serial_line::{Parity, SerialLine};

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::scene::{Parity, SerialLine};
+use super::serial_line::{Parity, SerialLine};
 
 /// The built-in profile's TOML text.
 pub const BUILTIN_TOML: &str = include_str!("../../profiles/rs400.toml");

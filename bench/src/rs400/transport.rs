@@ -35,7 +35,7 @@ use serde::Serialize;
 
 use super::device::{DeviceStats, Rs400Device};
 use super::line::{Clock, MonotonicClock, Pacer, PacerStats};
-use crate::scene::{Parity, SerialLine};
+use super::{Parity, SerialLine};
 
 /// How often a vanished serial port is looked for again.
 const REOPEN_INTERVAL: Duration = Duration::from_millis(250);

@@ -12,7 +12,8 @@ use nalgebra::UnitQuaternion;
 use super::error::SceneError;
 use super::model::*;
 use super::raw::*;
-use crate::rs400::{Profile, check_line_capacity, max_frame_len};
+use crate::mesh::MeshSource;
+use crate::rs400::{Parity, Profile, SerialLine, check_line_capacity, max_frame_len};
 
 /// Default airspeed: 55 km/h, the P 200's average speed.
 pub const DEFAULT_AIRSPEED_MPS: f64 = 55.0 / 3.6;

@@ -10,6 +10,9 @@ use std::path::PathBuf;
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+use crate::mesh::MeshSource;
+use crate::rs400::SerialLine;
+
 /// A world-frame (NED) position or vector, metres or m/s.
 pub type Vec3 = Vector3<f64>;
 
@@ -147,32 +150,6 @@ pub struct Sensor {
     pub line: SerialLine,
 }
 
-/// Parity of a serial line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Parity {
-    /// No parity bit.
-    None,
-    /// Even parity.
-    Even,
-    /// Odd parity.
-    Odd,
-}
-
-/// Serial line settings (8N1 at 9600 baud by default).
-#[derive(Debug, Clone, PartialEq)]
-pub struct SerialLine {
-    /// Baud rate, bit/s.
-    pub baud: u32,
-    /// Data bits per character (5–8).
-    pub data_bits: u8,
-    /// Parity.
-    pub parity: Parity,
-    /// Stop bits (1 or 2).
-    pub stop_bits: u8,
-    /// Protocol profile file, if not the built-in one (resolved against the scene's directory).
-    pub profile: Option<PathBuf>,
-}
-
 /// An obstacle: a shape, how it reflects, and how it moves.
 #[derive(Debug, Clone)]
 pub struct Obstacle {
@@ -245,18 +222,6 @@ pub enum ObstacleShape {
     },
     /// Triangle mesh loaded from a file.
     Mesh(MeshSource),
-}
-
-/// A mesh file and how to bring it into the obstacle frame.
-#[derive(Debug, Clone)]
-pub struct MeshSource {
-    /// Resolved path of the file (OBJ, STL, glTF or GLB by extension).
-    pub path: PathBuf,
-    /// Uniform or per-axis scale applied first.
-    pub scale: Vec3,
-    /// The file's axes are z-up (most tools): convert to NED (x north, y east, z down)
-    /// by mapping file (x, y, z) → (y, x, −z) before `pose` applies.
-    pub z_up: bool,
 }
 
 /// Terrain as a regular heightfield (heights up, metres).

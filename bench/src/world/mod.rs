@@ -20,7 +20,8 @@ use rapier3d::prelude::{
 };
 
 use crate::frames;
-use crate::scene::model::{MeshSource, Motion, Obstacle, ObstacleShape, Scene, Terrain, Vec3};
+use crate::mesh::MeshSource;
+use crate::scene::model::{Motion, Obstacle, ObstacleShape, Scene, Terrain, Vec3};
 
 /// Errors building a world from a scene; each names the obstacle at fault.
 #[derive(Debug, thiserror::Error)]

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use nalgebra::UnitQuaternion;
+use skybench::rs400::{Parity, SerialLine};
 use skybench::scene::model::*;
 
 /// The Opti-Logic RS400 per TAB. 1: 0.5 mrad, ±1 m, 360 m; 37 sub-rays, 5 mm aperture (assumed).

@@ -76,9 +76,9 @@ pub fn run(a: ListenArgs) -> anyhow::Result<ExitCode> {
         line.baud,
         line.data_bits,
         match line.parity {
-            skybench::scene::Parity::None => 'N',
-            skybench::scene::Parity::Even => 'E',
-            skybench::scene::Parity::Odd => 'O',
+            skybench::rs400::Parity::None => 'N',
+            skybench::rs400::Parity::Even => 'E',
+            skybench::rs400::Parity::Odd => 'O',
         },
         line.stop_bits,
         profile.name

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use skybench::rs400::{Parity, SerialLine};
 use skybench::scene::model::*;
 use skybench_harness::score::PoseSample;
 
