@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use super::profile::{Padding, Profile, Unit};
+use super::profile::{Padding, Profile, ProfileError, Unit};
 
 /// The placeholder for the current unit letter in the no-target template.
 const UNIT_PLACEHOLDER: &str = "{U}";
@@ -250,6 +250,64 @@ impl Codec {
                         .is_some_and(|&l| self.profile.unit_of_letter(l).is_some())
             }
         }
+    }
+}
+
+/// The codec's side of profile validation: a profile is only usable if the
+/// frames it makes survive the wire, and only the codec knows frames.
+impl Codec {
+    /// Every kind of frame the profile makes (ranges in each unit, no target, errors)
+    /// must read back as exactly that one frame with the profile's decoder: a
+    /// terminator that also occurs inside a frame (`no_target = "--\r\n--\n"` with
+    /// `terminator = "\n"`) would cut it in two on the wire (fuzz finding).
+    ///
+    /// Part of [`Profile::validate`]; `origin` names the profile in the error.
+    pub fn check_round_trip(&self, origin: &str) -> Result<(), ProfileError> {
+        let profile = &self.profile;
+        let max_code = 10u16.saturating_pow(u32::from(profile.frame.error_digits)) - 1;
+        let mut frames: Vec<(&str, Reading)> = Vec::new();
+        for unit in Unit::ALL {
+            frames.push(("frame.no_target", Reading::NoTarget));
+            for value in [0.0, 1.0, self.max_value()] {
+                frames.push(("frame.prefix", Reading::Range { value, unit }));
+            }
+        }
+        frames.push(("frame.error_prefix", Reading::Error(0)));
+        frames.push(("frame.error_prefix", Reading::Error(max_code)));
+        for unit in Unit::ALL {
+            let mut decoder = Decoder::new(profile);
+            for (key, reading) in &frames {
+                let bytes = match reading {
+                    Reading::NoTarget => self.no_target_frame(unit),
+                    Reading::Range { value, .. } => match self.encode_range(*value, unit) {
+                        Ok(b) => b,
+                        // A value the field cannot carry is sent as an error frame.
+                        Err(_) => continue,
+                    },
+                    Reading::Error(c) => self.error_frame(*c),
+                };
+                let got = decoder.feed(&bytes);
+                let expected_kind = match reading {
+                    Reading::Range { .. } => got
+                        .first()
+                        .is_some_and(|r| matches!(r, Reading::Range { .. })),
+                    other => got.first() == Some(other),
+                };
+                if got.len() != 1 || !expected_kind || decoder.pending() != 0 {
+                    return Err(ProfileError::Invalid {
+                        origin: origin.to_string(),
+                        key: key.to_string(),
+                        message: format!(
+                            "the frame {:?} does not read back as one frame with this profile \
+                             (its terminator {:?} must occur only at the end of every frame)",
+                            String::from_utf8_lossy(&bytes),
+                            profile.frame.terminator
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 }
 

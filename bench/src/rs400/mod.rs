@@ -2,6 +2,8 @@
 //!
 //! - [`profile`]: the protocol as data (built-in `bench/profiles/rs400.toml`, user overrides).
 //! - [`codec`]: frame encoding and the tolerant streaming decoder.
+//! - `load`: [`Profile::load`] and [`Profile::validate`] — merge over the built-in profile,
+//!   the profile's rules and the codec's frame round trip (above both, so neither imports the other).
 //! - [`host`]: parser of host commands.
 //! - [`device`]: the emulated device's state machine (no I/O).
 //! - [`SerialLine`]: the line's settings (baud, framing) that a scene gives and a profile defaults.
@@ -12,6 +14,7 @@ pub mod codec;
 pub mod device;
 pub mod host;
 pub mod line;
+mod load;
 pub mod profile;
 mod serial_line;
 pub mod transport;

@@ -1,8 +1,9 @@
-//! RS400 protocol profiles: frame layout, no-target and error frames, serial
-//! settings, host commands and device limits, loaded from TOML and merged over
-//! the built-in profile (`bench/profiles/rs400.toml`).
+//! RS400 protocol profiles as data: frame layout, no-target and error frames,
+//! serial settings, host commands and device limits, and the rules a profile
+//! must obey. Loading (TOML merged over the built-in `bench/profiles/rs400.toml`)
+//! and the full validation live in `rs400::load`, above this module and the codec.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
@@ -253,49 +254,9 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// The built-in profile.
-    pub fn builtin() -> Profile {
-        // The embedded file is tested to parse and validate; falling back to a
-        // literal copy keeps this infallible without a panic path.
-        match Self::from_toml_over_builtin("", "built-in") {
-            Ok(p) => p,
-            Err(_) => Self::fallback(),
-        }
-    }
-
-    /// Loads `path` merged over the built-in profile, or the built-in one for `None`.
-    pub fn load(path: Option<&Path>) -> Result<Profile, ProfileError> {
-        match path {
-            None => Ok(Self::builtin()),
-            Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(|source| ProfileError::Read {
-                    path: p.to_path_buf(),
-                    source,
-                })?;
-                Self::from_toml_over_builtin(&text, &p.display().to_string())
-            }
-        }
-    }
-
-    /// Parses `text` (any subset of the keys) merged over the built-in profile; `origin` names it in errors.
-    pub fn from_toml_over_builtin(text: &str, origin: &str) -> Result<Profile, ProfileError> {
-        let toml_err = |o: &str, e: toml::de::Error| ProfileError::Toml {
-            origin: o.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        };
-        let mut base: toml::Table =
-            toml::from_str(BUILTIN_TOML).map_err(|e| toml_err("built-in", e))?;
-        let over: toml::Table = toml::from_str(text).map_err(|e| toml_err(origin, e))?;
-        merge(&mut base, over, "", origin)?;
-        let profile: Profile = toml::Value::Table(base)
-            .try_into()
-            .map_err(|e: toml::de::Error| toml_err(origin, e))?;
-        profile.validate(origin)?;
-        Ok(profile)
-    }
-
-    /// Checks the semantic rules (ASCII strings, widths, distinct letters and commands).
-    pub fn validate(&self, origin: &str) -> Result<(), ProfileError> {
+    /// Checks the profile's own rules (ASCII strings, widths, distinct letters and
+    /// commands); [`Profile::validate`] adds the codec's round-trip check.
+    pub(super) fn check_rules(&self, origin: &str) -> Result<(), ProfileError> {
         let bad = |key: &str, message: String| ProfileError::Invalid {
             origin: origin.to_string(),
             key: key.to_string(),
@@ -437,61 +398,6 @@ impl Profile {
                 "may hold the unit placeholder {U} at most once".into(),
             ));
         }
-        self.check_frames_decode(&bad)
-    }
-
-    /// Every kind of frame this profile makes (ranges in each unit, no target, errors)
-    /// must read back as exactly that one frame with this profile's decoder: a
-    /// terminator that also occurs inside a frame (`no_target = "--\r\n--\n"` with
-    /// `terminator = "\n"`) would cut it in two on the wire (fuzz finding).
-    fn check_frames_decode(
-        &self,
-        bad: &dyn Fn(&str, String) -> ProfileError,
-    ) -> Result<(), ProfileError> {
-        use super::codec::{Codec, Decoder, Reading};
-        let codec = Codec::new(self);
-        let max_code = 10u16.saturating_pow(u32::from(self.frame.error_digits)) - 1;
-        let mut frames: Vec<(&str, Reading)> = Vec::new();
-        for unit in Unit::ALL {
-            frames.push(("frame.no_target", Reading::NoTarget));
-            for value in [0.0, 1.0, codec.max_value()] {
-                frames.push(("frame.prefix", Reading::Range { value, unit }));
-            }
-        }
-        frames.push(("frame.error_prefix", Reading::Error(0)));
-        frames.push(("frame.error_prefix", Reading::Error(max_code)));
-        for unit in Unit::ALL {
-            let mut decoder = Decoder::new(self);
-            for (key, reading) in &frames {
-                let bytes = match reading {
-                    Reading::NoTarget => codec.no_target_frame(unit),
-                    Reading::Range { value, .. } => match codec.encode_range(*value, unit) {
-                        Ok(b) => b,
-                        // A value the field cannot carry is sent as an error frame.
-                        Err(_) => continue,
-                    },
-                    Reading::Error(c) => codec.error_frame(*c),
-                };
-                let got = decoder.feed(&bytes);
-                let expected_kind = match reading {
-                    Reading::Range { .. } => got
-                        .first()
-                        .is_some_and(|r| matches!(r, Reading::Range { .. })),
-                    other => got.first() == Some(other),
-                };
-                if got.len() != 1 || !expected_kind || decoder.pending() != 0 {
-                    return Err(bad(
-                        key,
-                        format!(
-                            "the frame {:?} does not read back as one frame with this profile \
-                             (its terminator {:?} must occur only at the end of every frame)",
-                            String::from_utf8_lossy(&bytes),
-                            self.frame.terminator
-                        ),
-                    ));
-                }
-            }
-        }
         Ok(())
     }
 
@@ -543,7 +449,7 @@ impl Profile {
     }
 
     /// A literal copy of the built-in profile, used only if the embedded file failed.
-    fn fallback() -> Profile {
+    pub(super) fn fallback() -> Profile {
         Profile {
             name: "rs400".into(),
             description: "built-in fallback".into(),
@@ -595,7 +501,7 @@ impl Profile {
 
 /// Merges `over` into `base`: tables recursively, other values replaced; keys
 /// and value types must exist in `base` (so typos are reported, not ignored).
-fn merge(
+pub(super) fn merge(
     base: &mut toml::Table,
     over: toml::Table,
     at: &str,
@@ -637,54 +543,4 @@ fn merge(
         }
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn builtin_parses_and_equals_fallback_layout() {
-        let p = Profile::from_toml_over_builtin("", "built-in").expect("built-in must load");
-        let f = Profile::fallback();
-        assert_eq!(p.frame, f.frame);
-        assert_eq!(p.serial, f.serial);
-        assert_eq!(p.commands, f.commands);
-        assert_eq!(p.errors, f.errors);
-        assert_eq!(p.device, f.device);
-    }
-
-    #[test]
-    fn partial_override_merges() {
-        let p = Profile::from_toml_over_builtin(
-            "[frame]\nprefix = \"D \"\n[serial]\nbaud = 115200\n",
-            "t",
-        )
-        .expect("loads");
-        assert_eq!(p.frame.prefix, "D ");
-        assert_eq!(p.serial.baud, 115200);
-        assert_eq!(p.frame.int_digits, 4);
-        assert_eq!(p.commands.single, "S");
-    }
-
-    #[test]
-    fn unknown_key_and_wrong_type_are_named() {
-        let e = Profile::from_toml_over_builtin("[frame]\nprefx = \"x\"\n", "u.toml").unwrap_err();
-        assert!(e.to_string().contains("frame.prefx"), "{e}");
-        assert!(e.to_string().contains("u.toml"), "{e}");
-        let e =
-            Profile::from_toml_over_builtin("[serial]\nbaud = \"fast\"\n", "u.toml").unwrap_err();
-        assert!(
-            e.to_string().contains("serial.baud") && e.to_string().contains("integer"),
-            "{e}"
-        );
-        let e = Profile::from_toml_over_builtin("[serial]\ndata_bits = 5\n", "u.toml").unwrap_err();
-        assert!(e.to_string().contains("serial.data_bits"), "{e}");
-        let e = Profile::from_toml_over_builtin(
-            "[device]\nrate_max_hz = 300\nrate_min_hz = 400\n",
-            "u",
-        )
-        .unwrap_err();
-        assert!(e.to_string().contains("rate_min_hz"), "{e}");
-    }
 }
