@@ -300,7 +300,6 @@ impl Simulation {
     }
 }
 
-
 /// Closest true range of a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Closest {

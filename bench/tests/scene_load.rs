@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use skybench::rs400::Parity;
+use skybench::rs400::{Parity, Profile};
 use skybench::scene::{Hull, ObstacleShape, RangeNoise, Vec3, load_str};
 
 const FULL: &str = r#"
@@ -164,4 +164,58 @@ fn ridge_profile_is_a_raised_cosine_across_the_crest() {
     );
     assert_eq!(r.height_at(300.0, 0.0), 0.0);
     assert_eq!(r.height_at(0.0, 0.0), 0.0);
+}
+
+#[test]
+fn loaded_scene_carries_its_terrain_file_and_line_merged_protocol() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let s = load_str(FULL, "full.toml", &dir).unwrap_or_else(|e| panic!("{e}"));
+    // The evidence attaches the terrain CSV from the model, not by re-reading the TOML.
+    let t = s.terrain.as_ref().unwrap();
+    assert_eq!(t.file.as_deref(), Some(dir.join("terrain.csv").as_path()));
+    // No profile file: the built-in protocol with the scene's line settings.
+    assert_eq!(s.sensor.line.profile, None);
+    assert_eq!(
+        s.sensor.protocol,
+        Profile::builtin().with_line(&s.sensor.line)
+    );
+    assert_eq!(s.sensor.protocol.serial.baud, 115200);
+
+    let ridge = FULL.replace(
+        "file = \"terrain.csv\"",
+        "ridge = { crest_m = [0, 0], height_m = 10, width_m = 20 }",
+    );
+    let s = load_str(&ridge, "ridge.toml", &dir).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        s.terrain.as_ref().unwrap().file,
+        None,
+        "generated heights have no file"
+    );
+}
+
+#[test]
+fn scene_protocol_is_its_profile_file_under_its_line_keys() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("scene_protocol");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("p.toml"),
+        "[frame]\nprefix = \"D \"\n[serial]\nbaud = 115200\ndata_bits = 7\n",
+    )
+    .unwrap();
+    let profile = dir.join("p.toml");
+    let text = FULL.replace(
+        "line = { baud = 115200, data_bits = 7, parity = \"even\", stop_bits = 2 }",
+        &format!(
+            "line = {{ baud = 19200, profile = {:?} }}",
+            profile.display().to_string()
+        ),
+    );
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let s = load_str(&text, "p.toml", &data).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.sensor.line.profile.as_deref(), Some(profile.as_path()));
+    let p = &s.sensor.protocol;
+    assert_eq!(p.frame.prefix, "D ");
+    // The scene's own key wins; the others come from the profile.
+    assert_eq!((p.serial.baud, p.serial.data_bits), (19200, 7));
+    assert_eq!((s.sensor.line.baud, s.sensor.line.data_bits), (19200, 7));
 }

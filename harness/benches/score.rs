@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use skybench::frames::body_to_world;
-use skybench::rs400::{Parity, SerialLine};
+use skybench::rs400::{Parity, Profile, SerialLine};
 use skybench::scene::model::*;
 use skybench_harness::score::{PoseSample, RunFacts, ScoreOptions, Scorer};
 
@@ -54,6 +54,7 @@ fn terrain() -> Terrain {
         heights_m: heights,
         size_m: (size, size),
         corner: Vec3::zeros(),
+        file: None,
     }
 }
 
@@ -96,6 +97,7 @@ fn scene() -> Scene {
                 stop_bits: 1,
                 profile: None,
             },
+            protocol: Profile::builtin(),
         },
         obstacles: vec![],
         terrain: Some(terrain()),

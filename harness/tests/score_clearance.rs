@@ -196,6 +196,7 @@ fn mixed_scene() -> Scene {
             .collect(),
         size_m: (600.0, 200.0),
         corner: Vec3::new(-50.0, -100.0, 0.0),
+        file: None,
     });
     s.vehicle.hull = Hull::Box {
         half_extents_m: Vec3::new(0.6, 1.0, 0.2),

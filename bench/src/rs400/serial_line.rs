@@ -26,6 +26,7 @@ pub struct SerialLine {
     pub parity: Parity,
     /// Stop bits (1 or 2).
     pub stop_bits: u8,
-    /// Protocol profile file, if not the built-in one (resolved against the scene's directory).
+    /// Protocol profile file, if not the built-in one (already resolved against the
+    /// scene's directory by the loader, which also loads it into the scene's `sensor.protocol`).
     pub profile: Option<PathBuf>,
 }

@@ -453,12 +453,13 @@ impl Cx<'_> {
     /// Completes the line from the protocol profile (the scene's own
     /// `[sensor.line]` keys win over the profile's serial settings) and
     /// refuses a sensor rate the line cannot carry, with the numbers.
+    /// Returns the line and the profile merged with it (the scene's protocol).
     fn line_with_profile(
         &self,
         s: &RawSensor,
         mut line: SerialLine,
         rate_hz: f64,
-    ) -> R<SerialLine> {
+    ) -> R<(SerialLine, Profile)> {
         let raw = s.line.as_ref();
         let profile_span = raw
             .and_then(|l| l.profile.as_ref())
@@ -479,7 +480,8 @@ impl Cx<'_> {
         if raw.is_none_or(|l| l.stop_bits.is_none()) {
             line.stop_bits = from_profile.stop_bits;
         }
-        let frame_len = max_frame_len(&profile.with_line(&line));
+        let protocol = profile.with_line(&line);
+        let frame_len = max_frame_len(&protocol);
         if let Err(e) = check_line_capacity(rate_hz, frame_len, &line) {
             // Point at the rate when the scene sets it, else at the baud, else the profile.
             let span = s
@@ -490,7 +492,7 @@ impl Cx<'_> {
                 .unwrap_or(profile_span);
             return Err(self.err(span, format!("sensor.rate_hz: {e}")));
         }
-        Ok(line)
+        Ok((line, protocol))
     }
 
     fn sensor(&self, s: Option<&RawSensor>) -> R<Sensor> {
@@ -596,7 +598,7 @@ impl Cx<'_> {
                 },
             },
         };
-        let line = self.line_with_profile(s, line, rate_hz)?;
+        let (line, protocol) = self.line_with_profile(s, line, rate_hz)?;
         Ok(Sensor {
             rate_hz,
             mount_alpha_rad: self
@@ -621,6 +623,7 @@ impl Cx<'_> {
             max_range_m: self.opt(&s.max_range_m, "sensor.max_range_m", 360.0, Self::pos)?,
             noise,
             line,
+            protocol,
         })
     }
 
@@ -877,6 +880,8 @@ impl Cx<'_> {
                 ),
             ));
         }
+        // Only a CSV terrain has a source file; the evidence attaches it.
+        let mut file = None;
         let (rows, cols, heights) = if let Some(h) = &tv.heights_m {
             grid_from_rows(h.v())
                 .map_err(|m| self.err(h.span(), format!("terrain.heights_m: {m}")))?
@@ -886,8 +891,10 @@ impl Cx<'_> {
                 .map_err(|e| self.err(f.span(), format!("terrain.file {}: {e}", path.display())))?;
             let rows = parse_csv(&text)
                 .map_err(|m| self.err(f.span(), format!("terrain.file {}: {m}", path.display())))?;
-            grid_from_rows(&rows)
-                .map_err(|m| self.err(f.span(), format!("terrain.file {}: {m}", path.display())))?
+            let grid = grid_from_rows(&rows)
+                .map_err(|m| self.err(f.span(), format!("terrain.file {}: {m}", path.display())))?;
+            file = Some(path);
+            grid
         } else if let Some(r) = &tv.ridge {
             let cell = self.opt(&tv.cell_m, "terrain.cell_m", 5.0, Self::pos)?;
             let rv = r.v();
@@ -933,6 +940,7 @@ impl Cx<'_> {
             heights_m: heights,
             size_m: (size[0], size[1]),
             corner: Vec3::new(cn, ce, 0.0),
+            file,
         })
     }
 }

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::mesh::MeshSource;
-use crate::rs400::SerialLine;
+use crate::rs400::{Profile, SerialLine};
 
 /// A world-frame (NED) position or vector, metres or m/s.
 pub type Vec3 = Vector3<f64>;
@@ -148,6 +148,10 @@ pub struct Sensor {
     pub noise: RangeNoise,
     /// Serial line settings (used by the RS400 emulator).
     pub line: SerialLine,
+    /// The protocol the emulated RS400 speaks: `line.profile` (or the built-in
+    /// profile) with `line`'s serial settings, loaded once by the scene loader so
+    /// that no later stage resolves or loads the profile again.
+    pub protocol: Profile,
 }
 
 /// An obstacle: a shape, how it reflects, and how it moves.
@@ -241,6 +245,9 @@ pub struct Terrain {
     pub size_m: (f64, f64),
     /// World position of the grid's (row 0, col 0) corner at height 0, NED.
     pub corner: Vec3,
+    /// The CSV file the heights were read from (`terrain.file`, resolved against
+    /// the scene's directory), kept for the evidence; `None` for inline or generated heights.
+    pub file: Option<PathBuf>,
 }
 
 /// Motion of a dynamic obstacle along waypoints at constant speed.

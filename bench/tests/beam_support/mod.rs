@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use nalgebra::UnitQuaternion;
-use skybench::rs400::{Parity, SerialLine};
+use skybench::rs400::{Parity, Profile, SerialLine};
 use skybench::scene::model::*;
 
 /// The Opti-Logic RS400 per TAB. 1: 0.5 mrad, ±1 m, 360 m; 37 sub-rays, 5 mm aperture (assumed).
@@ -27,6 +27,7 @@ pub fn rs400() -> Sensor {
             stop_bits: 1,
             profile: None,
         },
+        protocol: Profile::builtin(),
     }
 }
 
@@ -116,5 +117,6 @@ pub fn noisy_terrain(n: usize, step: f64, seed: u64) -> Terrain {
         heights_m: heights,
         size_m: (size, size),
         corner: Vec3::zeros(),
+        file: None,
     }
 }

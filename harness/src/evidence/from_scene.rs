@@ -130,6 +130,7 @@ mod tests {
             heights_m: heights,
             size_m: (100.0, 50.0),
             corner: skybench::scene::Vec3::new(-50.0, -25.0, 0.0),
+            file: None,
         }
     }
 

@@ -16,9 +16,7 @@ use skybench::link::{
 use skybench::rs400::transport::{
     LineRunner, LinkState, MeasurementSource, Transport, TransportError,
 };
-use skybench::rs400::{
-    DeviceError, DeviceStats, Profile, ProfileError, Rs400Device, check_line_capacity,
-};
+use skybench::rs400::{DeviceError, DeviceStats, ProfileError, Rs400Device, check_line_capacity};
 use skybench::scene::{Scene, Vec3};
 use skybench::sim::{PoseRecord, ShotRecord, SimError, SimOptions, Simulation};
 use skybench::time::{SimTimeUs, US_PER_S};
@@ -634,19 +632,12 @@ pub fn run_observed(
         .min(u64::MAX as f64 / 2.0)
         .round() as SimTimeUs;
 
-    // The line: profile merged with the scene's serial settings, the baud override last.
-    let profile_path = scene.sensor.line.profile.as_ref().map(|p| {
-        if p.is_absolute() {
-            p.clone()
-        } else {
-            scene.base_dir.join(p)
-        }
-    });
+    // The line: the scene's protocol (loaded with the scene), the baud override re-applied.
     let mut line_settings = scene.sensor.line.clone();
     if let Some(b) = cfg.baud {
         line_settings.baud = b;
     }
-    let profile = Profile::load(profile_path.as_deref())?.with_line(&line_settings);
+    let profile = scene.sensor.protocol.clone().with_line(&line_settings);
     check_line_capacity(
         scene.sensor.rate_hz,
         skybench::rs400::max_frame_len(&profile),

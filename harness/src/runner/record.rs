@@ -8,12 +8,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use skybench::frames::body_to_world;
-use skybench::rs400::{Decoder, Profile, Reading};
+use skybench::rs400::{Decoder, Reading};
 use skybench::scene::{ObstacleShape, Scene};
 
-use super::closed_loop::{
-    ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status,
-};
+use super::closed_loop::{ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status};
 use super::fsw::Stream;
 use crate::evidence::{
     Direction, EvidenceError, EvidenceSummary, EvidenceWriter, LogLevel, RunMetadata, SceneGeometry,
@@ -120,7 +118,7 @@ pub fn judge(scene: &Scene, o: &RunOutcome) -> Result<Judged, ScoreError> {
 /// Files a scene uses besides itself (meshes, terrain CSV, protocol profile), each with the
 /// attachment name: its path relative to the scene's directory as the scene writes it
 /// (`../meshes/building.obj`), or the path itself when absolute.
-pub fn scene_files(scene: &Scene, scene_text: &str) -> Vec<(String, PathBuf)> {
+pub fn scene_files(scene: &Scene) -> Vec<(String, PathBuf)> {
     let mut out: Vec<(String, PathBuf)> = Vec::new();
     let mut add = |resolved: PathBuf| {
         let name = match resolved.strip_prefix(&scene.base_dir) {
@@ -140,21 +138,12 @@ pub fn scene_files(scene: &Scene, scene_text: &str) -> Vec<(String, PathBuf)> {
             add(src.path.clone());
         }
     }
+    // The loader resolved both paths against the scene's directory already.
     if let Some(p) = &scene.sensor.line.profile {
-        add(if p.is_absolute() {
-            p.clone()
-        } else {
-            scene.base_dir.join(p)
-        });
+        add(p.clone());
     }
-    // The terrain keeps only its heights; the file name is in the text.
-    if let Ok(v) = scene_text.parse::<toml::Table>()
-        && let Some(f) = v
-            .get("terrain")
-            .and_then(|t| t.get("file"))
-            .and_then(|f| f.as_str())
-    {
-        add(scene.base_dir.join(f));
+    if let Some(f) = scene.terrain.as_ref().and_then(|t| t.file.as_ref()) {
+        add(f.clone());
     }
     out
 }
@@ -219,7 +208,7 @@ pub fn write_evidence_judged(
     write_streams(
         &mut w,
         scene,
-        decoder.as_mut(),
+        &mut decoder,
         &Recorded {
             poses: &o.poses,
             shots: &o.shots,
@@ -262,8 +251,7 @@ fn write_header(
     if !scene_bytes.is_empty() {
         w.attach(&scene_name, "application/toml", &scene_bytes)?;
     }
-    let text = String::from_utf8_lossy(&scene_bytes);
-    for (name, file) in scene_files(scene, &text) {
+    for (name, file) in scene_files(scene) {
         match w.attach_file(&file, &name) {
             Ok(_) => {}
             // A file that vanished since the run is noted, not fatal: the rest is still evidence.
@@ -276,26 +264,17 @@ fn write_header(
     w.scene(0, &scene_geometry(scene))
 }
 
-/// The decoder of the bytes to the FSW, through the bench's own codec as an FSW reads them
-/// (`None` when the profile cannot be loaded: the raw bytes are still written).
-fn frame_decoder(scene: &Scene) -> Option<Decoder> {
-    let profile_path = scene.sensor.line.profile.as_ref().map(|p| {
-        if p.is_absolute() {
-            p.clone()
-        } else {
-            scene.base_dir.join(p)
-        }
-    });
-    Profile::load(profile_path.as_deref())
-        .ok()
-        .map(|p| Decoder::new(&p.with_line(&scene.sensor.line)))
+/// The decoder of the bytes to the FSW, through the bench's own codec as an FSW reads
+/// them: the scene's protocol, loaded with the scene.
+fn frame_decoder(scene: &Scene) -> Decoder {
+    Decoder::new(&scene.sensor.protocol)
 }
 
 /// Poses, truth, beams, RS400 bytes and frames, MAVLink: one tick's worth or a whole run's.
 fn write_streams(
     w: &mut EvidenceWriter,
     scene: &Scene,
-    mut decoder: Option<&mut Decoder>,
+    decoder: &mut Decoder,
     new: &Recorded<'_>,
 ) -> Result<(), EvidenceError> {
     for s in new.shots {
@@ -308,16 +287,19 @@ fn write_streams(
     for c in new.wire {
         let dir = c.direction;
         w.rs400_bytes(c.t_us, dir, &c.bytes)?;
-        if dir == Direction::ToFsw
-            && let Some(d) = decoder.as_deref_mut()
-        {
-            for r in d.feed(&c.bytes) {
+        if dir == Direction::ToFsw {
+            for r in decoder.feed(&c.bytes) {
                 w.rs400_frame(c.t_us, &FrameRecord::of(&r))?;
             }
         }
     }
     for r in new.mavlink {
-        w.mavlink(u64::from(r.time_boot_ms) * 1000, r.direction, &r.bytes, &r.decoded)?;
+        w.mavlink(
+            u64::from(r.time_boot_ms) * 1000,
+            r.direction,
+            &r.bytes,
+            &r.decoded,
+        )?;
     }
     for f in new.faults {
         let record = FaultRecord {
@@ -410,7 +392,7 @@ pub struct StreamRecorder<'a> {
     clock: ClockMode,
     fsw_command: Option<Vec<String>>,
     extra: BTreeMap<String, String>,
-    decoder: Option<Decoder>,
+    decoder: Decoder,
     header_written: bool,
     /// The first write error: recording stops there, the run goes on, `finish` reports it.
     error: Option<EvidenceError>,
@@ -518,7 +500,7 @@ impl Observer for StreamRecorder<'_> {
         let Some(w) = self.w.as_mut() else {
             return;
         };
-        if let Err(e) = write_streams(w, self.scene, self.decoder.as_mut(), new) {
+        if let Err(e) = write_streams(w, self.scene, &mut self.decoder, new) {
             self.fail(e);
         }
     }

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use skybench::rs400::{Parity, SerialLine};
+use skybench::rs400::{Parity, Profile, SerialLine};
 use skybench::scene::model::*;
 use skybench_harness::score::PoseSample;
 
@@ -58,6 +58,7 @@ pub fn scene(obstacles: Vec<Obstacle>, hull_m: f64) -> Scene {
                 stop_bits: 1,
                 profile: None,
             },
+            protocol: Profile::builtin(),
         },
         obstacles,
         terrain: None,
