@@ -4,8 +4,8 @@
 
 use skybench::faults::FaultKind;
 use skybench::scene::{Scene, load_str};
-use skybench_e2e::{open_field_scene, tower_ahead_scene};
 use skybench::wire::Direction;
+use skybench_e2e::{open_field_scene, tower_ahead_scene};
 use skybench_harness::runner::{EndReason, FswSpec, RunConfig, RunOutcome, run};
 
 fn scene(text: &str) -> Scene {
