@@ -1,6 +1,7 @@
 //! The world built from a scene: every shape where the scene says, accessors, and bad input refused.
 
 use crate::beam_support::*;
+use skybench::mesh::MeshSource;
 use skybench::scene::model::*;
 use skybench::world::{World, WorldError};
 

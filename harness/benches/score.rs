@@ -12,6 +12,7 @@ use std::time::Instant;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use skybench::frames::body_to_world;
+use skybench::rs400::{Parity, Profile, SerialLine};
 use skybench::scene::model::*;
 use skybench_harness::score::{PoseSample, RunFacts, ScoreOptions, Scorer};
 
@@ -53,6 +54,7 @@ fn terrain() -> Terrain {
         heights_m: heights,
         size_m: (size, size),
         corner: Vec3::zeros(),
+        file: None,
     }
 }
 
@@ -95,6 +97,7 @@ fn scene() -> Scene {
                 stop_bits: 1,
                 profile: None,
             },
+            protocol: Profile::builtin(),
         },
         obstacles: vec![],
         terrain: Some(terrain()),

@@ -35,10 +35,7 @@ use crate::airframe::{AirframeState, AutopilotEvent};
 use crate::faults::{FaultEvent, FaultSet, LineFaultModel};
 use crate::link::{FlightMode, LinkConfig, LinkError, LinkStats, RawRecord, VehicleLink};
 use crate::rs400::transport::{LinkState, Transport, TransportError};
-use crate::rs400::{
-    DeviceError, DeviceStats, Profile, ProfileError, Rs400Device, check_line_capacity,
-    max_frame_len,
-};
+use crate::rs400::{DeviceError, DeviceStats, Rs400Device, check_line_capacity, max_frame_len};
 use crate::scene::{GeoOrigin, Scene, Vehicle};
 use crate::sim::{Advance, ShotRecord, SimError, SimOptions, Simulation};
 use crate::time::{SimTimeUs, seconds};
@@ -127,9 +124,6 @@ pub enum RigError {
     /// The simulation could not be built.
     #[error(transparent)]
     Sim(#[from] SimError),
-    /// The sensor's protocol profile.
-    #[error(transparent)]
-    Profile(#[from] ProfileError),
     /// The device refuses the scene's rate (range or line capacity).
     #[error(transparent)]
     Device(#[from] DeviceError),
@@ -142,13 +136,9 @@ pub enum RigError {
 }
 
 impl RigError {
-    /// The scene itself cannot be flown (its meshes, vehicle, sensor rate or protocol
-    /// profile): bad input rather than a failure of the bench's ports.
+    /// The scene itself cannot be flown (its meshes, vehicle or sensor rate): bad input rather than a failure of the bench's ports.
     pub fn is_bad_scene(&self) -> bool {
-        matches!(
-            self,
-            RigError::Sim(_) | RigError::Profile(_) | RigError::Device(_)
-        )
+        matches!(self, RigError::Sim(_) | RigError::Device(_))
     }
 }
 
@@ -218,19 +208,13 @@ impl Rig {
     /// port (opened now, so the flight software can be pointed at it) and the
     /// vehicle link serving the scene's mission.
     pub fn new(scene: &Scene, cfg: &RigConfig) -> Result<Rig, RigError> {
-        // The line: profile merged with the scene's serial settings, the baud override last.
-        let profile_path = scene.sensor.line.profile.as_ref().map(|p| {
-            if p.is_absolute() {
-                p.clone()
-            } else {
-                scene.base_dir.join(p)
-            }
-        });
+        // The line: the scene's profile (already merged with its serial settings), the
+        // baud override last.
         let mut line_settings = scene.sensor.line.clone();
         if let Some(b) = cfg.baud {
             line_settings.baud = b;
         }
-        let profile = Profile::load(profile_path.as_deref())?.with_line(&line_settings);
+        let profile = scene.sensor.protocol.clone().with_line(&line_settings);
         check_line_capacity(
             scene.sensor.rate_hz,
             max_frame_len(&profile),

@@ -2,8 +2,11 @@
 //!
 //! - [`profile`]: the protocol as data (built-in `bench/profiles/rs400.toml`, user overrides).
 //! - [`codec`]: frame encoding and the tolerant streaming decoder.
+//! - `load`: [`Profile::load`] and [`Profile::validate`] — merge over the built-in profile,
+//!   the profile's rules and the codec's frame round trip (above both, so neither imports the other).
 //! - [`host`]: parser of host commands.
 //! - [`device`]: the emulated device's state machine (no I/O).
+//! - [`SerialLine`]: the line's settings (baud, framing) that a scene gives and a profile defaults.
 //! - [`line`]: baud pacing and the line-capacity check.
 //! - [`transport`]: pty and real serial ports and their reconnects (what to write, and when, is the pump's: [`crate::rig`]).
 
@@ -11,10 +14,13 @@ pub mod codec;
 pub mod device;
 pub mod host;
 pub mod line;
+mod load;
 pub mod profile;
+mod serial_line;
 pub mod transport;
 
 pub use codec::{Codec, CodecError, Decoder, Reading};
 pub use device::{DeviceError, DeviceStats, Rs400Device};
 pub use line::{CapacityError, check_line_capacity, max_frame_len};
 pub use profile::{Profile, ProfileError, Unit};
+pub use serial_line::{Parity, SerialLine};

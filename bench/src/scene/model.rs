@@ -10,6 +10,9 @@ use std::path::PathBuf;
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+use crate::mesh::MeshSource;
+use crate::rs400::{Profile, SerialLine};
+
 /// A world-frame (NED) position or vector, metres or m/s.
 pub type Vec3 = Vector3<f64>;
 
@@ -145,32 +148,10 @@ pub struct Sensor {
     pub noise: RangeNoise,
     /// Serial line settings (used by the RS400 emulator).
     pub line: SerialLine,
-}
-
-/// Parity of a serial line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Parity {
-    /// No parity bit.
-    None,
-    /// Even parity.
-    Even,
-    /// Odd parity.
-    Odd,
-}
-
-/// Serial line settings (8N1 at 9600 baud by default).
-#[derive(Debug, Clone, PartialEq)]
-pub struct SerialLine {
-    /// Baud rate, bit/s.
-    pub baud: u32,
-    /// Data bits per character (5–8).
-    pub data_bits: u8,
-    /// Parity.
-    pub parity: Parity,
-    /// Stop bits (1 or 2).
-    pub stop_bits: u8,
-    /// Protocol profile file, if not the built-in one (resolved against the scene's directory).
-    pub profile: Option<PathBuf>,
+    /// The protocol the emulated RS400 speaks: `line.profile` (or the built-in
+    /// profile) with `line`'s serial settings, loaded once by the scene loader so
+    /// that no later stage resolves or loads the profile again.
+    pub protocol: Profile,
 }
 
 /// An obstacle: a shape, how it reflects, and how it moves.
@@ -247,18 +228,6 @@ pub enum ObstacleShape {
     Mesh(MeshSource),
 }
 
-/// A mesh file and how to bring it into the obstacle frame.
-#[derive(Debug, Clone)]
-pub struct MeshSource {
-    /// Resolved path of the file (OBJ, STL, glTF or GLB by extension).
-    pub path: PathBuf,
-    /// Uniform or per-axis scale applied first.
-    pub scale: Vec3,
-    /// The file's axes are z-up (most tools): convert to NED (x north, y east, z down)
-    /// by mapping file (x, y, z) → (y, x, −z) before `pose` applies.
-    pub z_up: bool,
-}
-
 /// Terrain as a regular heightfield (heights up, metres).
 #[derive(Debug, Clone)]
 pub struct Terrain {
@@ -276,6 +245,9 @@ pub struct Terrain {
     pub size_m: (f64, f64),
     /// World position of the grid's (row 0, col 0) corner at height 0, NED.
     pub corner: Vec3,
+    /// The CSV file the heights were read from (`terrain.file`, resolved against
+    /// the scene's directory), kept for the evidence; `None` for inline or generated heights.
+    pub file: Option<PathBuf>,
 }
 
 /// Motion of a dynamic obstacle along waypoints at constant speed.

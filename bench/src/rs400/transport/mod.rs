@@ -15,7 +15,7 @@ use serde::Serialize;
 pub use pty::PtyPort;
 pub use serial::SerialLink;
 
-use crate::scene::SerialLine;
+use crate::rs400::SerialLine;
 
 /// Errors opening a transport.
 #[derive(Debug, thiserror::Error)]

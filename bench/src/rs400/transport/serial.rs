@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use super::{LinkState, TransportError, WriteOutcome};
-use crate::scene::{Parity, SerialLine};
+use crate::rs400::{Parity, SerialLine};
 
 /// How often a vanished serial port is looked for again.
 const REOPEN_INTERVAL: Duration = Duration::from_millis(250);
