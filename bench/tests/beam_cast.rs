@@ -4,8 +4,9 @@ mod beam_support;
 
 use beam_support::*;
 use rand::{RngExt, SeedableRng};
-use skybench::beam::{Beam, BeamParams, CastMethod, cast::cast_sub_rays};
+use skybench::beam::{Beam, BeamParams, CastMethod};
 use skybench::scene::model::*;
+use skybench::world::query::cast_sub_rays;
 use skybench::world::{MeshTriangles, World};
 
 /// A lat-long sphere of radius 6 m as a triangle mesh (stands in for a loaded building mesh).

@@ -2,12 +2,12 @@
 //!
 //! A shot samples the footprint (d(R) = √(a² + (Rθ)²), see
 //! [`geometry::footprint_diameter_m`]) with `Sensor::sub_rays` skew sub-rays
-//! over a Gaussian profile, casts them all ([`cast`]), gives each hit a return
+//! over a Gaussian profile, casts them all against the world
+//! ([`crate::world::query::cast_sub_rays`]), gives each hit a return
 //! power w·ρ·|cos i|/R², groups the hits in range gates and reports the first
 //! group whose power crosses the threshold, with the range noise of the scene.
 //! Every constant and its source is in `docs/beam-model.md`.
 
-pub mod cast;
 pub mod geometry;
 
 use nalgebra::UnitQuaternion;
@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 
-pub use cast::{Bundle, CastMethod, SubHit};
+pub use crate::world::query::{Bundle, CastMethod, SubHit};
 pub use geometry::{
     SubRay, beam_ray, footprint_diameter_m, mount_direction_body, range_to_world_point,
     sub_ray_layout,
@@ -26,6 +26,7 @@ pub use geometry::{
 use crate::frames;
 use crate::scene::model::{RangeNoise, Sensor, Vec3};
 use crate::world::World;
+use crate::world::query::cast_sub_rays;
 
 /// Errors of the beam model, naming the sensor field at fault.
 #[derive(Debug, thiserror::Error)]
@@ -336,7 +337,7 @@ impl Beam {
     pub fn cast(&self, world: &World, origin: &Vec3, dir: &Vec3) -> Echo {
         let mut hits = Vec::with_capacity(self.layout.len());
         let bundle = self.sub_rays(origin, dir);
-        cast::cast_sub_rays(
+        cast_sub_rays(
             world,
             &bundle,
             self.sensor.max_range_m as f32,

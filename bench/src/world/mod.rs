@@ -1,4 +1,5 @@
-//! The Rapier/Parry world built from a scene: colliders, movers, queries.
+//! The Rapier/Parry world built from a scene: colliders, movers, and (in
+//! [`query`]) every geometric query against them.
 //!
 //! Every obstacle of the scene becomes one rapier collider (static obstacles on
 //! the fixed ground, movers on their own kinematic position-based body); the
@@ -10,9 +11,11 @@
 //! glam `f32`, converted only through `frames`. The world is a pure function
 //! of time: [`World::set_time`] places every mover and refreshes the query
 //! structures, so the same `t` always gives the same geometry.
+//!
+//! Queries are grouped by verb in [`query`], as parry groups its own: `ray`,
+//! `beam`, `contact`, `clearance`, and `hull` (the vehicle's shape they use).
 
 use parry3d::math::{Pose, Rotation, Vector};
-use parry3d::query::Ray;
 use parry3d::shape::{Shape, SharedShape};
 use rapier3d::prelude::{
     BroadPhaseBvh, ColliderBuilder, ColliderHandle, ColliderSet, CollisionPipeline, IslandManager,
@@ -21,6 +24,8 @@ use rapier3d::prelude::{
 
 use crate::frames;
 use crate::scene::model::{MeshSource, Motion, Obstacle, ObstacleShape, Scene, Terrain, Vec3};
+
+pub mod query;
 
 /// Errors building a world from a scene; each names the obstacle at fault.
 #[derive(Debug, thiserror::Error)]
@@ -115,17 +120,6 @@ pub struct ObstacleView<'a> {
     pub shape: &'a dyn Shape,
     /// World pose of the collider frame (glam f32, NED).
     pub pose: Pose,
-}
-
-/// One ray hit in the world (f64 NED at the API).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RayHit {
-    /// Obstacle index.
-    pub obstacle: usize,
-    /// Distance along the unit direction, metres.
-    pub range_m: f64,
-    /// Unit surface normal at the hit (world frame, orientation as parry gives it).
-    pub normal: Vec3,
 }
 
 /// The physical world: rapier sets, broad phase and the obstacle table.
@@ -356,40 +350,6 @@ impl World {
         let (co, _) = self.colliders.get_unknown_gen(leaf)?;
         Some((co.user_data as usize, co))
     }
-
-    /// Casts one ray with rapier's query pipeline (solid shapes): nearest hit within `max_range_m`.
-    /// `dir` need not be unit; ranges are metres along its normalised direction.
-    pub fn cast_ray(&self, origin: &Vec3, dir: &Vec3, max_range_m: f64) -> Option<RayHit> {
-        let n = dir.norm();
-        if n.is_nan() || n <= 0.0 || !n.is_finite() {
-            return None;
-        }
-        let ray = Ray::new(frames::to_glam(origin), frames::to_glam(&(dir / n)));
-        self.cast_glam_ray(&ray, max_range_m as f32)
-    }
-
-    /// [`World::cast_ray`] on a glam ray; the range is in units of `ray.dir`.
-    pub(crate) fn cast_glam_ray(&self, ray: &Ray, max_toi: f32) -> Option<RayHit> {
-        let qp = self.query_pipeline();
-        let (handle, hit) = qp.cast_ray_and_get_normal(ray, max_toi, true)?;
-        let co = self.colliders.get(handle)?;
-        Some(RayHit {
-            obstacle: co.user_data as usize,
-            range_m: hit.time_of_impact as f64,
-            normal: frames::from_glam(hit.normal),
-        })
-    }
-}
-
-/// The surface normal where `ray` meets `shape` at `toi` (zero if parry finds none there).
-pub(crate) fn hit_normal(shape: &dyn Shape, pose: &Pose, ray: &Ray, toi: f32) -> Vector {
-    // Re-cast with a tiny slack beyond the known hit: the normal query is only
-    // needed for the winning hit, so the per-ray cost stays with `cast_ray`.
-    let slack = 1e-3 + toi.abs() * 1e-5;
-    shape
-        .cast_ray_and_get_normal(pose, ray, toi + slack, true)
-        .map(|i| i.normal)
-        .unwrap_or(Vector::ZERO)
 }
 
 /// Where a mover's frame origin is at time `t_s` along its waypoints at constant speed.

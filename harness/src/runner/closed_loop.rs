@@ -23,8 +23,8 @@ use skybench::scene::{Scene, Vec3};
 use skybench::sim::{PoseRecord, ShotRecord, SimError, SimOptions, Simulation};
 use skybench::time::{SimTimeUs, US_PER_S};
 use skybench::wire::{Direction, WireChunk};
+use skybench::world::query::ContactTest;
 
-use super::contact::ContactTest;
 use super::fsw::{FswError, FswProcess, OutputLine, Placeholders, describe_exit, expand_command};
 use super::offboard::Offboard;
 use super::vehicle::{mission_from_items, mission_items, seconds, telemetry};

@@ -4,7 +4,6 @@
 //! and the stop conditions. See `docs/closed-loop.md`.
 
 pub mod closed_loop;
-pub mod contact;
 pub mod fsw;
 pub mod offboard;
 pub mod record;

@@ -1,16 +1,16 @@
-//! Collision detection for a run: the vehicle's hull (from the scene) tested
-//! against every obstacle of the world once per tick. A full clearance scorer
-//! is a separate concern; this only answers "is the hull touching anything".
+//! The contact query: is the vehicle's hull (from the scene) touching any
+//! obstacle of the world at one state. The closed loop asks it once per tick;
+//! how far the hull is from everything is [`super::clearance`]'s question.
 
 use parry3d::bounding_volume::BoundingVolume;
 use parry3d::query::intersection_test;
 use parry3d::shape::SharedShape;
 
-use crate::score::hull_shape;
-use skybench::airframe::AirframeState;
-use skybench::frames::pose_to_glam;
-use skybench::scene::Hull;
-use skybench::world::World;
+use super::hull::hull_shape;
+use crate::airframe::AirframeState;
+use crate::frames::pose_to_glam;
+use crate::scene::Hull;
+use crate::world::World;
 
 /// Tests a hull against a world.
 #[derive(Clone)]
@@ -53,9 +53,9 @@ impl ContactTest {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skybench::scene::load_str;
+    use crate::scene::load_str;
 
-    fn scene(x: f64) -> skybench::scene::Scene {
+    fn scene(x: f64) -> crate::scene::Scene {
         let text = format!(
             r#"
 name = "c"
@@ -75,7 +75,7 @@ position_m = [500, 0, -50]
 
     fn at(x: f64) -> Option<String> {
         let s = scene(x);
-        let sim = skybench::sim::Simulation::new(&s, &Default::default()).expect("sim");
+        let sim = crate::sim::Simulation::new(&s, &Default::default()).expect("sim");
         ContactTest::new(&s.vehicle.hull).first_contact(sim.world(), sim.state())
     }
 

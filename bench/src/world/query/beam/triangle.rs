@@ -1,0 +1,213 @@
+//! The bundle-versus-triangle tests of the candidate cast: a conservative
+//! Plücker pre-test that rejects a triangle for the whole bundle at once, and
+//! parry's ray–triangle arithmetic run on four sub-rays per SSE register.
+//!
+//! Kept apart from the traversal because bit-identity with parry lives here:
+//! `four_lanes_match_parry_bit_for_bit` is the proof, next to the code it checks.
+
+use glam::{BVec4A, Vec4};
+use parry3d::math::Vector;
+use parry3d::query::Ray;
+
+/// Sub-rays per SIMD group: glam's `Vec4` is one SSE2 register on x86-64 (the
+/// baseline CI builds for), so four lanes need no target features.
+pub(super) const LANES: usize = 4;
+
+/// Four sub-rays side by side (structure of arrays) for the 4-wide triangle test.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RayQuad {
+    ox: Vec4,
+    oy: Vec4,
+    oz: Vec4,
+    dx: Vec4,
+    dy: Vec4,
+    dz: Vec4,
+}
+
+impl RayQuad {
+    /// Packs up to four rays; missing lanes get a zero direction, which the
+    /// triangle test rejects (`n·d = 0`), and their best time stays −∞ besides.
+    pub(super) fn pack(rays: &[Ray]) -> Self {
+        let mut lanes = [[0.0f32; LANES]; 6];
+        for (k, ray) in rays.iter().take(LANES).enumerate() {
+            let [ox, oy, oz, dx, dy, dz] = &mut lanes;
+            let (o, d) = (ray.origin, ray.dir);
+            (ox[k], oy[k], oz[k]) = (o.x, o.y, o.z);
+            (dx[k], dy[k], dz[k]) = (d.x, d.y, d.z);
+        }
+        let [ox, oy, oz, dx, dy, dz] = lanes.map(Vec4::from_array);
+        Self {
+            ox,
+            oy,
+            oz,
+            dx,
+            dy,
+            dz,
+        }
+    }
+}
+
+/// True when no line of the bundle can cross the triangle: two of its edges see
+/// every sub-ray line on opposite sides.
+///
+/// The side of a line (o, d) relative to edge e = b − a is s = d·(e × (a − o)); for
+/// a sub-ray (o + δo, d + δd) with |d + δd| = 1 it moves by at most
+/// |δd|·|e × (a − o)| + |e|·|δo|. Where |s| exceeds that bound (with slack for
+/// rounding) the side is the same for every sub-ray; a line crosses the triangle
+/// only if all three sides agree.
+#[inline(always)]
+pub(super) fn beam_misses_triangle(
+    axis: &Ray,
+    offset: f32,
+    tilt: f32,
+    a: Vector,
+    b: Vector,
+    c: Vector,
+) -> bool {
+    let side = |p: Vector, q: Vector| -> i8 {
+        let e = q - p;
+        let ep = e.cross(p - axis.origin);
+        let s = axis.dir.dot(ep);
+        let len_ep = ep.length();
+        let bound = (tilt * len_ep + e.length() * offset) * 1.01 + 1e-5 * (len_ep + e.length());
+        if s > bound {
+            1
+        } else if s < -bound {
+            -1
+        } else {
+            0
+        }
+    };
+    let (s1, s2, s3) = (side(a, b), side(b, c), side(c, a));
+    s1 * s2 < 0 || s2 * s3 < 0 || s1 * s3 < 0
+}
+
+/// Parry 0.31's `local_ray_intersection_with_triangle` (time of impact only) for
+/// four sub-rays at once, with the triangle's edges and normal precomputed.
+///
+/// Each lane performs parry's operations in parry's order (glam's `dot` and
+/// `cross` spelled out), and SSE lanes round exactly like scalar f32, so each
+/// lane's time of impact is bit-identical to parry's; parry's early returns
+/// become masks, written as the same comparisons so NaNs fall the same way.
+/// Returns the lanes that hit strictly before `best` and their times.
+#[inline(always)]
+pub(super) fn quad_triangle_toi(
+    a: Vector,
+    ab: Vector,
+    ac: Vector,
+    n: Vector,
+    q: &RayQuad,
+    best: Vec4,
+) -> (BVec4A, Vec4) {
+    let s = Vec4::splat;
+    let zero = Vec4::ZERO;
+    // d = n·dir
+    let d = s(n.x) * q.dx + s(n.y) * q.dy + s(n.z) * q.dz;
+    let (apx, apy, apz) = (q.ox - s(a.x), q.oy - s(a.y), q.oz - s(a.z));
+    // t = ap·n
+    let t = apx * s(n.x) + apy * s(n.y) + apz * s(n.z);
+    let parallel = d.cmpeq(zero);
+    let away = (t.cmplt(zero) & d.cmplt(zero)) | (t.cmpgt(zero) & d.cmpgt(zero));
+    let d = d.abs();
+    // e = −(dir × ap)
+    let ex = -(q.dy * apz - apy * q.dz);
+    let ey = -(q.dz * apx - apz * q.dx);
+    let ez = -(q.dx * apy - apx * q.dy);
+    let ac_e = s(ac.x) * ex + s(ac.y) * ey + s(ac.z) * ez;
+    let ab_e = s(ab.x) * ex + s(ab.y) * ey + s(ab.z) * ez;
+    let behind = t.cmplt(zero);
+    let v = Vec4::select(behind, -ac_e, ac_e);
+    let w = Vec4::select(behind, ab_e, -ab_e);
+    let outside = v.cmplt(zero) | v.cmpgt(d) | w.cmplt(zero) | (v + w).cmpgt(d);
+    let invd = Vec4::ONE / d;
+    let toi = Vec4::select(behind, -t * invd, t * invd);
+    // Parry keeps toi ≤ max_toi; the caller then keeps it only if strictly better.
+    (!(parallel | away | outside) & toi.cmplt(best), toi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use parry3d::query::details::local_ray_intersection_with_triangle;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Times parry gives each ray, strictly before `best`.
+    fn parry_toi(a: Vector, b: Vector, c: Vector, ray: &Ray, best: f32) -> Option<f32> {
+        local_ray_intersection_with_triangle(a, b, c, ray)
+            .map(|(hit, _)| hit.time_of_impact)
+            .filter(|&t| t <= best && t < best)
+    }
+
+    #[test]
+    fn four_lanes_match_parry_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut unit = move || rng.random_range(-1.0f32..1.0);
+        let mut v = |scale: f32| Vector::new(unit() * scale, unit() * scale, unit() * scale);
+        let (mut hits, mut misses) = (0, 0);
+        for i in 0..20_000 {
+            let (a, b, c) = (v(5.0), v(5.0), v(5.0));
+            // Rays aimed near the triangle (many hit), some degenerate (zero direction,
+            // origin on the plane, parallel to it).
+            let mut rays = Vec::new();
+            for lane in 0..LANES {
+                let o = v(20.0);
+                // Points in and just outside the triangle, so about half the rays hit.
+                let (r, q) = (0.55 * (v(1.0).x + 1.0), 0.55 * (v(1.0).y + 1.0));
+                let target = a + (b - a) * r + (c - a) * q;
+                let dir = match (i + lane) % 17 {
+                    0 => Vector::ZERO,
+                    1 => (b - a).normalize(),
+                    _ => (target - o).normalize(),
+                };
+                let origin = if (i + lane) % 23 == 0 { a } else { o };
+                rays.push(Ray::new(origin, dir));
+            }
+            let best = [360.0, 10.0, 25.0, f32::NEG_INFINITY];
+            let (ab, ac) = (b - a, c - a);
+            let (hit, toi) = quad_triangle_toi(
+                a,
+                ab,
+                ac,
+                ab.cross(ac),
+                &RayQuad::pack(&rays),
+                Vec4::from_array(best),
+            );
+            let mask = hit.bitmask();
+            for (lane, ray) in rays.iter().enumerate() {
+                let expected = parry_toi(a, b, c, ray, best[lane]);
+                let got = (mask & (1 << lane) != 0).then(|| toi.to_array()[lane]);
+                assert_eq!(
+                    expected.map(f32::to_bits),
+                    got.map(f32::to_bits),
+                    "case {i} lane {lane}: {ray:?} vs ({a}, {b}, {c})"
+                );
+                if got.is_some() {
+                    hits += 1;
+                } else {
+                    misses += 1;
+                }
+            }
+        }
+        // The cases must exercise both outcomes.
+        assert!(
+            hits > 15_000 && misses > 15_000,
+            "{hits} hits, {misses} misses"
+        );
+    }
+
+    #[test]
+    fn packing_leaves_missing_lanes_inert() {
+        let ray = Ray::new(Vector::new(0.0, 0.0, -5.0), Vector::Z);
+        let quad = RayQuad::pack(&[ray]);
+        let (a, b, c) = (
+            Vector::new(-1.0, -1.0, 0.0),
+            Vector::new(2.0, -1.0, 0.0),
+            Vector::new(-1.0, 2.0, 0.0),
+        );
+        let (ab, ac) = (b - a, c - a);
+        let (hit, toi) = quad_triangle_toi(a, ab, ac, ab.cross(ac), &quad, Vec4::splat(100.0));
+        assert_eq!(hit.bitmask(), 0b0001);
+        assert_eq!(toi.x, 5.0);
+    }
+}
