@@ -7,15 +7,29 @@
 //! `skybench score` (poses re-read from an MCAP file) and tests fill it alike.
 //! Frames and units: NED metres, m/s, integer microseconds (see `skybench::frames`).
 //! The definitions and the broad-phase argument are in `docs/scoring.md`.
+//!
+//! [`Scorer::score`] composes passes, one job each: `track` (checked samples),
+//! `movers` (exact per tick, CPA, tau), `statics` (broad-phase passes 1 and 2,
+//! sweeps), `records` (per-tick records, minima, collision), `route`
+//! (waypoints, paths); `probe` counts every query and `tally` keeps what they
+//! find. The geometry (distances, shape casts, bounds, hull) is
+//! `skybench::world::query`'s.
 
-mod clearance;
+mod movers;
+mod probe;
+mod records;
+mod route;
+mod scorer;
+mod statics;
+mod tally;
+mod track;
 mod verdict;
 
 use nalgebra::UnitQuaternion;
 use serde::{Deserialize, Serialize};
 use skybench::scene::Vec3;
 
-pub use clearance::{ScoreOptions, Scorer, hull_shape};
+pub use scorer::{ScoreOptions, Scorer};
 pub use verdict::{Comparison, Criterion, Outcome, Verdict};
 
 /// Errors of scoring; each names the input at fault.
@@ -42,6 +56,15 @@ pub enum ScoreError {
         /// Which query.
         query: &'static str,
     },
+}
+
+impl From<skybench::world::query::Unsupported> for ScoreError {
+    fn from(e: skybench::world::query::Unsupported) -> Self {
+        ScoreError::Unsupported {
+            obstacle: e.obstacle,
+            query: e.query,
+        }
+    }
 }
 
 /// One vehicle state of a run, as the runner samples it every tick.
