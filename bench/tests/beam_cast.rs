@@ -2,9 +2,10 @@
 
 use crate::beam_support::*;
 use rand::{RngExt, SeedableRng};
-use skybench::beam::{Beam, BeamParams, CastMethod, cast::cast_sub_rays};
+use skybench::beam::{Beam, BeamParams, CastMethod};
 use skybench::mesh::MeshSource;
 use skybench::scene::model::*;
+use skybench::world::query::cast_sub_rays;
 use skybench::world::{MeshTriangles, World};
 
 /// A lat-long sphere of radius 6 m as a triangle mesh (stands in for a loaded building mesh).

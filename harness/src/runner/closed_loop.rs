@@ -25,12 +25,12 @@ use skybench::time::{SimTimeUs, US_PER_S, seconds};
 use skybench::wire::WireChunk;
 
 use super::config::{ClockMode, RunConfig};
-use super::contact::ContactTest;
 use super::fsw::{FswProcess, Placeholders, describe_exit, expand_command};
 use super::outcome::{
     EndReason, LineTiming, Observer, Ready, Recorded, RunError, RunOutcome, Status,
 };
 use crate::signals;
+use skybench::world::query::ContactTest;
 
 /// Longest one wait for the FSW's messages lasts before the loop looks at its other
 /// conditions (exit, Ctrl-C, watchdogs).

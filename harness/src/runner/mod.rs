@@ -5,7 +5,6 @@
 
 pub mod closed_loop;
 pub mod config;
-pub mod contact;
 pub mod fsw;
 pub mod outcome;
 pub mod record;
