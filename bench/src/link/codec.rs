@@ -42,7 +42,6 @@ pub(crate) enum Scanned {
         id: u32,
         len: usize,
         reason: String,
-        header: MavHeader,
         payload: Vec<u8>,
     },
 }
@@ -118,7 +117,6 @@ pub(crate) fn next_item(buf: &[u8]) -> Option<Scanned> {
             id,
             len: total,
             reason: e.to_string(),
-            header,
             payload: buf[header_len..crc_end].to_vec(),
         }),
     }

@@ -217,30 +217,6 @@ pub(crate) fn mav_cmd(n: u16) -> Option<MavCmd> {
     }
 }
 
-/// Upload in progress (flight software → link).
-#[derive(Debug, Clone)]
-pub(crate) struct Upload {
-    /// Who is uploading (system, component).
-    pub peer: (u8, u8),
-    /// Announced count.
-    pub count: u16,
-    /// Items received so far, in order.
-    pub items: Vec<MissionItem>,
-    /// Sim time (ms) of the last request we sent.
-    pub last_request_ms: u32,
-    /// Re-requests sent for the current item.
-    pub retries: u8,
-    /// Whether the peer spoke MISSION_ITEM (legacy) rather than MISSION_ITEM_INT.
-    pub legacy: bool,
-}
-
-impl Upload {
-    /// The next sequence number wanted.
-    pub fn next(&self) -> u16 {
-        self.items.len() as u16
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

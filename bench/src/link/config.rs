@@ -1,0 +1,72 @@
+//! The link's configuration: address, identity, default stream rates and setpoint bounds.
+
+use serde::Serialize;
+
+use super::address::DEFAULT_ADDRESS;
+use super::setpoint::SetpointLimits;
+
+/// Stream rates in Hz (0 disables a stream).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct StreamRates {
+    /// HEARTBEAT.
+    pub heartbeat_hz: f64,
+    /// SYSTEM_TIME.
+    pub system_time_hz: f64,
+    /// ATTITUDE.
+    pub attitude_hz: f64,
+    /// LOCAL_POSITION_NED.
+    pub local_position_hz: f64,
+    /// GLOBAL_POSITION_INT.
+    pub global_position_hz: f64,
+    /// VFR_HUD.
+    pub vfr_hud_hz: f64,
+    /// MISSION_CURRENT (also sent at once on change).
+    pub mission_current_hz: f64,
+    /// TIMESYNC requests from the bench (for lockstep with FSWs that answer them).
+    pub timesync_hz: f64,
+}
+
+impl Default for StreamRates {
+    fn default() -> Self {
+        StreamRates {
+            heartbeat_hz: 1.0,
+            system_time_hz: 1.0,
+            attitude_hz: 50.0,
+            local_position_hz: 50.0,
+            global_position_hz: 50.0,
+            vfr_hud_hz: 10.0,
+            mission_current_hz: 1.0,
+            timesync_hz: 0.0,
+        }
+    }
+}
+
+/// Link configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct LinkConfig {
+    /// Address the bench opens (see [`super::LinkAddress`]).
+    pub address: String,
+    /// Our MAVLink system id.
+    pub system_id: u8,
+    /// Our MAVLink component id (1 = autopilot).
+    pub component_id: u8,
+    /// Default stream rates.
+    pub rates: StreamRates,
+    /// Setpoint bounds.
+    pub limits: SetpointLimits,
+    /// Record every message in and out for [`super::VehicleLink::drain_raw_log`].
+    pub raw_log: bool,
+}
+
+impl Default for LinkConfig {
+    fn default() -> Self {
+        LinkConfig {
+            address: DEFAULT_ADDRESS.to_string(),
+            system_id: 1,
+            component_id: 1,
+            rates: StreamRates::default(),
+            limits: SetpointLimits::default(),
+            raw_log: false,
+        }
+    }
+}

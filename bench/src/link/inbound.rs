@@ -1,0 +1,207 @@
+//! The inbound side: framing received bytes (datagrams, or a byte stream
+//! with a carry-over buffer), counting and logging what is rejected, and
+//! dispatching each valid message to the part of the link that owns it.
+
+use mavlink::dialects::common::{MISSION_REQUEST_DATA, MISSION_REQUEST_INT_DATA, MavMessage};
+use mavlink::{MavHeader, Message};
+
+use super::codec::{self, Scanned};
+use super::setpoint::{self, Setpoint};
+use super::stats::RawRecord;
+use super::transport::Chunk;
+use super::{LinkEvent, VehicleLink, mission};
+use crate::wire::Direction;
+
+impl VehicleLink {
+    /// Handles one received chunk: a whole datagram, or the next piece of a byte stream.
+    pub(super) fn receive(&mut self, chunk: Chunk) {
+        match chunk {
+            Chunk::Datagram(bytes) => self.receive_bytes(&bytes, true),
+            Chunk::Stream(bytes) => self.receive_bytes(&bytes, false),
+        }
+    }
+
+    /// Handles `bytes` as one datagram (`datagram`) or the next piece of the stream.
+    pub(super) fn receive_bytes(&mut self, bytes: &[u8], datagram: bool) {
+        if datagram {
+            self.scan(bytes, true);
+        } else {
+            // A frame may straddle reads: keep the unfinished tail for the next piece.
+            let mut buf = std::mem::take(&mut self.rx_stream);
+            buf.extend_from_slice(bytes);
+            let used = self.scan_prefix(&buf);
+            buf.drain(..used);
+            self.rx_stream = buf;
+        }
+    }
+
+    /// Whether a message's target (None = broadcast, 0 = any) is this link.
+    pub(super) fn is_for_us(&self, sys: Option<u8>, comp: Option<u8>) -> bool {
+        sys.is_none_or(|s| s == 0 || s == self.cfg.system_id)
+            && comp.is_none_or(|c| c == 0 || c == self.cfg.component_id)
+    }
+
+    /// Frames one datagram; a trailing partial frame is garbage.
+    fn scan(&mut self, bytes: &[u8], datagram: bool) {
+        let used = self.scan_prefix(bytes);
+        if datagram && used < bytes.len() {
+            self.stats.garbage_bytes += (bytes.len() - used) as u64;
+            self.log_in(
+                &bytes[used..],
+                "GARBAGE",
+                "truncated frame at end of datagram".to_string(),
+            );
+        }
+    }
+
+    /// Handles every complete item at the front of `buf`; returns the bytes consumed.
+    fn scan_prefix(&mut self, buf: &[u8]) -> usize {
+        let mut at = 0;
+        while at < buf.len() {
+            let Some(item) = codec::next_item(&buf[at..]) else {
+                break;
+            };
+            let n = codec::consumed(&item).min(buf.len() - at);
+            let bytes = &buf[at..at + n];
+            match item {
+                Scanned::Message { header, msg, .. } => {
+                    let name = msg.message_name();
+                    if self.cfg.raw_log {
+                        self.log_in(bytes, name, format!("{msg:?}"));
+                    }
+                    self.handle(header, *msg);
+                }
+                Scanned::Garbage(k) => {
+                    self.stats.garbage_bytes += k.max(1) as u64;
+                    self.log_in(bytes, "GARBAGE", String::new());
+                }
+                Scanned::BadCrc { id } => {
+                    self.stats.bad_crc += 1;
+                    self.stats.garbage_bytes += 1;
+                    self.log_in(
+                        bytes,
+                        "BAD_CRC",
+                        format!("frame with id {id} fails its CRC"),
+                    );
+                }
+                Scanned::UnknownId { id, .. } => {
+                    self.stats.unknown_ids += 1;
+                    self.log_in(
+                        bytes,
+                        "UNKNOWN_ID",
+                        format!("message id {id} is not in the common dialect"),
+                    );
+                }
+                Scanned::Malformed {
+                    id,
+                    reason,
+                    payload,
+                    ..
+                } => {
+                    self.stats.malformed += 1;
+                    self.log_in(bytes, "MALFORMED", format!("id {id}: {reason}"));
+                    self.unsupported_command_fallback(id, &payload);
+                }
+            }
+            at += n;
+        }
+        at
+    }
+
+    fn log_in(&mut self, bytes: &[u8], name: &str, decoded: String) {
+        if self.cfg.raw_log {
+            self.raw.push(RawRecord {
+                direction: Direction::FromFsw,
+                time_boot_ms: self.now_ms,
+                bytes: bytes.to_vec(),
+                name: name.to_string(),
+                decoded,
+            });
+        }
+    }
+
+    /// Counts one valid message, notes its sender and time, and dispatches it.
+    fn handle(&mut self, header: MavHeader, msg: MavMessage) {
+        *self
+            .stats
+            .messages_in
+            .entry(msg.message_name().to_string())
+            .or_default() += 1;
+        self.stats.last_message_time_boot_ms = Some(self.now_ms);
+        if !self.is_for_us(msg.target_system_id(), msg.target_component_id()) {
+            self.stats.not_for_us += 1;
+            return;
+        }
+        let peer = (header.system_id.min(255) as u8, header.component_id);
+        if !matches!(msg, MavMessage::HEARTBEAT(_)) || self.last_peer == (0, 0) {
+            self.last_peer = peer;
+        }
+        if let Some(t) = fsw_time_boot_ms(&msg) {
+            self.stats.fsw_time_boot_ms = Some(self.stats.fsw_time_boot_ms.map_or(t, |m| m.max(t)));
+        }
+        match msg {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
+                let r = setpoint::decode_local(&d, self.telemetry.as_ref(), &self.cfg.limits);
+                self.setpoint_result(r);
+            }
+            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(d) => {
+                let r = setpoint::decode_global(&d, self.telemetry.as_ref(), &self.cfg.limits);
+                self.setpoint_result(r);
+            }
+            MavMessage::COMMAND_LONG(d) => self.command_long(&d),
+            MavMessage::COMMAND_INT(d) => self.command_int(&d),
+            MavMessage::SET_MODE(d) => self.set_mode_message(&d),
+            MavMessage::TIMESYNC(d) => self.timesync_received(d),
+            MavMessage::MISSION_REQUEST_LIST(_) => self.send_mission_count(peer),
+            MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA { seq, .. }) => {
+                self.serve_item(seq, peer, false)
+            }
+            MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA { seq, .. }) => {
+                self.serve_item(seq, peer, true)
+            }
+            MavMessage::MISSION_ACK(d) => self.mission_ack_received(d.mavtype, peer),
+            MavMessage::MISSION_COUNT(d) => self.upload_start(d.count, peer),
+            MavMessage::MISSION_ITEM_INT(d) => {
+                let r = mission::from_item_int(&d);
+                self.upload_item(d.seq, r, peer, false);
+            }
+            MavMessage::MISSION_ITEM(d) => {
+                let r = mission::from_item_float(&d);
+                self.upload_item(d.seq, r, peer, true);
+            }
+            MavMessage::MISSION_CLEAR_ALL(_) => self.mission_clear_all(peer),
+            MavMessage::MISSION_SET_CURRENT(d) => self.mission_set_current_received(d.seq),
+            _ => {}
+        }
+    }
+
+    fn setpoint_result(&mut self, r: Result<Setpoint, String>) {
+        match r {
+            Ok(sp) => {
+                self.stats.setpoints_accepted += 1;
+                self.events.push(LinkEvent::Setpoint(sp));
+            }
+            Err(reason) => {
+                self.stats.setpoints_rejected += 1;
+                tracing::debug!(%reason, "setpoint rejected");
+                self.stats.last_reject_reason = Some(reason);
+            }
+        }
+    }
+}
+
+/// The `time_boot_ms` a message from the flight software carries, if any.
+fn fsw_time_boot_ms(msg: &MavMessage) -> Option<u32> {
+    match msg {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => Some(d.time_boot_ms),
+        MavMessage::SET_POSITION_TARGET_GLOBAL_INT(d) => Some(d.time_boot_ms),
+        MavMessage::SET_ATTITUDE_TARGET(d) => Some(d.time_boot_ms),
+        MavMessage::SYSTEM_TIME(d) => Some(d.time_boot_ms),
+        MavMessage::NAMED_VALUE_FLOAT(d) => Some(d.time_boot_ms),
+        MavMessage::NAMED_VALUE_INT(d) => Some(d.time_boot_ms),
+        MavMessage::DEBUG(d) => Some(d.time_boot_ms),
+        MavMessage::POSITION_TARGET_LOCAL_NED(d) => Some(d.time_boot_ms),
+        MavMessage::POSITION_TARGET_GLOBAL_INT(d) => Some(d.time_boot_ms),
+        _ => None,
+    }
+}

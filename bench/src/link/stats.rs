@@ -1,0 +1,68 @@
+//! What the link reports about itself for the run's evidence: counters and
+//! the raw record of every message (or rejected byte run) on the wire.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::wire::Direction;
+
+/// One message (or rejected byte run) on the wire, for the evidence writer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RawRecord {
+    /// Direction.
+    pub direction: Direction,
+    /// Sim time of the last tick when it passed, ms.
+    pub time_boot_ms: u32,
+    /// The exact bytes.
+    pub bytes: Vec<u8>,
+    /// Message name, or GARBAGE / BAD_CRC / UNKNOWN_ID / MALFORMED.
+    pub name: String,
+    /// Decoded content (Debug form) or the reason it was rejected.
+    pub decoded: String,
+}
+
+/// Counters (serialisable into the run's evidence).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LinkStats {
+    /// Valid messages received, by name.
+    pub messages_in: BTreeMap<String, u64>,
+    /// Messages sent, by name.
+    pub messages_out: BTreeMap<String, u64>,
+    /// Setpoints passed on.
+    pub setpoints_accepted: u64,
+    /// Setpoints rejected (NaN, out of range, unsupported mask or frame).
+    pub setpoints_rejected: u64,
+    /// The last rejection's reason.
+    pub last_reject_reason: Option<String>,
+    /// Frames of known ids with a wrong CRC.
+    pub bad_crc: u64,
+    /// Bytes outside any frame.
+    pub garbage_bytes: u64,
+    /// Frames with ids outside the common dialect.
+    pub unknown_ids: u64,
+    /// CRC-valid frames whose payload did not decode.
+    pub malformed: u64,
+    /// Messages addressed to another system or component.
+    pub not_for_us: u64,
+    /// Commands answered, by result name.
+    pub command_results: BTreeMap<String, u64>,
+    /// Messages not sent because no peer was known yet.
+    pub dropped_no_peer: u64,
+    /// Sends the OS refused.
+    pub send_errors: u64,
+    /// Mission downloads the peer completed with MISSION_ACK.
+    pub mission_downloads: u64,
+    /// Mission uploads completed.
+    pub mission_uploads: u64,
+    /// Mission uploads abandoned or refused.
+    pub mission_upload_failures: u64,
+    /// MISSION_SET_CURRENT for an item the mission does not have.
+    pub mission_set_current_rejected: u64,
+    /// TIMESYNC replies that matched no request of ours.
+    pub timesync_unmatched: u64,
+    /// Sim time (ms, of the last tick) when the last valid message arrived.
+    pub last_message_time_boot_ms: Option<u32>,
+    /// Highest `time_boot_ms` the flight software sent.
+    pub fsw_time_boot_ms: Option<u32>,
+}
