@@ -7,6 +7,7 @@
 
 pub mod airframe;
 pub mod beam;
+mod errors;
 pub mod faults;
 pub mod frames;
 pub mod link;
@@ -17,3 +18,5 @@ pub mod sim;
 pub mod time;
 pub mod wire;
 pub mod world;
+
+pub use errors::error_chain;

@@ -1,7 +1,8 @@
 //! `skybench scene check` on every case of the bad-input corpus
 //! (`bench/tests/bad_input/expected.txt`): a malformed scene exits with code 2
 //! and prints `<path>:<line>:<col>: ` and the expected message on stderr; an
-//! `ok` case exits 0; nothing ever panics.
+//! `ok` case exits 0; nothing ever panics. A bad device path on the command
+//! line is reported with each cause of the error chain exactly once.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -93,4 +94,34 @@ fn all_cases_in_one_call_exit_2_and_count_the_failures() {
         stderr.contains(&summary),
         "stderr lacks `{summary}`:\n{stderr}"
     );
+}
+
+#[test]
+fn a_missing_serial_device_prints_each_cause_once() {
+    // The chain RunError -> TransportError -> serialport::Error, printed by
+    // main with `{:#}`: each error names its own context, the OS text once.
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/paper/fig14-short.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_skybench"))
+        .arg("serve")
+        .arg(&scene)
+        .args(["--rs400", "/dev/ttyNOPE"])
+        .output()
+        .expect("run skybench");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("run: rs400 serial /dev/ttyNOPE: No such file or directory"),
+        "{stderr}"
+    );
+    for piece in [
+        "run:",
+        "rs400 serial /dev/ttyNOPE",
+        "No such file or directory",
+    ] {
+        assert_eq!(
+            stderr.matches(piece).count(),
+            1,
+            "`{piece}` not once in:\n{stderr}"
+        );
+    }
 }

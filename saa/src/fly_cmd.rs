@@ -100,7 +100,8 @@ pub fn run_cmd(args: FlyArgs) -> anyhow::Result<ExitCode> {
     match run(&cfg) {
         Ok(()) => Ok(ExitCode::SUCCESS),
         Err(e) => {
-            eprintln!("saa fly: error: {e}");
+            // `{:#}` prints the cause chain (the errors keep their causes in `source()`).
+            eprintln!("saa fly: error: {:#}", anyhow::Error::from(e));
             Ok(ExitCode::from(1))
         }
     }

@@ -48,7 +48,7 @@ pub enum PatternError {
         radius: f64,
     },
     /// A Bézier construction failed.
-    #[error("pattern: {0}")]
+    #[error("pattern")]
     Bezier(#[from] BezierError),
 }
 

@@ -14,7 +14,7 @@ pub enum LinkError {
         reason: String,
     },
     /// An I/O operation on the transport failed.
-    #[error("vehicle link {place}: {source}")]
+    #[error("vehicle link {place}")]
     Io {
         /// What the link was doing (`binding udpin:0.0.0.0:14540`, …).
         place: String,
@@ -23,7 +23,7 @@ pub enum LinkError {
         source: std::io::Error,
     },
     /// The serial port could not be opened or configured.
-    #[error("vehicle link serial port {path}: {source}")]
+    #[error("vehicle link serial port {path}")]
     Serial {
         /// Device path.
         path: String,

@@ -15,7 +15,7 @@ pub const BUILTIN_TOML: &str = include_str!("../../profiles/rs400.toml");
 #[derive(Debug, thiserror::Error)]
 pub enum ProfileError {
     /// The profile file could not be read.
-    #[error("rs400 profile {path}: cannot read: {source}")]
+    #[error("rs400 profile {path}: cannot read")]
     Read {
         /// The file.
         path: PathBuf,

@@ -46,7 +46,7 @@ const POLL_INTERVAL: Duration = Duration::from_millis(1);
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
     /// A pty operation failed.
-    #[error("rs400 pty: {what}: {source}")]
+    #[error("rs400 pty: {what}")]
     Pty {
         /// The step that failed.
         what: &'static str,
@@ -62,7 +62,7 @@ pub enum TransportError {
         message: String,
     },
     /// A serial port could not be opened.
-    #[error("rs400 serial {path}: {source}")]
+    #[error("rs400 serial {path}")]
     Serial {
         /// The device path.
         path: PathBuf,

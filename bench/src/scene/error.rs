@@ -7,7 +7,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The scene file itself could not be read.
-    #[error("{}: cannot read scene file: {source}", path.display())]
+    #[error("{}: cannot read scene file", path.display())]
     Read {
         /// The file.
         path: PathBuf,

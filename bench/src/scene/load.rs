@@ -463,8 +463,12 @@ impl Cx<'_> {
             .and_then(|l| l.profile.as_ref())
             .map(|p| p.span())
             .unwrap_or(0..0);
-        let profile = Profile::load(line.profile.as_deref())
-            .map_err(|e| self.err(profile_span.clone(), format!("sensor.line.profile: {e}")))?;
+        let profile = Profile::load(line.profile.as_deref()).map_err(|e| {
+            self.err(
+                profile_span.clone(),
+                format!("sensor.line.profile: {}", crate::error_chain(&e)),
+            )
+        })?;
         let from_profile = profile.serial_line();
         if raw.is_none_or(|l| l.baud.is_none()) {
             line.baud = from_profile.baud;

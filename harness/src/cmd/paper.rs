@@ -34,7 +34,7 @@ pub fn run(a: PaperArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {
-            eprintln!("skybench paper: {e}");
+            eprintln!("skybench paper: {}", skybench::error_chain(&e));
             Ok(ExitCode::from(2))
         }
     }

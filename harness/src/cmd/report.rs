@@ -29,7 +29,7 @@ pub fn run(a: ReportArgs) -> anyhow::Result<ExitCode> {
     let loaded = match report::load_run(&a.file) {
         Ok(l) => l,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };

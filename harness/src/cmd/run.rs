@@ -97,7 +97,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     }) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };
@@ -160,7 +160,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     let judged = runner::record::judge(&scene, &outcome);
     match &judged {
         Ok(j) => print_verdict(&j.verdict),
-        Err(e) => println!("  verdict:    not computed: {e}"),
+        Err(e) => println!("  verdict:    not computed: {}", skybench::error_chain(e)),
     }
     if let (Some(path), Some(rec)) = (&a.record, recorder) {
         let summary = rec
@@ -203,14 +203,14 @@ pub fn run_failed(
             scene_path,
             Some(scene),
             clock,
-            &e.to_string(),
+            &skybench::error_chain(&e),
         )
     {
         eprintln!("{w}");
     }
     match e {
         runner::RunError::Sim(_) | runner::RunError::Profile(_) | runner::RunError::Device(_) => {
-            eprintln!("{}: {e}", scene_path.display());
+            eprintln!("{}: {}", scene_path.display(), skybench::error_chain(&e));
             Ok(ExitCode::from(2))
         }
         e => Err(e).context(format!("{}: cannot {verb}", scene_path.display())),

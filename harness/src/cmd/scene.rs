@@ -32,7 +32,7 @@ pub fn run(c: SceneCommand) -> anyhow::Result<ExitCode> {
                     Ok(s) => println!("{}: ok: {}", f.display(), summary(&s)),
                     Err(e) => {
                         failed += 1;
-                        eprintln!("{e}");
+                        eprintln!("{}", skybench::error_chain(&e));
                     }
                 }
             }

@@ -21,14 +21,14 @@ pub fn run(a: ScoreArgs) -> anyhow::Result<ExitCode> {
     let loaded = match report::load_run(&a.file) {
         Ok(l) => l,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };
     let r = match report::rescore(&loaded) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };

@@ -120,7 +120,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     }) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };
@@ -193,7 +193,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         let judged = runner::record::judge(&scene, &outcome);
         match &judged {
             Ok(j) => super::run::print_verdict(&j.verdict),
-            Err(e) => println!("  verdict:    not computed: {e}"),
+            Err(e) => println!("  verdict:    not computed: {}", skybench::error_chain(e)),
         }
         let summary = rec
             .finish(&outcome, &judged)

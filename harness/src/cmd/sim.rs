@@ -35,7 +35,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<ExitCode> {
     let scene = match scene::load_file(&a.scene) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };

@@ -63,7 +63,7 @@ pub struct SuiteArgs {
 pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
     // A bad --fault is the user's input error: stop before any scene runs.
     if let Err(e) = a.faults.check() {
-        eprintln!("{e}");
+        eprintln!("{}", skybench::error_chain(&e));
         return Ok(ExitCode::from(2));
     }
     if a.repeat == 0 || (a.repeat > 1 && a.clock != Clock::Lockstep) {
@@ -82,7 +82,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
     let all = match suite::discover(&paths) {
         Ok(v) => v,
         Err(e) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };
@@ -90,7 +90,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         None => None,
         Some(Ok(p)) => Some(p),
         Some(Err(e)) => {
-            eprintln!("{e}");
+            eprintln!("{}", skybench::error_chain(&e));
             return Ok(ExitCode::from(2));
         }
     };
@@ -113,7 +113,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         None => match default_fsw() {
             Ok(c) => c,
             Err(e) => {
-                eprintln!("{e}");
+                eprintln!("{e:#}");
                 return Ok(ExitCode::from(2));
             }
         },

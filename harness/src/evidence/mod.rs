@@ -40,7 +40,7 @@ pub use writer::{EvidenceOptions, EvidenceSummary, EvidenceWriter};
 #[derive(Debug, thiserror::Error)]
 pub enum EvidenceError {
     /// The file could not be created.
-    #[error("{path}: cannot create evidence file: {source}", path = .path.display())]
+    #[error("{path}: cannot create evidence file", path = .path.display())]
     Create {
         /// The evidence file.
         path: PathBuf,
@@ -48,7 +48,7 @@ pub enum EvidenceError {
         source: std::io::Error,
     },
     /// The MCAP writer failed.
-    #[error("{path}: writing {what} failed: {source}", path = .path.display())]
+    #[error("{path}: writing {what} failed", path = .path.display())]
     Write {
         /// The evidence file.
         path: PathBuf,
@@ -58,7 +58,7 @@ pub enum EvidenceError {
         source: mcap::McapError,
     },
     /// An I/O error outside the MCAP writer (closing, syncing, reading).
-    #[error("{path}: {what}: {source}", path = .path.display())]
+    #[error("{path}: {what}", path = .path.display())]
     Io {
         /// The evidence file.
         path: PathBuf,
@@ -86,7 +86,7 @@ pub enum EvidenceError {
         message: String,
     },
     /// A file to attach could not be read.
-    #[error("{path}: cannot read {source_path} to attach it: {source}", path = .path.display(), source_path = .source_path.display())]
+    #[error("{path}: cannot read {source_path} to attach it", path = .path.display(), source_path = .source_path.display())]
     AttachmentSource {
         /// The evidence file.
         path: PathBuf,

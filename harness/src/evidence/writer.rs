@@ -580,7 +580,7 @@ impl Drop for EvidenceWriter {
         if self.mcap.is_some() {
             let _ = catch_unwind(AssertUnwindSafe(|| {
                 if let Err(e) = self.finish_inner() {
-                    tracing::warn!("{e}");
+                    tracing::warn!("{}", skybench::error_chain(&e));
                 }
             }));
         }

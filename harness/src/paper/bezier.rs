@@ -152,7 +152,7 @@ pub(crate) fn plan_case(figure: &str, scene_path: &Path) -> Result<BezierCase, P
         } else {
             "FIG. 15"
         },
-        message: e.to_string(),
+        message: skybench::error_chain(&e),
     })?;
     let (paper_d, paper_t, paper_choice) = if figure == "FIG. 14" {
         (18.0, 1.2, Choice::TwoSections)

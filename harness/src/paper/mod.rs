@@ -26,7 +26,7 @@ pub use turn::TurnResult;
 #[derive(Debug, thiserror::Error)]
 pub enum PaperError {
     /// The output directory cannot be created or written.
-    #[error("paper: {}: cannot write the output directory: {source}", path.display())]
+    #[error("paper: {}: cannot write the output directory", path.display())]
     OutDir {
         /// The directory (or the file in it that failed).
         path: PathBuf,
@@ -34,7 +34,7 @@ pub enum PaperError {
         source: std::io::Error,
     },
     /// A file in the output directory cannot be written.
-    #[error("paper: {}: cannot write: {source}", path.display())]
+    #[error("paper: {}: cannot write", path.display())]
     Write {
         /// The file.
         path: PathBuf,
@@ -42,10 +42,10 @@ pub enum PaperError {
         source: std::io::Error,
     },
     /// A paper scene cannot be loaded.
-    #[error("paper: {0}")]
+    #[error("paper")]
     Scene(#[from] skybench::scene::SceneError),
     /// The open-loop simulation failed.
-    #[error("paper: simulating {scene}: {source}")]
+    #[error("paper: simulating {scene}")]
     Sim {
         /// Scene name.
         scene: String,
@@ -53,7 +53,7 @@ pub enum PaperError {
         source: skybench::sim::SimError,
     },
     /// A picture could not be drawn.
-    #[error("paper: {0}")]
+    #[error("paper")]
     Plot(#[from] crate::plot::PlotError),
     /// A scene lacks what a figure needs (manoeuvre, obstacle, waypoint).
     #[error("paper: {scene}: {what}")]
@@ -72,7 +72,7 @@ pub enum PaperError {
         message: String,
     },
     /// The summary could not be serialised.
-    #[error("paper: summary.json: {0}")]
+    #[error("paper: summary.json")]
     Json(#[from] serde_json::Error),
 }
 

@@ -20,7 +20,7 @@ use crate::score::{PoseSample, ScoreError, ScoredRun, Scorer, Verdict};
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
     /// The file cannot be read as evidence.
-    #[error("{0}")]
+    #[error(transparent)]
     Evidence(#[from] EvidenceError),
     /// The file lacks something re-scoring needs.
     #[error("{path}: {what}", path = .path.display())]
@@ -39,7 +39,7 @@ pub enum ReportError {
         message: String,
     },
     /// Scratch files for the attachments could not be written.
-    #[error("{path}: unpacking attachments into {dir}: {source}", path = .path.display(), dir = .dir.display())]
+    #[error("{path}: unpacking attachments into {dir}", path = .path.display(), dir = .dir.display())]
     Unpack {
         /// The evidence file.
         path: PathBuf,
@@ -49,7 +49,7 @@ pub enum ReportError {
         source: std::io::Error,
     },
     /// Scoring failed.
-    #[error("{path}: {source}", path = .path.display())]
+    #[error("{path}", path = .path.display())]
     Score {
         /// The evidence file.
         path: PathBuf,
@@ -57,10 +57,10 @@ pub enum ReportError {
         source: ScoreError,
     },
     /// A picture could not be drawn.
-    #[error("{0}")]
+    #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
     /// The output directory could not be created.
-    #[error("{path}: {source}", path = .path.display())]
+    #[error("{path}", path = .path.display())]
     OutDir {
         /// The directory.
         path: PathBuf,
@@ -189,7 +189,7 @@ pub fn load_run(path: &Path) -> Result<LoadedRun, ReportError> {
     }
     let scene = skybench::scene::load_file(&scene_file).map_err(|e| ReportError::Scene {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        message: skybench::error_chain(&e),
     })?;
     let recorded = file
         .verdict

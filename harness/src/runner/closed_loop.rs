@@ -131,22 +131,22 @@ pub const DEFAULT_MAVLINK: &str = "udpin:127.0.0.1:0";
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// The simulation could not be built.
-    #[error("run: {0}")]
+    #[error("run")]
     Sim(#[from] SimError),
     /// The sensor's protocol profile.
-    #[error("run: {0}")]
+    #[error("run")]
     Profile(#[from] ProfileError),
     /// The device refuses the scene's rate (range or line capacity).
-    #[error("run: {0}")]
+    #[error("run")]
     Device(#[from] DeviceError),
     /// The RS400 transport.
-    #[error("run: {0}")]
+    #[error("run")]
     Transport(#[from] TransportError),
     /// The vehicle link.
-    #[error("run: {0}")]
+    #[error("run")]
     Link(#[from] LinkError),
     /// The flight software could not be started.
-    #[error("run: {0}")]
+    #[error("run")]
     Fsw(#[from] FswError),
     /// An option is out of range.
     #[error("run: option {what}: {why}")]

@@ -39,7 +39,7 @@ pub enum FswError {
         name: String,
     },
     /// The program could not be started.
-    #[error("fsw: cannot start `{program}`: {source}")]
+    #[error("fsw: cannot start `{program}`")]
     Spawn {
         /// The program.
         program: String,
@@ -47,7 +47,7 @@ pub enum FswError {
         source: std::io::Error,
     },
     /// The log file could not be created.
-    #[error("fsw log {path}: {source}")]
+    #[error("fsw log {path}")]
     Log {
         /// The file.
         path: PathBuf,

@@ -268,7 +268,7 @@ fn write_header(
             Ok(_) => {}
             // A file that vanished since the run is noted, not fatal: the rest is still evidence.
             Err(e @ EvidenceError::AttachmentSource { .. }) => {
-                w.log(0, LogLevel::Warning, &e.to_string())?
+                w.log(0, LogLevel::Warning, &skybench::error_chain(&e))?
             }
             Err(e) => return Err(e),
         }
@@ -391,7 +391,7 @@ fn write_tail(
             end_reason: o.reason.describe().into(),
             exit_code: o.exit_code(),
             sim_time_s: o.sim_time_s,
-            error: Some(e.to_string()),
+            error: Some(skybench::error_chain(e)),
         },
     };
     w.verdict(&record)
@@ -470,7 +470,7 @@ impl<'a> StreamRecorder<'a> {
     }
 
     fn fail(&mut self, e: EvidenceError) {
-        tracing::warn!("evidence: {e}; recording stopped");
+        tracing::warn!("evidence: {}; recording stopped", skybench::error_chain(&e));
         self.error.get_or_insert(e);
         // Dropping the writer finalises what reached the file.
         self.w = None;

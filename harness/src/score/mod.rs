@@ -22,7 +22,7 @@ pub use verdict::{Comparison, Criterion, Outcome, Verdict};
 #[derive(Debug, thiserror::Error)]
 pub enum ScoreError {
     /// The world of the scene could not be built.
-    #[error("score: building the world: {0}")]
+    #[error("score: building the world")]
     World(#[from] skybench::world::WorldError),
     /// A pose sample is not usable (non-finite number, time going backwards).
     #[error("score: pose sample {index} (t = {t_us} µs): {what}")]

@@ -28,7 +28,7 @@ use crate::signals;
 #[derive(Debug, thiserror::Error)]
 pub enum SuiteError {
     /// A path given does not exist or cannot be listed.
-    #[error("suite: {path}: {source}", path = .path.display())]
+    #[error("suite: {path}", path = .path.display())]
     Path {
         /// The path.
         path: PathBuf,
@@ -42,7 +42,7 @@ pub enum SuiteError {
     #[error("suite: writing JUnit XML: {0}")]
     Junit(String),
     /// The evidence directory could not be created.
-    #[error("suite: --out {path}: {source}", path = .path.display())]
+    #[error("suite: --out {path}", path = .path.display())]
     OutDir {
         /// The directory.
         path: PathBuf,
@@ -438,7 +438,10 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     let scene = match scene::load_file(path).and_then(overridden) {
         Ok(s) => s,
         Err(e) => {
-            let mut r = error(path, format!("scene does not load: {e}"));
+            let mut r = error(
+                path,
+                format!("scene does not load: {}", skybench::error_chain(&e)),
+            );
             r.wall_time_s = t0.elapsed().as_secs_f64();
             return r;
         }
@@ -472,17 +475,19 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         Ok(o) => o,
         Err(e) => {
             drop(recorder);
-            let mut r = error(path, format!("run error: {e}"));
+            let mut r = error(path, format!("run error: {}", skybench::error_chain(&e)));
             if let Some(ev) = evidence {
                 match record::write_error_evidence(
                     ev,
                     path,
                     Some(&scene),
                     cfg.clock,
-                    &e.to_string(),
+                    &skybench::error_chain(&e),
                 ) {
                     Ok(_) => r.evidence = Some(ev.to_path_buf()),
-                    Err(w) => r.message.push_str(&format!("; evidence: {w}")),
+                    Err(w) => r
+                        .message
+                        .push_str(&format!("; evidence: {}", skybench::error_chain(&w))),
                 }
             }
             r.wall_time_s = t0.elapsed().as_secs_f64();
@@ -492,7 +497,10 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     let judged = record::judge(&scene, &outcome);
     let mut r = match &judged {
         Ok(j) => from_verdict(path, j),
-        Err(e) => error(path, format!("scoring failed: {e}")),
+        Err(e) => error(
+            path,
+            format!("scoring failed: {}", skybench::error_chain(e)),
+        ),
     };
     if let Some(why) = repeat_check(&scene, &run_cfg, &outcome, cfg.repeat) {
         r.status = SceneStatus::Failed;
@@ -519,7 +527,11 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
             }
             Err(e) => {
                 r.status = SceneStatus::Error;
-                r.message = format!("{}; evidence not written: {e}", r.message);
+                r.message = format!(
+                    "{}; evidence not written: {}",
+                    r.message,
+                    skybench::error_chain(&e)
+                );
             }
         }
     }
@@ -538,7 +550,12 @@ fn repeat_check(
     for k in 2..=repeat {
         let again = match runner::run(scene, run_cfg) {
             Ok(o) => o,
-            Err(e) => return Some(format!("not reproducible: run {k} could not run: {e}")),
+            Err(e) => {
+                return Some(format!(
+                    "not reproducible: run {k} could not run: {}",
+                    skybench::error_chain(&e)
+                ));
+            }
         };
         if let Some(t_s) = first_divergence(first, &again) {
             return Some(format!(
@@ -590,7 +607,10 @@ fn draw_pictures(r: &mut SceneResult, evidence: &Path) {
         crate::report::load_run(evidence).and_then(|run| crate::report::draw_report(&run, &dir));
     match drawn {
         Ok(_) => r.report_dir = Some(dir),
-        Err(e) => r.message.push_str(&format!("; pictures not drawn: {e}")),
+        Err(e) => r.message.push_str(&format!(
+            "; pictures not drawn: {}",
+            skybench::error_chain(&e)
+        )),
     }
 }
 

@@ -14,10 +14,10 @@ use super::history::Pose;
 #[derive(Debug, thiserror::Error)]
 pub enum MapperError {
     /// The grid could not be built.
-    #[error("mapper: grid: {0}")]
+    #[error("mapper: grid")]
     Grid(#[from] GridError),
     /// The distance transform failed.
-    #[error("mapper: distance transform: {0}")]
+    #[error("mapper: distance transform")]
     Distance(#[from] DistanceError),
     /// No area to map (no points given).
     #[error("mapper: no mission or position to place the grid around")]

@@ -32,7 +32,7 @@ pub enum MavError {
     #[error("mavlink address `{0}`: expected udpin:|udpout:|tcpin:|tcpout: followed by host:port")]
     BadAddress(String),
     /// A socket could not be opened.
-    #[error("mavlink {addr}: {source}")]
+    #[error("mavlink {addr}")]
     Io {
         /// The address.
         addr: String,

@@ -42,7 +42,7 @@ pub enum FlyError {
     #[error(transparent)]
     Mapper(#[from] MapperError),
     /// The decision log file.
-    #[error("fly: log {path}: {source}")]
+    #[error("fly: log {path}")]
     Log {
         /// The file.
         path: PathBuf,
@@ -322,7 +322,7 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
                     );
                     mapper = Some(m);
                 }
-                Err(e) => log.info("map", format!("no map: {e}")),
+                Err(e) => log.info("map", format!("no map: {:#}", anyhow::Error::from(e))),
             }
         }
         let Some(t_state) = polled.max_time_boot_ms else {
@@ -338,7 +338,7 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
         // wrote every frame measured up to this state before sending it).
         serial_buf.clear();
         if let Err(e) = serial.read_available(&mut serial_buf) {
-            log.info("serial", e.to_string());
+            log.info("serial", format!("{:#}", anyhow::Error::from(e)));
         }
         let frames = parser.feed(&serial_buf);
         let t_drain = f64::from(t_state) / 1000.0;

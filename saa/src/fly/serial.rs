@@ -15,7 +15,7 @@ use nix::sys::termios::{
 #[derive(Debug, thiserror::Error)]
 pub enum SerialError {
     /// The device could not be opened.
-    #[error("serial {path}: cannot open: {source}")]
+    #[error("serial {path}: cannot open")]
     Open {
         /// The device.
         path: PathBuf,
@@ -23,7 +23,7 @@ pub enum SerialError {
         source: Errno,
     },
     /// termios refused the settings.
-    #[error("serial {path}: cannot configure raw 8N1 at {baud} baud: {source}")]
+    #[error("serial {path}: cannot configure raw 8N1 at {baud} baud")]
     Configure {
         /// The device.
         path: PathBuf,
@@ -41,7 +41,7 @@ pub enum SerialError {
         baud: u32,
     },
     /// Reading failed (the device went away).
-    #[error("serial {path}: read failed: {source}")]
+    #[error("serial {path}: read failed")]
     Read {
         /// The device.
         path: PathBuf,
