@@ -7,7 +7,6 @@ use mavlink::{MavHeader, Message};
 
 use super::codec::{self, Scanned};
 use super::setpoint::{self, Setpoint};
-use super::stats::RawRecord;
 use super::transport::Chunk;
 use super::{LinkEvent, VehicleLink, mission};
 use crate::wire::Direction;
@@ -109,15 +108,7 @@ impl VehicleLink {
     }
 
     fn log_in(&mut self, bytes: &[u8], name: &str, decoded: String) {
-        if self.cfg.raw_log {
-            self.raw.push(RawRecord {
-                direction: Direction::FromFsw,
-                time_boot_ms: self.now_ms,
-                bytes: bytes.to_vec(),
-                name: name.to_string(),
-                decoded,
-            });
-        }
+        self.log_raw(Direction::FromFsw, bytes, name, decoded);
     }
 
     /// Counts one valid message, notes its sender and time, and dispatches it.

@@ -7,7 +7,6 @@ use mavlink::{MavHeader, Message};
 
 use super::VehicleLink;
 use super::codec;
-use super::stats::RawRecord;
 use super::transport::SendOutcome;
 use crate::wire::Direction;
 
@@ -49,15 +48,7 @@ impl VehicleLink {
             let outcome = self.transport.send(frame);
             self.count_sent(&outcome, name);
         }
-        if self.cfg.raw_log {
-            self.raw.push(RawRecord {
-                direction: Direction::ToFsw,
-                time_boot_ms: self.now_ms,
-                bytes: frame.to_vec(),
-                name: name.to_string(),
-                decoded,
-            });
-        }
+        self.log_raw(Direction::ToFsw, frame, name, decoded);
     }
 
     /// Sends the batch of the tick, in datagrams of at most `BATCH_DATAGRAM_BYTES`.

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use super::VehicleLink;
 use crate::wire::Direction;
 
 /// One message (or rejected byte run) on the wire, for the evidence writer.
@@ -65,4 +66,25 @@ pub struct LinkStats {
     pub last_message_time_boot_ms: Option<u32>,
     /// Highest `time_boot_ms` the flight software sent.
     pub fsw_time_boot_ms: Option<u32>,
+}
+
+impl VehicleLink {
+    /// Records one message (or rejected byte run) in the raw log, if `raw_log` is on.
+    pub(super) fn log_raw(
+        &mut self,
+        direction: Direction,
+        bytes: &[u8],
+        name: &str,
+        decoded: String,
+    ) {
+        if self.cfg.raw_log {
+            self.raw.push(RawRecord {
+                direction,
+                time_boot_ms: self.now_ms,
+                bytes: bytes.to_vec(),
+                name: name.to_string(),
+                decoded,
+            });
+        }
+    }
 }
