@@ -56,6 +56,7 @@ pub use parry3d;
 
 pub mod airframe;
 pub mod beam;
+mod errors;
 pub mod faults;
 pub mod frames;
 pub mod link;
@@ -67,3 +68,5 @@ pub mod sim;
 pub mod time;
 pub mod wire;
 pub mod world;
+
+pub use errors::error_chain;
