@@ -16,7 +16,7 @@ use nalgebra::UnitQuaternion;
 use parry3d::query::{Ray, RayCast};
 use skybench::beam::{Beam, BeamParams, CastMethod};
 use skybench::frames::{body_to_world, to_glam};
-use skybench::scene::model::Vec3;
+use skybench::scene::Vec3;
 use skybench::world::World;
 
 #[path = "../tests/beam_support/mod.rs"]

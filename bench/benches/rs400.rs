@@ -11,9 +11,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use criterion::Criterion;
-use skybench::rs400::line::{Clock, MonotonicClock, Pacer, request_realtime_priority};
-use skybench::rs400::profile::Unit;
-use skybench::rs400::transport::Transport;
+use skybench::rs400::Transport;
+use skybench::rs400::Unit;
+use skybench::rs400::{Clock, MonotonicClock, Pacer, request_realtime_priority};
 use skybench::rs400::{Codec, Decoder, Profile};
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {

@@ -18,7 +18,7 @@ use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use skybench::rig::{Rig, RigConfig};
-use skybench::rs400::transport::LinkState;
+use skybench::rs400::LinkState;
 use skybench::scene;
 
 /// State period, µs (50 Hz, as the harness).

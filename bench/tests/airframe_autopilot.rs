@@ -2,10 +2,10 @@
 
 use std::f64::consts::PI;
 
-use skybench::airframe::guidance::{leg_geometry, wrap_pi};
 use skybench::airframe::{
     Airframe, Autopilot, AutopilotError, AutopilotEvent, FlightCommand, advance,
 };
+use skybench::airframe::{leg_geometry, wrap_pi};
 use skybench::scene::{Hull, Manoeuvre, Mission, Vec3, Vehicle, Waypoint, Wind};
 
 const V_P200: f64 = 55.0 / 3.6;

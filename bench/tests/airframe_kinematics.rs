@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-use skybench::airframe::guidance::wrap_pi;
+use skybench::airframe::wrap_pi;
 use skybench::airframe::{Airframe, AirframeState, FlightCommand, Lateral, Vertical};
 use skybench::scene::{Hull, Vec3, Vehicle, Wind};
 

@@ -4,7 +4,7 @@ use crate::beam_support::*;
 use rand::{RngExt, SeedableRng};
 use skybench::beam::{Beam, BeamParams, CastMethod};
 use skybench::mesh::MeshSource;
-use skybench::scene::model::*;
+use skybench::scene::*;
 use skybench::world::query::cast_sub_rays;
 use skybench::world::{MeshTriangles, World};
 

@@ -4,7 +4,7 @@ use crate::beam_support::*;
 use nalgebra::UnitQuaternion;
 use skybench::beam::{beam_ray, range_to_world_point};
 use skybench::frames::body_to_world;
-use skybench::scene::model::Vec3;
+use skybench::scene::Vec3;
 
 #[test]
 fn eq5_with_mount_angles_and_lever_arm() {

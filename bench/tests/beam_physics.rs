@@ -2,7 +2,7 @@
 
 use crate::beam_support::*;
 use skybench::beam::{Beam, BeamParams, footprint_diameter_m};
-use skybench::scene::model::*;
+use skybench::scene::*;
 use skybench::world::World;
 
 fn world_of(obstacles: Vec<Obstacle>) -> World {

@@ -3,9 +3,9 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use skybench::rs400::line::{check_line_capacity, max_frame_len};
-use skybench::rs400::profile::Unit;
+use skybench::rs400::Unit;
 use skybench::rs400::{Codec, Decoder, Parity, Profile, Reading, SerialLine};
+use skybench::rs400::{check_line_capacity, max_frame_len};
 
 fn codec() -> Codec {
     Codec::new(&Profile::builtin())

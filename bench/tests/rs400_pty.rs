@@ -10,9 +10,9 @@ use std::time::{Duration, Instant};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skybench::rig::{LineRunner, MeasurementSource};
-use skybench::rs400::host::{HostEvent, HostParser};
-use skybench::rs400::transport::{LinkState, Transport};
 use skybench::rs400::{Decoder, Profile, Reading, Rs400Device};
+use skybench::rs400::{HostEvent, HostParser};
+use skybench::rs400::{LinkState, Transport};
 
 /// The scripted measurement k: a range in metres, `None` (no target) every 7th.
 fn script(k: usize) -> Option<f64> {

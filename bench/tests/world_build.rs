@@ -2,7 +2,7 @@
 
 use crate::beam_support::*;
 use skybench::mesh::MeshSource;
-use skybench::scene::model::*;
+use skybench::scene::*;
 use skybench::world::{World, WorldError};
 
 fn build(obstacles: Vec<Obstacle>, terrain: Option<Terrain>) -> Result<World, WorldError> {

@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 
 use skybench::link::{LinkConfig, LinkEvent, VehicleLink, VehicleTelemetry};
 use skybench::mesh::MeshSource;
-use skybench::rs400::host::HostParser;
+use skybench::rs400::HostParser;
 use skybench::rs400::{Decoder, Profile, Reading, Rs400Device};
 use skybench::scene::Vec3;
 use skybench_saa::fly::rs400::Rs400Parser;

@@ -13,7 +13,7 @@ use std::time::Instant;
 use criterion::{Criterion, criterion_group, criterion_main};
 use skybench::frames::body_to_world;
 use skybench::rs400::{Parity, Profile, SerialLine};
-use skybench::scene::model::*;
+use skybench::scene::*;
 use skybench_harness::score::{PoseSample, RunFacts, ScoreOptions, Scorer};
 
 /// Samples per side: 2·708² = 1,002,528 triangles.

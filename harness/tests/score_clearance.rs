@@ -7,7 +7,7 @@ use crate::score_support::{obstacle, scene, straight};
 use nalgebra::UnitQuaternion;
 use parry3d::query::{ClosestPoints, closest_points};
 use skybench::frames::{body_to_world, from_glam, pose_to_glam};
-use skybench::scene::model::*;
+use skybench::scene::*;
 use skybench::world::World;
 use skybench_harness::score::{ContactSource, PoseSample, RunFacts, ScoreOptions, Scorer, Verdict};
 

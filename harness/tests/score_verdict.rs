@@ -2,7 +2,7 @@
 //! radius, max time, could-not-run, JSON round trip and the human lines.
 
 use crate::score_support::{obstacle, scene, straight};
-use skybench::scene::model::*;
+use skybench::scene::*;
 use skybench_harness::score::{
     Outcome, ReachedWaypoint, RunFacts, SafetyTimeAt, Score, Scorer, Verdict,
 };

@@ -5,15 +5,16 @@
 //! Frames and units follow [`crate::frames`]: NED world frame, SI units,
 //! radians. See `docs/airframe.md` for the equations and the guidance law.
 
-pub mod autopilot;
-pub mod command;
-pub mod guidance;
-pub mod kinematics;
-pub mod state;
-pub mod wind;
+mod autopilot;
+mod command;
+mod guidance;
+mod kinematics;
+mod state;
+mod wind;
 
 pub use autopilot::{Autopilot, AutopilotConfig, AutopilotError, AutopilotEvent, advance};
 pub use command::{FlightCommand, Lateral, Vertical};
+pub use guidance::{leg_geometry, wrap_pi};
 pub use kinematics::{Airframe, AirframeConfig, AirframeError, arc_displacement};
 pub use state::AirframeState;
 pub use wind::WindField;

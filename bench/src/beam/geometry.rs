@@ -3,7 +3,7 @@
 use nalgebra::UnitQuaternion;
 use serde::Serialize;
 
-use crate::scene::model::{Sensor, Vec3};
+use crate::scene::{Sensor, Vec3};
 
 /// Unit beam direction in body FRD for mount angles α (elevation, up positive)
 /// and β (azimuth, right positive): the bracket of the paper's eq. (5) for D = 1.

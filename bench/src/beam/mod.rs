@@ -8,7 +8,7 @@
 //! group whose power crosses the threshold, with the range noise of the scene.
 //! Every constant and its source is in `docs/beam-model.md`.
 
-pub mod geometry;
+mod geometry;
 
 use nalgebra::UnitQuaternion;
 use parry3d::query::Ray;
@@ -24,7 +24,7 @@ pub use geometry::{
 };
 
 use crate::frames;
-use crate::scene::model::{RangeNoise, Sensor, Vec3};
+use crate::scene::{RangeNoise, Sensor, Vec3};
 use crate::world::World;
 use crate::world::query::cast_sub_rays;
 

@@ -37,6 +37,7 @@ const MIN_RANGE_M: f64 = 0.01;
 
 /// What kind of fault was injected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[non_exhaustive]
 pub enum FaultKind {
     /// A dropout burst began: shots reported as "no target".
     SensorDropout,

@@ -25,6 +25,7 @@ pub enum SpeedKind {
 
 /// A command from the flight software, already validated and acknowledged.
 #[derive(Debug, Clone, PartialEq, Serialize)]
+#[non_exhaustive]
 pub enum Command {
     /// MAV_CMD_DO_CHANGE_SPEED.
     ChangeSpeed {

@@ -69,6 +69,7 @@ use transport::Transport;
 
 /// What [`VehicleLink::poll`] returns.
 #[derive(Debug, Clone, PartialEq, Serialize)]
+#[non_exhaustive]
 pub enum LinkEvent {
     /// An accepted setpoint.
     Setpoint(Setpoint),

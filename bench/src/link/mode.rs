@@ -15,6 +15,7 @@ const PX4_SUB_MISSION: u32 = 4;
 
 /// The mode the autopilot reports in HEARTBEAT (and the FSW may request).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[non_exhaustive]
 pub enum FlightMode {
     /// Flying the mission (PX4 AUTO.MISSION).
     Auto,

@@ -8,7 +8,7 @@ use super::pump::Rs400Pump;
 use super::realtime::{LineRunner, MeasurementSource, RunnerStats};
 use crate::faults::FaultEvent;
 use crate::rs400::DeviceStats;
-use crate::rs400::transport::{LinkState, Transport, TransportError};
+use crate::rs400::{LinkState, Transport, TransportError};
 use crate::time::SimTimeUs;
 use crate::wire::WireChunk;
 

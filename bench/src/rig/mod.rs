@@ -22,8 +22,8 @@
 mod commands;
 mod line;
 mod offboard;
-pub mod pump;
-pub mod realtime;
+mod pump;
+mod realtime;
 mod vehicle;
 
 use std::path::{Path, PathBuf};
@@ -34,8 +34,8 @@ use serde::Serialize;
 use crate::airframe::{AirframeState, AutopilotEvent};
 use crate::faults::{FaultEvent, FaultSet, LineFaultModel};
 use crate::link::{FlightMode, LinkConfig, LinkError, LinkStats, RawRecord, VehicleLink};
-use crate::rs400::transport::{LinkState, Transport, TransportError};
 use crate::rs400::{DeviceError, DeviceStats, Rs400Device, check_line_capacity, max_frame_len};
+use crate::rs400::{LinkState, Transport, TransportError};
 use crate::scene::{GeoOrigin, Scene, Vehicle};
 use crate::sim::{Advance, ShotRecord, SimError, SimOptions, Simulation};
 use crate::time::{SimTimeUs, seconds};

@@ -10,9 +10,9 @@
 use std::time::Duration;
 
 use crate::faults::{FaultEvent, LineFaultModel};
-use crate::rs400::line::{Clock, Pacer};
-use crate::rs400::transport::{LinkState, Transport};
+use crate::rs400::{Clock, Pacer};
 use crate::rs400::{DeviceStats, Rs400Device};
+use crate::rs400::{LinkState, Transport};
 use crate::time::SimTimeUs;
 use crate::wire::{Direction, WireChunk};
 

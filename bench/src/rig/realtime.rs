@@ -14,9 +14,9 @@ use serde::Serialize;
 
 use super::pump::{Rs400Pump, micros};
 use crate::faults::{FaultEvent, LineFaultModel};
-use crate::rs400::line::{Clock, MonotonicClock, Pacer, PacerStats};
-use crate::rs400::transport::{LinkState, Transport, TransportError};
+use crate::rs400::{Clock, MonotonicClock, Pacer, PacerStats};
 use crate::rs400::{DeviceStats, Rs400Device};
+use crate::rs400::{LinkState, Transport, TransportError};
 use crate::wire::WireChunk;
 
 /// Longest the runner waits before looking at host bytes and the link again.
@@ -275,7 +275,7 @@ impl Worker {
 
     fn run(mut self) {
         let mut buf = [0u8; 4096];
-        if !crate::rs400::line::request_realtime_priority() {
+        if !crate::rs400::request_realtime_priority() {
             tracing::debug!(
                 "rs400 line runner: no real-time priority; pacing may jitter under load"
             );

@@ -10,17 +10,19 @@
 //! - [`line`]: baud pacing and the line-capacity check.
 //! - [`transport`]: pty and real serial ports and their reconnects (what to write, and when, is the pump's: [`crate::rig`]).
 
-pub mod codec;
-pub mod device;
-pub mod host;
-pub mod line;
+mod codec;
+mod device;
+mod host;
+mod line;
 mod load;
-pub mod profile;
+mod profile;
 mod serial_line;
-pub mod transport;
+mod transport;
 
-pub use codec::{Codec, CodecError, Decoder, Reading};
-pub use device::{DeviceError, DeviceStats, Rs400Device};
-pub use line::{CapacityError, check_line_capacity, max_frame_len};
-pub use profile::{Profile, ProfileError, Unit};
+pub use codec::*;
+pub use device::*;
+pub use host::*;
+pub use line::*;
+pub use profile::*;
 pub use serial_line::{Parity, SerialLine};
+pub use transport::*;

@@ -6,8 +6,8 @@
 
 mod error;
 mod load;
-pub mod model;
-pub mod raw;
+mod model;
+mod raw;
 
 pub use error::SceneError;
 pub use load::{

@@ -24,7 +24,7 @@ use rapier3d::prelude::{
 
 use crate::frames;
 use crate::mesh::MeshSource;
-use crate::scene::model::{Motion, Obstacle, ObstacleShape, Scene, Terrain, Vec3};
+use crate::scene::{Motion, Obstacle, ObstacleShape, Scene, Terrain, Vec3};
 
 pub mod query;
 

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use nalgebra::UnitQuaternion;
 use skybench::rs400::{Parity, Profile, SerialLine};
-use skybench::scene::model::*;
+use skybench::scene::*;
 
 /// The Opti-Logic RS400 per TAB. 1: 0.5 mrad, ±1 m, 360 m; 37 sub-rays, 5 mm aperture (assumed).
 pub fn rs400() -> Sensor {

@@ -8,8 +8,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use skybench::rs400::profile::Unit;
-use skybench::rs400::transport::Transport;
+use skybench::rs400::Transport;
+use skybench::rs400::Unit;
 use skybench::rs400::{Decoder, Profile, Reading};
 
 /// Set by SIGINT/SIGTERM: print the summary and exit.

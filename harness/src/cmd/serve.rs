@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use skybench::rs400::transport::LinkState;
+use skybench::rs400::LinkState;
 use skybench::scene;
 use skybench_harness::runner::{
     self, ClockMode, Observer, Ready, Recorded, Rs400Port, RunConfig, Status,

@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use skybench::faults::FaultEvent;
 use skybench::link::RawRecord;
 use skybench::rig::{Drained, Rig, RigConfig, RigReport};
-use skybench::rs400::transport::LinkState;
+use skybench::rs400::LinkState;
 use skybench::scene::Scene;
 use skybench::sim::{PoseRecord, ShotRecord};
 use skybench::time::{SimTimeUs, US_PER_S, seconds};

@@ -8,7 +8,7 @@ use skybench::faults::FaultEvent;
 use skybench::link::{LinkStats, RawRecord};
 use skybench::rig::RigError;
 use skybench::rs400::DeviceStats;
-use skybench::rs400::transport::LinkState;
+use skybench::rs400::LinkState;
 use skybench::sim::{PoseRecord, ShotRecord};
 use skybench::time::SimTimeUs;
 use skybench::wire::WireChunk;
@@ -46,6 +46,7 @@ impl RunError {
 
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[non_exhaustive]
 pub enum EndReason {
     /// The last waypoint was reached.
     MissionComplete,

@@ -2,7 +2,7 @@
 //! are few), with the closest point of approach, TCAS tau and the continuous
 //! check over the relative motion taken from the same values.
 
-use skybench::scene::model::Motion;
+use skybench::scene::Motion;
 use skybench::world::query::Separation;
 use skybench::world::{ObstacleView, position_at};
 

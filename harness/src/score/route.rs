@@ -1,8 +1,8 @@
 //! The mission side of a score: waypoints reached per the poses and per the
 //! runner, flown and planned path lengths, time to complete.
 
+use skybench::scene::Scene;
 use skybench::scene::Vec3;
-use skybench::scene::model::Scene;
 
 use super::{PoseSample, RunFacts, WaypointScore, arr};
 

@@ -15,7 +15,7 @@
 //! equal a brute-force evaluation, ties resolved the same way (earliest tick,
 //! then lowest obstacle index). Movers are few and always queried exactly.
 
-use skybench::scene::model::Scene;
+use skybench::scene::Scene;
 use skybench::world::query::{HullClearance, ObstaclePaths};
 use skybench::world::{ObstacleView, World};
 

@@ -4,7 +4,7 @@
 use std::fmt;
 
 use serde::{Deserialize, Serialize};
-use skybench::scene::model::Expect;
+use skybench::scene::Expect;
 
 use super::Score;
 

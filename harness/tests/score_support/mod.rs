@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use skybench::rs400::{Parity, Profile, SerialLine};
-use skybench::scene::model::*;
+use skybench::scene::*;
 use skybench_harness::score::PoseSample;
 
 /// A static obstacle.

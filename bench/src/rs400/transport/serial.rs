@@ -67,7 +67,7 @@ impl SerialLink {
                 Some(LinkState::Connected)
             }
             Err(e) => {
-                tracing::debug!(error = %e, "rs400 serial: reopen failed");
+                tracing::debug!(error = %crate::error_chain(&e), "rs400 serial: reopen failed");
                 None
             }
         }

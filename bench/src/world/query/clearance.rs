@@ -15,7 +15,7 @@ use parry3d::shape::SharedShape;
 
 use super::hull::{hull_shape, rotation_radius};
 use crate::frames::{from_glam, to_glam};
-use crate::scene::model::{Hull, Motion, Scene, Vec3};
+use crate::scene::{Hull, Motion, Scene, Vec3};
 use crate::world::{ObstacleView, World, position_at};
 
 /// A clearance query parry has no algorithm for (hull against this obstacle's shape).

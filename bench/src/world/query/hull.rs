@@ -3,7 +3,7 @@
 
 use parry3d::shape::SharedShape;
 
-use crate::scene::model::Hull;
+use crate::scene::Hull;
 
 /// The hull as a parry shape in body axes (FRD, centred on the reference point).
 /// Degenerate sizes (the scene loader rejects them) become a 1 cm ball, never a panic.

@@ -6,7 +6,7 @@ use parry3d::query::Ray;
 use parry3d::shape::Shape;
 
 use crate::frames;
-use crate::scene::model::Vec3;
+use crate::scene::Vec3;
 use crate::world::World;
 
 /// One ray hit in the world (f64 NED at the API).
