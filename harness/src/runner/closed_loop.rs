@@ -123,6 +123,7 @@ pub fn run_observed(
     let fsw_status = fsw.as_mut().and_then(FswProcess::stop);
     let baud = rig.baud();
     let (report, last) = rig.finish();
+    let line_timing = line_timing(&report, baud);
     p.absorb(last);
     p.hand(obs);
     let sim_time_s = seconds(t);
@@ -142,8 +143,8 @@ pub fn run_observed(
         fsw_exit: fsw_status.as_ref().map(describe_exit),
         fsw_command: fsw.as_ref().map(|f| f.argv().to_vec()),
         fsw_output_tail: fsw.as_ref().map(|f| f.tail(20)).unwrap_or_default(),
-        link_stats: report.link.clone(),
-        line_timing: line_timing(&report, baud),
+        link_stats: report.link,
+        line_timing,
         device_stats: report.device,
         offboard_time_s: seconds(report.offboard_us),
         poses: p.poses,
