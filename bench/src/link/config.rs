@@ -3,6 +3,7 @@
 use serde::Serialize;
 
 use super::address::DEFAULT_ADDRESS;
+use super::personality::Autopilot;
 use super::setpoint::SetpointLimits;
 
 /// Stream rates in Hz (0 disables a stream).
@@ -46,6 +47,8 @@ impl Default for StreamRates {
 pub struct LinkConfig {
     /// Address the bench opens (see [`super::LinkAddress`]).
     pub address: String,
+    /// The autopilot the link poses as (mode numbers, parameters, version).
+    pub autopilot: Autopilot,
     /// Our MAVLink system id.
     pub system_id: u8,
     /// Our MAVLink component id (1 = autopilot).
@@ -62,6 +65,7 @@ impl Default for LinkConfig {
     fn default() -> Self {
         LinkConfig {
             address: DEFAULT_ADDRESS.to_string(),
+            autopilot: Autopilot::default(),
             system_id: 1,
             component_id: 1,
             rates: StreamRates::default(),
