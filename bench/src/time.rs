@@ -4,6 +4,53 @@
 //! These live apart from [`crate::sim`] so that the wire layer, the fault models
 //! and the vehicle link can speak of time without pulling in the simulation.
 
+use serde::{Deserialize, Serialize};
+
+/// The clock a run is asked to use (`--clock`, a scene's `[bench] clock`); the rig's
+/// `ClockMode` is what it does, decided from this (`skybench::rig`).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
+#[serde(rename_all = "lowercase")]
+#[non_exhaustive]
+pub enum ClockChoice {
+    /// Lockstep for a flight software that follows the lockstep rule, paced time for
+    /// one that does not — decided at the first state.
+    #[default]
+    Auto,
+    /// Always lockstep (a flight software that never answers stalls the run).
+    Lockstep,
+    /// Always paced against the wall clock.
+    Realtime,
+}
+
+impl ClockChoice {
+    /// The name on the command line, in scenes and in the evidence.
+    pub fn name(self) -> &'static str {
+        match self {
+            ClockChoice::Auto => "auto",
+            ClockChoice::Lockstep => "lockstep",
+            ClockChoice::Realtime => "realtime",
+        }
+    }
+}
+
+/// Fastest and slowest pacing the bench accepts (`--speed`).
+pub const SPEED_RANGE: std::ops::RangeInclusive<f64> = 0.01..=1000.0;
+
+/// Checks a pacing factor: finite and within [`SPEED_RANGE`].
+pub fn check_speed(speed: f64) -> Result<f64, String> {
+    if speed.is_finite() && SPEED_RANGE.contains(&speed) {
+        Ok(speed)
+    } else {
+        Err(format!(
+            "{speed} is not a speed between {}× and {}× the wall clock",
+            SPEED_RANGE.start(),
+            SPEED_RANGE.end()
+        ))
+    }
+}
+
 /// Simulated time, integer microseconds since the start of the run.
 pub type SimTimeUs = u64;
 

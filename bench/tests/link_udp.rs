@@ -653,6 +653,65 @@ fn lockstep_acknowledgment_by_time_boot_ms_and_timesync() {
 }
 
 #[test]
+fn stamps_from_the_fsws_own_clock_are_counted_and_never_acknowledge() {
+    let (mut link, mut peer) = pair(LinkConfig::default());
+    // Before any state, no stamp can be an answer.
+    peer.send(&local_sp(
+        1479,
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        [5.0, 0.0, 0.0],
+        0.0,
+        0,
+    ));
+    poll(&mut link);
+    assert_eq!(link.stats().acks_untrusted, 1);
+    link.tick(&tel(0, 0.0));
+    link.tick(&tel(20, 0.0));
+    // MAVSDK-style: its uptime, far ahead of the bench's sim time.
+    peer.send(&local_sp(
+        1479,
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        [5.0, 0.0, 0.0],
+        0.0,
+        8123,
+    ));
+    poll(&mut link);
+    assert!(
+        !link.fsw_acknowledged(20),
+        "a stamp ahead of sim time answers nothing"
+    );
+    // Behind sim time but not any state's stamp: another clock too.
+    peer.send(&local_sp(
+        1479,
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        [5.0, 0.0, 0.0],
+        0.0,
+        13,
+    ));
+    poll(&mut link);
+    assert!(!link.fsw_acknowledged(20) && !link.fsw_acknowledged(0));
+    let s = link.stats();
+    assert_eq!(s.acks_untrusted, 3);
+    assert_eq!(
+        s.setpoints_accepted, 3,
+        "the setpoints themselves are still flown"
+    );
+    let first = s.first_untrusted_ack.as_ref().expect("first kept");
+    assert_eq!((first.stamp_ms, first.sim_ms), (0, None));
+    // The stamp of a state sent is an answer.
+    peer.send(&local_sp(
+        1479,
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        [5.0, 0.0, 0.0],
+        0.0,
+        20,
+    ));
+    poll(&mut link);
+    assert!(link.fsw_acknowledged(20));
+    assert_eq!(link.stats().acks_untrusted, 3);
+}
+
+#[test]
 fn default_udpout_form_streams_to_the_listening_fsw_and_hears_back() {
     let fsw = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
     let port = fsw.local_addr().expect("addr").port();

@@ -106,6 +106,7 @@ fn scene() -> Scene {
         wind: Wind::default(),
         expect: Expect::default(),
         faults: Default::default(),
+        bench: Default::default(),
         base_dir: PathBuf::from("."),
         source_path: None,
     }

@@ -37,8 +37,22 @@ enum Command {
     Serve(cmd::serve::ServeArgs),
 }
 
+/// Warnings (and `SKYBENCH_LOG`'s choice, e.g. `SKYBENCH_LOG=info`) from the bench's
+/// parts reach stderr: a run that stops trusting its flight software's stamps, or a
+/// line that gives up waiting, says so.
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_env("SKYBENCH_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    init_logging();
     let result = match cli.command {
         Command::Scene(c) => cmd::scene::run(c),
         Command::Sim(a) => cmd::sim::run(a),

@@ -219,7 +219,7 @@ fn faults_are_recorded_in_the_evidence_with_their_time() {
         &streamed,
         &scene_path,
         &s,
-        skybench_harness::runner::ClockMode::Lockstep,
+        skybench_harness::runner::ClockChoice::Lockstep,
         None,
         Default::default(),
         None,
@@ -269,7 +269,7 @@ fn line_faults_apply_in_realtime_too() {
                   disconnect = { from_s = 1, duration_s = 1 }\n";
     let text = format!("{}\n{faults}", open_field_scene(3.0));
     let cfg = RunConfig {
-        clock: skybench_harness::runner::ClockMode::Realtime,
+        clock: skybench_harness::runner::ClockChoice::Realtime,
         ..cfg("")
     };
     let o = run(&scene(&text), &cfg).expect("run");

@@ -10,6 +10,7 @@
 mod support;
 
 // The tests, one module per former test binary.
+mod clock;
 mod closed_loop;
 mod faults_e2e;
 mod saa_closed_loop;

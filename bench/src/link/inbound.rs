@@ -127,9 +127,7 @@ impl VehicleLink {
         if !matches!(msg, MavMessage::HEARTBEAT(_)) || self.last_peer == (0, 0) {
             self.last_peer = peer;
         }
-        if let Some(t) = fsw_time_boot_ms(&msg) {
-            self.stats.fsw_time_boot_ms = Some(self.stats.fsw_time_boot_ms.map_or(t, |m| m.max(t)));
-        }
+        self.judge_stamp(&msg);
         match msg {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
                 let r = setpoint::decode_local(&d, self.telemetry.as_ref(), &self.cfg.limits);
@@ -178,21 +176,5 @@ impl VehicleLink {
                 self.stats.last_reject_reason = Some(reason);
             }
         }
-    }
-}
-
-/// The `time_boot_ms` a message from the flight software carries, if any.
-fn fsw_time_boot_ms(msg: &MavMessage) -> Option<u32> {
-    match msg {
-        MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => Some(d.time_boot_ms),
-        MavMessage::SET_POSITION_TARGET_GLOBAL_INT(d) => Some(d.time_boot_ms),
-        MavMessage::SET_ATTITUDE_TARGET(d) => Some(d.time_boot_ms),
-        MavMessage::SYSTEM_TIME(d) => Some(d.time_boot_ms),
-        MavMessage::NAMED_VALUE_FLOAT(d) => Some(d.time_boot_ms),
-        MavMessage::NAMED_VALUE_INT(d) => Some(d.time_boot_ms),
-        MavMessage::DEBUG(d) => Some(d.time_boot_ms),
-        MavMessage::POSITION_TARGET_LOCAL_NED(d) => Some(d.time_boot_ms),
-        MavMessage::POSITION_TARGET_GLOBAL_INT(d) => Some(d.time_boot_ms),
-        _ => None,
     }
 }

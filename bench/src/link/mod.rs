@@ -27,6 +27,7 @@
 // field still sends them, and the bench must not be stricter than PX4.
 #![allow(deprecated)]
 
+mod acks;
 mod address;
 mod codec;
 mod command;
@@ -52,6 +53,7 @@ use serde::Serialize;
 
 pub use crate::wire::Direction;
 
+pub use acks::UntrustedAck;
 pub use address::{DEFAULT_ADDRESS, LinkAddress, peer_address};
 pub use command::{Command, SpeedKind};
 pub use config::{LinkConfig, StreamRates};
@@ -63,6 +65,7 @@ pub use setpoint::{Setpoint, SetpointFrame, SetpointLimits};
 pub use stats::{LinkStats, RawRecord};
 pub use telemetry::VehicleTelemetry;
 
+use acks::SentStamps;
 use mission_server::Upload;
 use outbox::Batch;
 use streams::Scheduler;
@@ -108,6 +111,9 @@ pub struct VehicleLink {
     upload: Option<Upload>,
     // timesync
     timesync: Timesync,
+    // acks
+    /// Stamps of the states sent: what a trusted acknowledgement may carry.
+    sent_stamps: SentStamps,
     // evidence
     stats: LinkStats,
     raw: Vec<RawRecord>,
@@ -136,6 +142,7 @@ impl VehicleLink {
             mission_current_changed: false,
             upload: None,
             timesync: Timesync::default(),
+            sent_stamps: SentStamps::default(),
             stats: LinkStats::default(),
             raw: Vec::new(),
         })
@@ -210,13 +217,22 @@ impl VehicleLink {
     }
 
     /// Lockstep rule: the flight software has answered the state stamped
-    /// `state_time_boot_ms` — it sent a message carrying `time_boot_ms ≥` that
-    /// time, or answered one of our TIMESYNC requests stamped at or after it.
+    /// `state_time_boot_ms` — it sent a message carrying a trusted `time_boot_ms ≥`
+    /// that time (one the link sent, see `acks`), or answered one of our TIMESYNC
+    /// requests stamped at or after it.
     pub fn fsw_acknowledged(&self, state_time_boot_ms: u32) -> bool {
         self.stats
             .fsw_time_boot_ms
             .is_some_and(|t| t >= state_time_boot_ms)
             || self.timesync.acknowledged(state_time_boot_ms)
+    }
+
+    /// Sends HEARTBEAT now, outside the streams (the loop is waiting: the connect
+    /// phase, a lockstep wait): a client's heartbeat watchdog runs on its wall clock,
+    /// and a client that only listens must find the vehicle.
+    pub fn send_heartbeat_now(&mut self) {
+        self.send(mode::heartbeat(self.mode));
+        self.transport.flush();
     }
 
     /// Sends a TIMESYNC request stamped with the current sim time (lockstep helper).
@@ -233,6 +249,7 @@ impl VehicleLink {
         self.batch = Some(Vec::new());
         self.now_ms = telemetry.time_boot_ms;
         self.telemetry = Some(*telemetry);
+        self.sent_stamps.sent(telemetry.time_boot_ms);
         self.send_due_streams(telemetry);
         self.send_requested();
         self.upload_timeouts();

@@ -64,8 +64,13 @@ pub struct LinkStats {
     pub timesync_unmatched: u64,
     /// Sim time (ms, of the last tick) when the last valid message arrived.
     pub last_message_time_boot_ms: Option<u32>,
-    /// Highest `time_boot_ms` the flight software sent.
+    /// Highest trusted `time_boot_ms` the flight software sent (a stamp of a state the
+    /// link sent).
     pub fsw_time_boot_ms: Option<u32>,
+    /// Stamps not trusted as acknowledgements (ahead of sim time, or from another clock).
+    pub acks_untrusted: u64,
+    /// The first of them, with the reason.
+    pub first_untrusted_ack: Option<super::UntrustedAck>,
 }
 
 impl VehicleLink {

@@ -4,6 +4,7 @@
 
 use std::time::Duration;
 
+use super::clock::PacedClock;
 use super::pump::Rs400Pump;
 use super::realtime::{LineRunner, MeasurementSource, RunnerStats};
 use crate::faults::FaultEvent;
@@ -33,17 +34,47 @@ pub(super) enum Rs400Line {
 }
 
 impl Rs400Line {
-    /// Realtime: starts the paced thread now, tapping the traffic when `tap`.
-    pub(super) fn start(self, tap: bool) -> Result<Rs400Line, TransportError> {
+    /// Realtime: starts the paced thread now on `clock`, tapping the traffic when `tap`.
+    pub(super) fn start(self, tap: bool, clock: PacedClock) -> Result<Rs400Line, TransportError> {
         match self {
-            Rs400Line::Pending { port, pump } => {
-                let runner = LineRunner::spawn_pump(port, pump, MeasurementSource::Channel)?;
-                if tap {
-                    runner.enable_tap(TAP_LIMIT_BYTES);
-                }
-                Ok(Rs400Line::Realtime(runner))
+            Rs400Line::Pending { port, pump } => Self::paced(port, pump, tap, clock),
+            other => Ok(other),
+        }
+    }
+
+    /// Hands the loop's line to a paced thread on `clock` (a run whose clock was decided
+    /// paced after it started); the pump, its device state and held bytes carry over.
+    pub(super) fn into_paced(
+        self,
+        tap: bool,
+        clock: PacedClock,
+    ) -> Result<Rs400Line, TransportError> {
+        match self {
+            Rs400Line::Lockstep { port, pump } | Rs400Line::Pending { port, pump } => {
+                Self::paced(port, pump, tap, clock)
             }
             other => Ok(other),
+        }
+    }
+
+    fn paced(
+        port: Transport,
+        pump: Rs400Pump,
+        tap: bool,
+        clock: PacedClock,
+    ) -> Result<Rs400Line, TransportError> {
+        let runner = LineRunner::spawn_pump_on(port, pump, MeasurementSource::Channel, clock)?;
+        if tap {
+            runner.enable_tap(TAP_LIMIT_BYTES);
+        }
+        Ok(Rs400Line::Realtime(runner))
+    }
+
+    /// The paced thread's clock (realtime only).
+    pub(super) fn clock(&self) -> Option<PacedClock> {
+        match self {
+            Rs400Line::Realtime(r) => Some(r.clock()),
+            _ => None,
         }
     }
 

@@ -19,6 +19,7 @@
 //! runs the flight software, how long to wait for it, when to stop and what to
 //! record is the caller's (`skybench-harness`'s runner).
 
+mod clock;
 mod commands;
 mod line;
 mod offboard;
@@ -29,11 +30,11 @@ mod vehicle;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use serde::Serialize;
-
 use crate::airframe::{AirframeState, AutopilotEvent};
 use crate::faults::{FaultEvent, FaultSet, LineFaultModel};
-use crate::link::{FlightMode, LinkConfig, LinkError, LinkStats, RawRecord, VehicleLink};
+use crate::link::{
+    FlightMode, LinkConfig, LinkError, LinkStats, RawRecord, UntrustedAck, VehicleLink,
+};
 use crate::rs400::{DeviceError, DeviceStats, Rs400Device, check_line_capacity, max_frame_len};
 use crate::rs400::{LinkState, Transport, TransportError};
 use crate::scene::{GeoOrigin, Scene, Vehicle};
@@ -41,6 +42,7 @@ use crate::sim::{Advance, ShotRecord, SimError, SimOptions, Simulation};
 use crate::time::{SimTimeUs, seconds};
 use crate::wire::WireChunk;
 
+pub use clock::{ClockChoice, ClockMode, PacedClock, SPEED_RANGE, check_speed, initial_mode};
 use line::Rs400Line;
 pub use line::SETTLE_TIMEOUT;
 pub use offboard::{Offboard, command_of};
@@ -53,26 +55,6 @@ pub const DEFAULT_MAVLINK: &str = "udpin:127.0.0.1:0";
 
 /// Consecutive delivery waits that time out before the rig stops waiting.
 const SETTLE_MISSES_BEFORE_GIVING_UP: u32 = 3;
-
-/// How the line is driven: by the loop, or paced by its own thread against the wall clock.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[non_exhaustive]
-pub enum ClockMode {
-    /// One sim second per wall second (the only mode for a real flight computer).
-    Realtime,
-    /// A tick advances only after the FSW acknowledged the last state.
-    Lockstep,
-}
-
-impl ClockMode {
-    /// The mode's name on the command line and in the evidence (`realtime`, `lockstep`).
-    pub fn name(self) -> &'static str {
-        match self {
-            ClockMode::Realtime => "realtime",
-            ClockMode::Lockstep => "lockstep",
-        }
-    }
-}
 
 /// Where the RS400 line goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -102,6 +84,12 @@ pub struct RigConfig {
     pub record: bool,
     /// Sim time without setpoints before the autopilot returns to the mission, seconds.
     pub offboard_timeout_s: f64,
+    /// Paced runs: sim seconds per wall second (1 = real time; a real serial line only
+    /// runs at 1). See [`SPEED_RANGE`].
+    pub speed: f64,
+    /// Send a TIMESYNC request with every state and count the replies as
+    /// acknowledgements (for a flight software whose library answers TIMESYNC).
+    pub timesync_each_state: bool,
 }
 
 impl Default for RigConfig {
@@ -113,6 +101,8 @@ impl Default for RigConfig {
             mavlink: Some(DEFAULT_MAVLINK.to_string()),
             record: false,
             offboard_timeout_s: 1.0,
+            speed: 1.0,
+            timesync_each_state: false,
         }
     }
 }
@@ -133,12 +123,23 @@ pub enum RigError {
     /// The vehicle link.
     #[error(transparent)]
     Link(#[from] LinkError),
+    /// A setting the rig cannot honour (a speed, a speed on a real serial line).
+    #[error("rig: {what}: {why}")]
+    Setting {
+        /// The setting.
+        what: &'static str,
+        /// Why not.
+        why: String,
+    },
 }
 
 impl RigError {
     /// The scene itself cannot be flown (its meshes, vehicle or sensor rate): bad input rather than a failure of the bench's ports.
     pub fn is_bad_scene(&self) -> bool {
-        matches!(self, RigError::Sim(_) | RigError::Device(_))
+        matches!(
+            self,
+            RigError::Sim(_) | RigError::Device(_) | RigError::Setting { .. }
+        )
     }
 }
 
@@ -184,6 +185,9 @@ pub struct Rig {
     rs400_path: PathBuf,
     baud: u32,
     record: bool,
+    /// Pacing factor when the line is (or becomes) paced.
+    speed: f64,
+    timesync_each_state: bool,
     now_us: SimTimeUs,
     offboard_us: SimTimeUs,
     shot_index: u64,
@@ -222,6 +226,17 @@ impl Rig {
         )
         .map_err(DeviceError::from)?;
         let device = Rs400Device::new(&profile, scene.sensor.rate_hz)?;
+        let speed =
+            check_speed(cfg.speed).map_err(|why| RigError::Setting { what: "speed", why })?;
+        if speed != 1.0 && matches!(cfg.rs400, Rs400Port::Serial(_)) {
+            return Err(RigError::Setting {
+                what: "speed",
+                why: format!(
+                    "{speed}× on a real serial line: a flight computer's port runs at 1× the \
+                     wall clock (use a pty)"
+                ),
+            });
+        }
         let sim = Simulation::new(scene, &SimOptions::default())?;
         let port = match &cfg.rs400 {
             Rs400Port::Pty { link } => Transport::pty(link.as_deref())?,
@@ -259,6 +274,8 @@ impl Rig {
             rs400_path,
             baud: line_settings.baud,
             record: cfg.record,
+            speed,
+            timesync_each_state: cfg.timesync_each_state,
             now_us: 0,
             offboard_us: 0,
             shot_index: 0,
@@ -332,6 +349,57 @@ impl Rig {
             .is_none_or(|l| l.fsw_acknowledged(time_boot_ms))
     }
 
+    /// Acknowledgements the link did not trust (stamps ahead of sim time or from another
+    /// clock), and the first of them.
+    pub fn untrusted_acks(&self) -> (u64, Option<&UntrustedAck>) {
+        self.link.as_ref().map_or((0, None), |l| {
+            let s = l.stats();
+            (s.acks_untrusted, s.first_untrusted_ack.as_ref())
+        })
+    }
+
+    /// HEARTBEATs the link has sent so far (streamed and keepalive).
+    pub fn heartbeats_sent(&self) -> u64 {
+        self.link.as_ref().map_or(0, |l| {
+            l.stats()
+                .messages_out
+                .get("HEARTBEAT")
+                .copied()
+                .unwrap_or(0)
+        })
+    }
+
+    /// Valid MAVLink messages received so far.
+    pub fn messages_received(&self) -> u64 {
+        self.link
+            .as_ref()
+            .map_or(0, |l| l.stats().messages_in.values().sum())
+    }
+
+    /// Sends a HEARTBEAT now, outside the sim-time streams: while the loop waits (the
+    /// connect phase, a lockstep wait) a client's heartbeat watchdog must not fire, and a
+    /// client that only listens (`udpout:`) must find the vehicle.
+    pub fn keepalive(&mut self) {
+        if let Some(l) = self.link.as_mut() {
+            l.send_heartbeat_now();
+        }
+    }
+
+    /// Hands the RS400 line to a paced thread at the current sim time (a run that started
+    /// loop-driven and was decided paced, see [`ClockChoice::Auto`]). From here on the
+    /// caller paces the ticks against [`Rig::paced_clock`].
+    pub fn go_paced(mut self) -> Result<Rig, RigError> {
+        let clock = PacedClock::starting_at(Duration::from_micros(self.now_us), self.speed);
+        self.line = self.line.into_paced(self.record, clock)?;
+        Ok(self)
+    }
+
+    /// The clock a paced run's ticks follow (the line thread's own); `None` while the loop
+    /// drives the line.
+    pub fn paced_clock(&self) -> Option<PacedClock> {
+        self.line.clock()
+    }
+
     /// Before sim time starts: looks at the RS400 line and takes the flight
     /// software's messages for up to `timeout`. Setpoints before t = 0 are not
     /// applied; commands (mission uploads) are.
@@ -352,7 +420,8 @@ impl Rig {
     /// shots of t = 0 are measured (the FSW may have opened the line just now, so it
     /// is looked at first).
     pub fn start(mut self) -> Result<Rig, RigError> {
-        self.line = self.line.start(self.record)?;
+        let clock = PacedClock::starting_at(Duration::ZERO, self.speed);
+        self.line = self.line.start(self.record, clock)?;
         self.line.refresh();
         let adv = self.sim.advance_to(0);
         self.on_advance(adv);
@@ -383,6 +452,9 @@ impl Rig {
         };
         for s in &sent {
             link.tick(s);
+        }
+        if self.timesync_each_state && !sent.is_empty() {
+            link.send_timesync_request();
         }
         sent.last().map(|s| s.time_boot_ms)
     }

@@ -12,9 +12,10 @@ use std::time::Duration;
 
 use serde::Serialize;
 
+use super::clock::PacedClock;
 use super::pump::{Rs400Pump, micros};
 use crate::faults::{FaultEvent, LineFaultModel};
-use crate::rs400::{Clock, MonotonicClock, Pacer, PacerStats};
+use crate::rs400::{Clock, Pacer, PacerStats};
 use crate::rs400::{DeviceStats, Rs400Device};
 use crate::rs400::{LinkState, Transport, TransportError};
 use crate::wire::WireChunk;
@@ -84,7 +85,7 @@ struct Shared {
 pub struct LineRunner {
     tx: Sender<(u64, Option<f64>)>,
     shared: Arc<Shared>,
-    clock: MonotonicClock,
+    clock: PacedClock,
     device_path: PathBuf,
     handle: Option<JoinHandle<()>>,
 }
@@ -126,11 +127,22 @@ impl LineRunner {
     /// time 0 in realtime mode, is now). The pump's tap feeds [`LineRunner::drain_tap`].
     pub fn spawn_pump(
         transport: Transport,
-        mut pump: Rs400Pump,
+        pump: Rs400Pump,
         source: MeasurementSource,
     ) -> Result<LineRunner, TransportError> {
+        let clock = PacedClock::starting_at(Duration::ZERO, 1.0);
+        Self::spawn_pump_on(transport, pump, source, clock)
+    }
+
+    /// As [`LineRunner::spawn_pump`], paced by `clock` (a run switching to paced time
+    /// mid-way, or running faster than the wall clock).
+    pub fn spawn_pump_on(
+        transport: Transport,
+        mut pump: Rs400Pump,
+        source: MeasurementSource,
+        clock: PacedClock,
+    ) -> Result<LineRunner, TransportError> {
         pump.set_tap(true);
-        let clock = MonotonicClock::new();
         let (tx, rx) = channel();
         let device = pump.device();
         let pacer = Pacer::new(&device.profile().serial_line(), transport.needs_pacing());
@@ -188,7 +200,7 @@ impl LineRunner {
     }
 
     /// The runner's clock.
-    pub fn clock(&self) -> MonotonicClock {
+    pub fn clock(&self) -> PacedClock {
         self.clock
     }
 
@@ -261,7 +273,7 @@ struct Worker {
     transport: Transport,
     pump: Rs400Pump,
     pacer: Pacer,
-    clock: MonotonicClock,
+    clock: PacedClock,
     shared: Arc<Shared>,
     source: MeasurementSource,
     rx: Receiver<(u64, Option<f64>)>,

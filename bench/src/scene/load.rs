@@ -298,6 +298,24 @@ impl Cx<'_> {
             wind,
             expect,
             faults: self.faults(raw.faults.as_ref())?,
+            bench: match &raw.bench {
+                None => BenchSettings::default(),
+                Some(b) => {
+                    BenchSettings {
+                        clock: b.clock,
+                        speed: match &b.speed {
+                            None => None,
+                            Some(v) => {
+                                let x = self.num(v, "bench.speed")?;
+                                Some(crate::time::check_speed(x).map_err(|why| {
+                                    self.err(v.span(), format!("bench.speed: {why}"))
+                                })?)
+                            }
+                        },
+                        timesync: b.timesync,
+                    }
+                }
+            },
             base_dir: self.base.to_path_buf(),
             source_path: None,
         })

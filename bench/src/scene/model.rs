@@ -47,6 +47,8 @@ pub struct Scene {
     pub expect: Expect,
     /// Injected faults (all off by default).
     pub faults: Faults,
+    /// How the bench runs the scene (the command line overrides each setting).
+    pub bench: BenchSettings,
     /// Directory the scene file lives in; mesh paths are resolved against it.
     pub base_dir: PathBuf,
     /// Path of the scene file itself, when loaded from a file.
@@ -311,6 +313,17 @@ impl Default for Wind {
             gust_tau_s: 2.0,
         }
     }
+}
+
+/// A scene's `[bench]` table: the clock it asks for. `None` = the bench's default.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BenchSettings {
+    /// The clock (`auto` when unset).
+    pub clock: Option<crate::time::ClockChoice>,
+    /// Pacing factor of paced runs (1 when unset).
+    pub speed: Option<f64>,
+    /// TIMESYNC with every state, replies counted as acknowledgements.
+    pub timesync: Option<bool>,
 }
 
 /// Pass criteria of a run.

@@ -74,6 +74,22 @@ pub struct RawScene {
     pub expect: Option<RawExpect>,
     /// Injected faults. Default: none.
     pub faults: Option<RawFaults>,
+    /// How the bench runs this scene (its clock); the command line overrides it.
+    pub bench: Option<RawBench>,
+}
+
+/// How the bench runs the scene (see `docs/closed-loop.md`, "Choosing the clock").
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawBench {
+    /// "auto" (default: lockstep for a flight software that follows the lockstep rule,
+    /// paced time otherwise), "lockstep" or "realtime".
+    pub clock: Option<crate::time::ClockChoice>,
+    /// Paced runs: sim seconds per wall second (0.01–1000). Default 1.
+    pub speed: Option<Sp<f64>>,
+    /// Send a TIMESYNC request with every state and count the replies as lockstep
+    /// acknowledgements. Default false.
+    pub timesync: Option<bool>,
 }
 
 /// Geodetic origin of the world frame (WGS-84).

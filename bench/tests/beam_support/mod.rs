@@ -84,6 +84,7 @@ pub fn scene(obstacles: Vec<Obstacle>, terrain: Option<Terrain>) -> Scene {
         wind: Wind::default(),
         expect: Expect::default(),
         faults: Default::default(),
+        bench: Default::default(),
         base_dir: PathBuf::from("."),
         source_path: None,
     }

@@ -1,5 +1,6 @@
 //! One module per subcommand of `skybench`.
 
+pub mod clock;
 pub mod faults;
 pub mod listen;
 pub mod paper;

@@ -7,19 +7,14 @@ use std::time::Duration;
 
 use anyhow::Context;
 use skybench::scene;
-use skybench_harness::runner::{self, ClockMode, FswSpec, Rs400Port, RunConfig, RunOutcome};
+use skybench::time::ClockChoice;
+use skybench_harness::runner::{
+    self, ClockDecision, FswSpec, Observer, Rs400Port, RunConfig, RunOutcome,
+};
 use skybench_harness::signals;
 
+use super::clock::ClockArgs;
 use super::faults::FaultArgs;
-
-/// Clock mode on the command line.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Clock {
-    /// Paced to the wall clock (a real flight computer).
-    Realtime,
-    /// The bench waits for the FSW's answer to each state (deterministic, fast).
-    Lockstep,
-}
 
 /// Arguments of `skybench run`.
 #[derive(clap::Args)]
@@ -30,9 +25,8 @@ pub struct RunArgs {
     /// (default: the bundled `saa fly` next to skybench).
     #[arg(long)]
     pub fsw: Option<String>,
-    /// Clock mode.
-    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
-    pub clock: Clock,
+    #[command(flatten)]
+    pub clock: ClockArgs,
     /// MAVLink address the bench opens (default: udpin on 127.0.0.1, ephemeral port).
     #[arg(long)]
     pub mavlink: Option<String>,
@@ -91,6 +85,10 @@ pub fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
 
 /// Runs `skybench run`.
 pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
+    if let Err(why) = a.clock.check() {
+        eprintln!("{why}");
+        return Ok(ExitCode::from(2));
+    }
     let scene = match scene::load_file(&a.scene).and_then(|mut s| {
         a.faults.apply(&mut s)?;
         Ok(s)
@@ -106,11 +104,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         None => default_fsw()?,
     };
     signals::install().context("installing the Ctrl-C handler")?;
-    let cfg = RunConfig {
-        clock: match a.clock {
-            Clock::Realtime => ClockMode::Realtime,
-            Clock::Lockstep => ClockMode::Lockstep,
-        },
+    let mut cfg = RunConfig {
         fsw: Some(FswSpec {
             command,
             log: a.fsw_log.clone(),
@@ -129,6 +123,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         raw_log: a.record.is_some(),
         ..RunConfig::default()
     };
+    a.clock.apply(&scene.bench, &mut cfg);
+    let mut console = ClockConsole;
     // The evidence is written as the run goes: a power cut keeps all but the last chunk.
     let mut recorder = match &a.record {
         Some(path) => Some(
@@ -139,7 +135,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
                 cfg.clock,
                 None,
                 a.faults.metadata(),
-                None,
+                Some(&mut console),
             )
             .with_context(|| format!("{}: cannot record", path.display()))?,
         ),
@@ -147,7 +143,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     };
     let result = match recorder.as_mut() {
         Some(r) => runner::run_observed(&scene, &cfg, r),
-        None => runner::run(&scene, &cfg),
+        None => runner::run_observed(&scene, &cfg, &mut ClockConsole),
     };
     let outcome = match result {
         Ok(o) => o,
@@ -194,7 +190,7 @@ pub fn run_failed(
     record: Option<&Path>,
     scene_path: &Path,
     scene: &scene::Scene,
-    clock: ClockMode,
+    clock: ClockChoice,
     verb: &str,
 ) -> anyhow::Result<ExitCode> {
     if let Some(path) = record
@@ -213,6 +209,16 @@ pub fn run_failed(
         return Ok(ExitCode::from(2));
     }
     Err(e).context(format!("{}: cannot {verb}", scene_path.display()))
+}
+
+/// States the clock on stderr the moment it is decided (a paced run announces itself
+/// before it flies, a lockstep one before it races).
+pub struct ClockConsole;
+
+impl Observer for ClockConsole {
+    fn clock(&mut self, d: &ClockDecision) {
+        eprintln!("skybench: clock: {}", d.describe());
+    }
 }
 
 /// Prints the verdict: pass/fail and every failed criterion with value and threshold.
@@ -243,8 +249,29 @@ pub fn write_json(path: &Path, o: &RunOutcome, full: bool) -> anyhow::Result<()>
 
 /// Prints the run's summary on stdout.
 pub fn print_summary(o: &RunOutcome) {
-    println!("run {} ({:?})", o.scene, o.clock);
+    println!("run {} ({})", o.scene, o.clock.name());
     println!("  end:        {}", o.reason.describe());
+    match &o.clock_decision {
+        Some(d) => println!("  clock:      {}", d.describe()),
+        None => println!("  clock:      not decided (the run ended before its first state)"),
+    }
+    if let Some(l) = &o.link_stats
+        && l.acks_untrusted > 0
+    {
+        let first = l
+            .first_untrusted_ack
+            .as_ref()
+            .map_or_else(String::new, |f| {
+                format!(
+                    " — first: {} stamped {} ms: {}",
+                    f.message, f.stamp_ms, f.why
+                )
+            });
+        println!(
+            "  acks:       {} time_boot_ms stamps not trusted as lockstep acknowledgements{first}",
+            l.acks_untrusted
+        );
+    }
     println!(
         "  sim time:   {:.2} s   wall: {:.2} s   real-time factor: {:.1}x",
         o.sim_time_s, o.wall_time_s, o.real_time_factor

@@ -12,7 +12,7 @@ use anyhow::Context;
 use skybench::rs400::LinkState;
 use skybench::scene;
 use skybench_harness::runner::{
-    self, ClockMode, Observer, Ready, Recorded, Rs400Port, RunConfig, Status,
+    self, ClockChoice, Observer, Ready, Recorded, Rs400Port, RunConfig, Status,
 };
 use skybench_harness::signals;
 
@@ -131,7 +131,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     }
     signals::install().context("installing the Ctrl-C handler")?;
     let cfg = RunConfig {
-        clock: ClockMode::Realtime,
+        clock: ClockChoice::Realtime,
         fsw: None,
         mavlink: a.mavlink.clone(),
         rs400: if a.rs400 == "pty" {

@@ -3,14 +3,16 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 use anyhow::Context;
-use skybench_harness::runner::ClockMode;
+use skybench_harness::runner::ClockChoice;
 use skybench_harness::signals;
 use skybench_harness::suite::{self, Partition, SceneStatus, SuiteConfig};
 
+use super::clock::ClockArgs;
 use super::faults::FaultArgs;
-use super::run::{Clock, default_fsw, seconds};
+use super::run::{default_fsw, seconds};
 
 /// Arguments of `skybench suite`.
 #[derive(clap::Args)]
@@ -36,9 +38,8 @@ pub struct SuiteArgs {
     /// (default: the bundled `saa fly` next to skybench).
     #[arg(long)]
     pub fsw: Option<String>,
-    /// Clock mode of every run.
-    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
-    pub clock: Clock,
+    #[command(flatten)]
+    pub clock: ClockArgs,
     /// Lockstep watchdog: seconds to wait for one answer before "stalled".
     #[arg(long, default_value_t = 5.0)]
     pub stall_timeout: f64,
@@ -66,9 +67,13 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         eprintln!("{}", skybench::error_chain(&e));
         return Ok(ExitCode::from(2));
     }
-    if a.repeat == 0 || (a.repeat > 1 && a.clock != Clock::Lockstep) {
+    if let Err(why) = a.clock.check() {
+        eprintln!("{why}");
+        return Ok(ExitCode::from(2));
+    }
+    if a.repeat == 0 || (a.repeat > 1 && a.clock.fixed_choice() == Some(ClockChoice::Realtime)) {
         eprintln!(
-            "--repeat {}: expected at least 1, and more than 1 only with --clock lockstep \
+            "--repeat {}: expected at least 1, and more than 1 only with a lockstep clock \
              (realtime runs never repeat exactly)",
             a.repeat
         );
@@ -121,10 +126,10 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
     signals::install().context("installing the Ctrl-C handler")?;
     let mut cfg = SuiteConfig {
         fsw_command,
-        clock: match a.clock {
-            Clock::Realtime => ClockMode::Realtime,
-            Clock::Lockstep => ClockMode::Lockstep,
-        },
+        clock: a.clock.fixed_choice(),
+        speed: a.clock.speed,
+        timesync: a.clock.timesync,
+        clock_probe: Duration::from_secs_f64(a.clock.clock_probe),
         out_dir: a.out.clone(),
         stall_timeout: seconds("stall-timeout", a.stall_timeout)?,
         connect_timeout: seconds("connect-timeout", a.connect_timeout)?,

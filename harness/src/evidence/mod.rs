@@ -28,8 +28,8 @@ pub use from_scene::{ConvertedScene, convert_scene};
 pub use reader::{EvidenceAttachment, EvidenceFile, LogLine, PoseSample, Stamped, read_evidence};
 pub use scene::{FRAME_VEHICLE, FRAME_WORLD, FRAME_WORLD_NED};
 pub use types::{
-    ATTACHMENT_HASHES_NAME, Direction, GeomPose, LogLevel, ObstacleGeometry, RUN_METADATA_NAME,
-    RunMetadata, SceneGeometry, ShapeGeometry,
+    ATTACHMENT_HASHES_NAME, CLOCK_METADATA_NAME, Direction, GeomPose, LogLevel, ObstacleGeometry,
+    RUN_METADATA_NAME, RunMetadata, SceneGeometry, ShapeGeometry,
 };
 pub use util::{
     base64_decode, base64_encode, git_revision, host_name, now_rfc3339_utc, sha256_hex,

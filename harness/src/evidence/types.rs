@@ -54,6 +54,9 @@ impl LogLevel {
 pub const RUN_METADATA_NAME: &str = "skybench.run";
 /// Name of the MCAP metadata records mapping attachment name → SHA-256 (one key per record).
 pub const ATTACHMENT_HASHES_NAME: &str = "skybench.attachments";
+/// Name of the metadata record of the clock a run used: `requested`, `used`, `speed`,
+/// `decided_at_sim_s`, `reason` (written when the clock is decided).
+pub const CLOCK_METADATA_NAME: &str = "skybench.clock";
 
 /// Who ran what, where, when: the `skybench.run` metadata record of every evidence file.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]

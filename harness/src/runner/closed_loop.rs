@@ -2,11 +2,12 @@
 //! [`skybench::rig::Rig`]; this loop adds the flight software, the clock, the
 //! end conditions and the recording. Each tick at sim time `t`:
 //!
-//! 1. realtime: wait until the wall clock reaches `t`, applying what the FSW sends;
+//! 1. paced: wait until the paced clock reaches `t`, applying what the FSW sends;
 //! 2. the state of `t` leaves, after the RS400 frames measured up to `t` are
 //!    readable by the FSW ([`Rig::publish_state`]);
 //! 3. lockstep: wait for the FSW's acknowledgment of that state (a watchdog
-//!    names a stall); realtime: take what has arrived;
+//!    names a stall); paced: take what has arrived; `auto`, at the first state:
+//!    decide which of the two the run is (`clock.rs`);
 //! 4. RS400 host commands ([`Rig::service_line`]);
 //! 5. record the tick, check the end conditions, tell the observer;
 //! 6. advance to the next tick ([`Rig::step`]): the offboard policy, the
@@ -24,17 +25,14 @@ use skybench::sim::{PoseRecord, ShotRecord};
 use skybench::time::{SimTimeUs, US_PER_S, seconds};
 use skybench::wire::WireChunk;
 
+use super::clock::{Keepalive, Probe, await_ack, decided_up_front, fsw_end, probe, wait_for_clock};
 use super::config::{ClockMode, RunConfig};
 use super::fsw::{FswProcess, Placeholders, describe_exit, expand_command};
 use super::outcome::{
-    EndReason, LineTiming, Observer, Ready, Recorded, RunError, RunOutcome, Status,
+    ClockDecision, EndReason, LineTiming, Observer, Ready, Recorded, RunError, RunOutcome, Status,
 };
 use crate::signals;
 use skybench::world::query::ContactTest;
-
-/// Longest one wait for the FSW's messages lasts before the loop looks at its other
-/// conditions (exit, Ctrl-C, watchdogs).
-const POLL_SLICE: Duration = Duration::from_millis(20);
 
 /// Runs `scene` with `cfg` to its end.
 pub fn run(scene: &Scene, cfg: &RunConfig) -> Result<RunOutcome, RunError> {
@@ -69,15 +67,32 @@ pub fn run_observed(
     if p.reason.is_none() {
         rig = rig.start()?;
     }
+    let mut clock = decided_up_front(cfg);
+    if let Some(d) = &clock {
+        announce(d, obs);
+    }
+    let mut paced = rig.paced_clock();
+    let mut keep = Keepalive::new();
     let contact = ContactTest::new(&scene.vehicle.hull);
     let mut t: SimTimeUs = 0;
     while p.reason.is_none() {
-        if cfg.clock == ClockMode::Realtime {
-            wait_for_wall_clock(&mut rig, started, t);
+        if let Some(c) = &paced {
+            wait_for_clock(&mut rig, c, t, &mut keep);
         }
         let awaited = rig.publish_state();
-        match (cfg.clock, awaited) {
-            (ClockMode::Lockstep, Some(ms)) => p.reason = await_ack(&mut rig, ms, &mut fsw, cfg),
+        match (clock.as_ref().map(|d| d.used), awaited) {
+            (None, Some(ms)) => match probe(&mut rig, ms, t, &mut fsw, cfg, &mut keep) {
+                Probe::Lockstep(d) => clock = Some(announce(&d, obs)),
+                Probe::Paced(d) => {
+                    rig = rig.go_paced()?;
+                    paced = rig.paced_clock();
+                    clock = Some(announce(&d, obs));
+                }
+                Probe::End(r) => p.reason = Some(r),
+            },
+            (Some(ClockMode::Lockstep), Some(ms)) => {
+                p.reason = await_ack(&mut rig, ms, &mut fsw, cfg, &mut keep);
+            }
             _ => {
                 rig.poll_link(Duration::ZERO);
             }
@@ -129,7 +144,11 @@ pub fn run_observed(
     let sim_time_s = seconds(t);
     Ok(RunOutcome {
         scene: scene.name.clone(),
-        clock: cfg.clock,
+        clock: clock
+            .as_ref()
+            .map_or(skybench::rig::initial_mode(cfg.clock), |d| d.used),
+        clock_requested: cfg.clock,
+        clock_decision: clock,
         reason: p.reason.unwrap_or(EndReason::Interrupted),
         sim_time_s,
         wall_time_s,
@@ -180,12 +199,15 @@ fn end_of_run(scene: &Scene, cfg: &RunConfig) -> Result<SimTimeUs, RunError> {
 /// The rig's part of the run's configuration.
 fn rig_config(cfg: &RunConfig) -> RigConfig {
     RigConfig {
-        clock: cfg.clock,
+        clock: skybench::rig::initial_mode(cfg.clock),
         rs400: cfg.rs400.clone(),
         baud: cfg.baud,
         mavlink: cfg.mavlink.clone(),
         record: cfg.raw_log,
         offboard_timeout_s: cfg.offboard_timeout_s,
+        speed: cfg.speed,
+        timesync_each_state: cfg.timesync,
+        ..RigConfig::default()
     }
 }
 
@@ -216,8 +238,13 @@ fn start_fsw(cfg: &RunConfig, rig: &Rig) -> Result<Option<FswProcess>, RunError>
 /// such instead of flying blind into the first obstacle). `None` when both happened.
 fn connect(rig: &mut Rig, fsw: &mut FswProcess, cfg: &RunConfig) -> Option<EndReason> {
     let t0 = Instant::now();
+    // HEARTBEAT from the start: a client that only listens (`udpout:` to a MAVSDK app
+    // on 14540) finds the vehicle, as it finds a booting PX4.
+    rig.keepalive();
+    let mut keep = Keepalive::new();
     while !rig.mavlink_connected() || rig.line_state() != LinkState::Connected {
         rig.connect_poll(Duration::from_millis(10));
+        keep.tick(rig);
         if let Some(r) = fsw_end(fsw) {
             return Some(r);
         }
@@ -235,56 +262,11 @@ fn connect(rig: &mut Rig, fsw: &mut FswProcess, cfg: &RunConfig) -> Option<EndRe
     None
 }
 
-/// Realtime: the state of `t_us` leaves when the wall clock reaches it; until then the
-/// FSW's messages are applied as they come.
-fn wait_for_wall_clock(rig: &mut Rig, started: Instant, t_us: SimTimeUs) {
-    let due = Duration::from_micros(t_us);
-    loop {
-        let now = started.elapsed();
-        if now >= due {
-            return;
-        }
-        rig.poll_link((due - now).min(Duration::from_millis(5)));
-    }
-}
-
-/// Lockstep: applies the FSW's messages until it has acknowledged the state stamped
-/// `awaited_ms`; an end reason if it exits, Ctrl-C comes, or the watchdog runs out.
-fn await_ack(
-    rig: &mut Rig,
-    awaited_ms: u32,
-    fsw: &mut Option<FswProcess>,
-    cfg: &RunConfig,
-) -> Option<EndReason> {
-    let wait = Instant::now();
-    loop {
-        rig.poll_link(Duration::ZERO);
-        if rig.acknowledged(awaited_ms) {
-            return None;
-        }
-        if let Some(r) = fsw.as_mut().and_then(fsw_end) {
-            return Some(r);
-        }
-        if signals::stop_requested() {
-            return Some(EndReason::Interrupted);
-        }
-        if wait.elapsed() > cfg.stall_timeout {
-            return Some(EndReason::FswStalled);
-        }
-        // Returns on the first bytes: the wait is as short as the FSW's answer.
-        rig.poll_link(POLL_SLICE);
-    }
-}
-
-/// The FSW's exit as an end reason (exit 0 before the end is "exited early").
-fn fsw_end(f: &mut FswProcess) -> Option<EndReason> {
-    f.try_exit().map(|s| {
-        if s.success() {
-            EndReason::FswExitedEarly
-        } else {
-            EndReason::FswCrashed
-        }
-    })
+/// States the clock on the console and tells the observer (the evidence records it).
+fn announce(d: &ClockDecision, obs: &mut dyn Observer) -> ClockDecision {
+    tracing::info!("clock: {}", d.describe());
+    obs.clock(d);
+    d.clone()
 }
 
 /// The observer's snapshot of the tick at `t_us`.

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-pub use skybench::rig::{ClockMode, DEFAULT_MAVLINK, Rs400Port};
+pub use skybench::rig::{ClockChoice, ClockMode, DEFAULT_MAVLINK, Rs400Port};
 use skybench::time::SimTimeUs;
 
 /// The flight software to start.
@@ -19,8 +19,14 @@ pub struct FswSpec {
 /// Everything a run needs besides the scene.
 #[derive(Debug, Clone)]
 pub struct RunConfig {
-    /// Clock mode.
-    pub clock: ClockMode,
+    /// The clock asked for; `Auto` decides at the first state (see `docs/closed-loop.md`).
+    pub clock: ClockChoice,
+    /// Paced runs: sim seconds per wall second (`--speed`; 1 = real time).
+    pub speed: f64,
+    /// Send a TIMESYNC request with every state and count the replies as acknowledgements.
+    pub timesync: bool,
+    /// `Auto`: wall time to wait for a trusted answer to the first state before pacing.
+    pub clock_probe: Duration,
     /// Flight software; `None` runs the bench alone (`serve`).
     pub fsw: Option<FswSpec>,
     /// MAVLink address the bench opens; `None` = no vehicle link (mission on the internal autopilot).
@@ -54,7 +60,10 @@ pub struct RunConfig {
 impl Default for RunConfig {
     fn default() -> Self {
         Self {
-            clock: ClockMode::Lockstep,
+            clock: ClockChoice::Auto,
+            speed: 1.0,
+            timesync: false,
+            clock_probe: Duration::from_secs(2),
             fsw: None,
             mavlink: Some(DEFAULT_MAVLINK.to_string()),
             rs400: Rs400Port::Pty { link: None },

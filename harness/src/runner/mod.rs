@@ -3,6 +3,7 @@
 //! lockstep), the flight software supervised as a child process, and the stop
 //! conditions. See `docs/closed-loop.md`.
 
+mod clock;
 pub mod closed_loop;
 pub mod config;
 pub mod fsw;
@@ -10,5 +11,7 @@ pub mod outcome;
 pub mod record;
 
 pub use closed_loop::{exe_dir, run, run_observed};
-pub use config::{ClockMode, DEFAULT_MAVLINK, FswSpec, Rs400Port, RunConfig};
-pub use outcome::{EndReason, LineTiming, Observer, Ready, Recorded, RunError, RunOutcome, Status};
+pub use config::{ClockChoice, ClockMode, DEFAULT_MAVLINK, FswSpec, Rs400Port, RunConfig};
+pub use outcome::{
+    ClockDecision, EndReason, LineTiming, Observer, Ready, Recorded, RunError, RunOutcome, Status,
+};

@@ -13,7 +13,7 @@ use skybench::sim::{PoseRecord, ShotRecord};
 use skybench::time::SimTimeUs;
 use skybench::wire::WireChunk;
 
-use super::config::ClockMode;
+use super::config::{ClockChoice, ClockMode};
 use super::fsw::{FswError, OutputLine};
 
 /// Errors that prevent a run from starting.
@@ -113,13 +113,45 @@ pub struct LineTiming {
     pub max_start_late_ns: u64,
 }
 
+/// Which clock a run used, and why: stated on the console, in the JSON and JUnit, and
+/// in the evidence metadata.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClockDecision {
+    /// What was asked for (`auto` by default).
+    pub requested: ClockChoice,
+    /// What the run used.
+    pub used: ClockMode,
+    /// Paced runs: sim seconds per wall second.
+    pub speed: f64,
+    /// Sim time of the decision, seconds (0 unless a MAVLink fault lost the first states).
+    pub at_sim_s: f64,
+    /// Why, in words.
+    pub reason: String,
+}
+
+impl ClockDecision {
+    /// One line: `lockstep (auto: …)`, `realtime ×2 (asked for)`.
+    pub fn describe(&self) -> String {
+        let used = match self.used {
+            ClockMode::Realtime if self.speed != 1.0 => format!("realtime ×{}", self.speed),
+            m => m.name().to_string(),
+        };
+        format!("{used} ({}: {})", self.requested.name(), self.reason)
+    }
+}
+
 /// The result of a run.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunOutcome {
     /// Scene name.
     pub scene: String,
-    /// Clock mode.
+    /// The clock the run used.
     pub clock: ClockMode,
+    /// The clock asked for.
+    pub clock_requested: ClockChoice,
+    /// The clock asked for, the one used and why (`None`: the run ended before its first
+    /// state, so nothing was decided).
+    pub clock_decision: Option<ClockDecision>,
     /// Why it ended.
     pub reason: EndReason,
     /// Sim time at the end, seconds.
@@ -210,6 +242,8 @@ pub struct Status {
 pub trait Observer {
     /// The ports are open (and the FSW started); called once.
     fn ready(&mut self, _info: &Ready) {}
+    /// The clock is decided (at once for `lockstep`/`realtime`, at the first state for `auto`).
+    fn clock(&mut self, _decision: &ClockDecision) {}
     /// Called once per tick.
     fn status(&mut self, _status: &Status) {}
     /// Called once per tick (and once at the end) with what the streams gained since the

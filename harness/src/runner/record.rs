@@ -12,7 +12,7 @@ use skybench::rs400::{Decoder, Reading};
 use skybench::scene::{ObstacleShape, Scene};
 
 use super::fsw::Stream;
-use super::{ClockMode, EndReason, Observer, Ready, Recorded, RunOutcome, Status};
+use super::{ClockChoice, ClockDecision, EndReason, Observer, Ready, Recorded, RunOutcome, Status};
 use crate::evidence::{
     Direction, EvidenceError, EvidenceSummary, EvidenceWriter, LogLevel, RunMetadata, SceneGeometry,
 };
@@ -162,8 +162,17 @@ pub fn scene_geometry(scene: &Scene) -> SceneGeometry {
     geometry
 }
 
-fn clock_name(c: ClockMode) -> &'static str {
-    c.name()
+/// The clock's metadata keys: what was asked, what was used, at what speed and why.
+fn clock_metadata(requested: ClockChoice, d: Option<&ClockDecision>) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    m.insert("requested".into(), requested.name().into());
+    if let Some(d) = d {
+        m.insert("used".into(), d.used.name().into());
+        m.insert("speed".into(), d.speed.to_string());
+        m.insert("decided_at_sim_s".into(), format!("{:.3}", d.at_sim_s));
+        m.insert("reason".into(), d.reason.clone());
+    }
+    m
 }
 
 /// Scores the outcome, then writes the evidence (see [`write_evidence_judged`]).
@@ -197,9 +206,13 @@ pub fn write_evidence_judged(
         &mut w,
         scene_path,
         scene,
-        o.clock,
+        o.clock_requested,
         o.fsw_command.clone().unwrap_or_default(),
         &extra,
+    )?;
+    w.write_metadata_map(
+        crate::evidence::CLOCK_METADATA_NAME,
+        clock_metadata(o.clock_requested, o.clock_decision.as_ref()),
     )?;
     let mut decoder = frame_decoder(scene);
     write_streams(
@@ -224,7 +237,7 @@ fn write_header(
     w: &mut EvidenceWriter,
     scene_path: &Path,
     scene: &Scene,
-    clock: ClockMode,
+    clock: ClockChoice,
     fsw_command: Vec<String>,
     extra: &BTreeMap<String, String>,
 ) -> Result<(), EvidenceError> {
@@ -234,7 +247,7 @@ fn write_header(
         &scene_path.display().to_string(),
         &scene_bytes,
         scene.seed,
-        clock_name(clock),
+        clock.name(),
         fsw_command,
     );
     meta.extra.extend(extra.clone());
@@ -386,7 +399,7 @@ pub struct StreamRecorder<'a> {
     w: Option<EvidenceWriter>,
     scene: &'a Scene,
     scene_path: PathBuf,
-    clock: ClockMode,
+    clock: ClockChoice,
     fsw_command: Option<Vec<String>>,
     extra: BTreeMap<String, String>,
     decoder: Decoder,
@@ -404,7 +417,7 @@ impl<'a> StreamRecorder<'a> {
         path: &Path,
         scene_path: &Path,
         scene: &'a Scene,
-        clock: ClockMode,
+        clock: ClockChoice,
         fsw_command: Option<Vec<String>>,
         extra: BTreeMap<String, String>,
         inner: Option<&'a mut dyn Observer>,
@@ -482,6 +495,20 @@ impl Observer for StreamRecorder<'_> {
             i.ready(info);
         }
         self.header(info.fsw_argv.as_deref());
+    }
+
+    fn clock(&mut self, d: &ClockDecision) {
+        if let Some(i) = self.inner.as_deref_mut() {
+            i.clock(d);
+        }
+        if let Some(w) = self.w.as_mut()
+            && let Err(e) = w.write_metadata_map(
+                crate::evidence::CLOCK_METADATA_NAME,
+                clock_metadata(self.clock, Some(d)),
+            )
+        {
+            self.fail(e);
+        }
     }
 
     fn status(&mut self, status: &Status) {
@@ -566,7 +593,7 @@ pub fn write_error_evidence(
     path: &Path,
     scene_path: &Path,
     scene: Option<&Scene>,
-    clock: ClockMode,
+    clock: ClockChoice,
     error: &str,
 ) -> Result<EvidenceSummary, EvidenceError> {
     let mut w = EvidenceWriter::create(path)?;
@@ -576,7 +603,7 @@ pub fn write_error_evidence(
         &scene_path.display().to_string(),
         &scene_bytes,
         scene.map_or(0, |s| s.seed),
-        clock_name(clock),
+        clock.name(),
         Vec::new(),
     );
     let scene_name = scene_path

@@ -20,7 +20,7 @@ pub use output::{
 };
 
 use crate::runner::record::{self, Judged};
-use crate::runner::{self, ClockMode, EndReason, FswSpec, RunConfig};
+use crate::runner::{self, ClockChoice, ClockMode, EndReason, FswSpec, RunConfig};
 use crate::score::{Outcome, Verdict};
 use crate::signals;
 
@@ -134,8 +134,14 @@ impl Partition {
 pub struct SuiteConfig {
     /// The FSW command line with placeholders (see `docs/closed-loop.md`).
     pub fsw_command: String,
-    /// Clock mode of every run.
-    pub clock: ClockMode,
+    /// Clock of every run (`None`: each scene's `[bench] clock`, else auto).
+    pub clock: Option<ClockChoice>,
+    /// Pacing factor of paced runs (`None`: each scene's, else 1).
+    pub speed: Option<f64>,
+    /// TIMESYNC with every state (or where a scene asks for it).
+    pub timesync: bool,
+    /// auto: wait for a stamped answer to the first state before pacing.
+    pub clock_probe: Duration,
     /// Scenes run at the same time (≥ 1).
     pub jobs: usize,
     /// Write `DIR/<scene>.mcap` evidence per scene.
@@ -162,7 +168,10 @@ impl Default for SuiteConfig {
     fn default() -> Self {
         Self {
             fsw_command: String::new(),
-            clock: ClockMode::Lockstep,
+            clock: None,
+            speed: None,
+            timesync: false,
+            clock_probe: Duration::from_secs(2),
             jobs: std::thread::available_parallelism().map_or(1, |n| n.get()),
             out_dir: None,
             stall_timeout: Duration::from_secs(5),
@@ -217,6 +226,8 @@ pub struct SceneResult {
     pub wall_time_s: f64,
     /// Why the run ended.
     pub end_reason: Option<String>,
+    /// The clock the run used and why (`lockstep (auto: …)`).
+    pub clock: Option<String>,
     /// The FSW's last output lines.
     pub fsw_output_tail: Vec<String>,
     /// The evidence file written.
@@ -400,6 +411,7 @@ fn base(path: &Path, status: SceneStatus, message: String) -> SceneResult {
         sim_time_s: None,
         wall_time_s: 0.0,
         end_reason: None,
+        clock: None,
         fsw_output_tail: Vec::new(),
         evidence: None,
         report_dir: None,
@@ -450,7 +462,10 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         return skipped(path, why);
     }
     let run_cfg = RunConfig {
-        clock: cfg.clock,
+        clock: cfg.clock.or(scene.bench.clock).unwrap_or_default(),
+        speed: cfg.speed.or(scene.bench.speed).unwrap_or(1.0),
+        timesync: cfg.timesync || scene.bench.timesync.unwrap_or(false),
+        clock_probe: cfg.clock_probe,
         fsw: Some(FswSpec {
             command: cfg.fsw_command.clone(),
             log: None,
@@ -465,8 +480,9 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     // The evidence is written as the scene runs: a power cut keeps all but the last chunk.
     let mut extra = record::fault_override_metadata(&cfg.fault_overrides);
     extra.insert("suite".to_string(), cfg.name.clone());
-    let mut recorder = evidence
-        .map(|ev| record::StreamRecorder::create(ev, path, &scene, cfg.clock, None, extra, None));
+    let mut recorder = evidence.map(|ev| {
+        record::StreamRecorder::create(ev, path, &scene, run_cfg.clock, None, extra, None)
+    });
     let result = match recorder.as_mut() {
         Some(Ok(rec)) => runner::run_observed(&scene, &run_cfg, rec),
         _ => runner::run(&scene, &run_cfg),
@@ -481,7 +497,7 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
                     ev,
                     path,
                     Some(&scene),
-                    cfg.clock,
+                    run_cfg.clock,
                     &skybench::error_chain(&e),
                 ) {
                     Ok(_) => r.evidence = Some(ev.to_path_buf()),
@@ -515,6 +531,7 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         r.message = format!("interrupted at {:.1} s", outcome.sim_time_s);
     }
     r.sim_time_s = Some(outcome.sim_time_s);
+    r.clock = outcome.clock_decision.as_ref().map(|d| d.describe());
     r.end_reason = Some(outcome.reason.describe().to_string());
     r.fsw_output_tail = outcome.fsw_output_tail.clone();
     r.active_faults = outcome.active_faults.clone();
@@ -547,6 +564,15 @@ fn repeat_check(
     first: &runner::RunOutcome,
     repeat: usize,
 ) -> Option<String> {
+    if repeat > 1 && first.clock != ClockMode::Lockstep {
+        let why = first
+            .clock_decision
+            .as_ref()
+            .map_or_else(|| "no clock decided".to_string(), |d| d.describe());
+        return Some(format!(
+            "not reproducible: run 1 flew on paced time ({why}); only lockstep runs repeat exactly"
+        ));
+    }
     for k in 2..=repeat {
         let again = match runner::run(scene, run_cfg) {
             Ok(o) => o,

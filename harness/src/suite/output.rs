@@ -175,6 +175,9 @@ pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
                 tc.add_property(Property::new(k, format!("{v:.3}")));
             }
         }
+        if let Some(c) = &r.clock {
+            tc.add_property(Property::new("clock", c.as_str()));
+        }
         if let Some(e) = &r.evidence {
             tc.add_property(Property::new("evidence", e.display().to_string()));
         }

@@ -67,6 +67,7 @@ pub fn scene(obstacles: Vec<Obstacle>, hull_m: f64) -> Scene {
         wind: Wind::default(),
         expect: Expect::default(),
         faults: Default::default(),
+        bench: Default::default(),
         base_dir: PathBuf::from("."),
         source_path: None,
     }

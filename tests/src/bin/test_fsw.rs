@@ -50,6 +50,13 @@ enum Mode {
     /// From t1 on, a yaw rate taken from the wall clock: a flight software whose
     /// lockstep runs cannot repeat.
     WallClock,
+    /// A flight software that knows nothing of lockstep (as a MAVSDK offboard app):
+    /// a velocity setpoint along the initial heading at 20 Hz of its wall clock,
+    /// stamped with its own uptime (starting at `t1` seconds).
+    OwnClock,
+    /// Follow the mission and never stamp anything (a MAVSDK app before
+    /// `Offboard.start()`): only HEARTBEATs and the mission download.
+    Silent,
 }
 
 #[derive(Parser, Debug)]
@@ -352,7 +359,23 @@ fn main() {
     let mut hung = false;
     let t1_ms = (a.t1 * 1000.0) as u32;
     let t2_ms = ((a.t1 + a.t2) * 1000.0) as u32;
+    let started = Instant::now();
+    let mut last_own_setpoint = Instant::now() - Duration::from_secs(1);
     loop {
+        if a.mode == Mode::OwnClock
+            && let Some(h) = heading
+            && last_own_setpoint.elapsed() >= Duration::from_millis(50)
+        {
+            let uptime_ms = t1_ms.saturating_add(started.elapsed().as_millis() as u32);
+            let h = h.to_radians();
+            mav.send(&setpoint(
+                uptime_ms,
+                4039,
+                [15.0 * h.cos(), 15.0 * h.sin(), 0.0],
+                0.0,
+            ));
+            last_own_setpoint = Instant::now();
+        }
         if last_hb.elapsed() >= Duration::from_secs(1) {
             mav.send(&heartbeat());
             last_hb = Instant::now();
@@ -487,6 +510,9 @@ fn main() {
                                 0.0,
                             ));
                         }
+                        // Answers nothing itself: its setpoints (OwnClock) go out on
+                        // its own clock above, or it says nothing stamped at all.
+                        Mode::OwnClock | Mode::Silent => {}
                         Mode::Garbage => {
                             mav.send_raw(&noise.bytes(48));
                             let junk = noise.bytes(24);

@@ -6,7 +6,7 @@
 use skybench::frames::{body_to_world, direction};
 use skybench::scene::{Scene, Vec3, load_file};
 use skybench_harness::runner::record::run_facts;
-use skybench_harness::runner::{ClockMode, FswSpec, RunConfig, RunOutcome, run};
+use skybench_harness::runner::{ClockChoice, FswSpec, RunConfig, RunOutcome, run};
 use skybench_harness::score::{PoseSample, Score, Scorer, Verdict};
 use std::path::{Path, PathBuf};
 
@@ -84,7 +84,7 @@ pub fn fly_scene(
     let out_dir = repo().join("target").join(log_dir);
     let _ = std::fs::create_dir_all(&out_dir);
     let cfg = RunConfig {
-        clock: ClockMode::Lockstep,
+        clock: ClockChoice::Lockstep,
         fsw: fsw.map(|(bin, strategy)| FswSpec {
             command: format!(
                 "{} fly --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} --strategy {strategy} --log {}",
