@@ -81,6 +81,7 @@ fn mission_download_serves_exactly_the_scene_mission() {
         MISSION_REQUEST_LIST_DATA {
             target_system: 1,
             target_component: 1,
+            ..Default::default()
         },
     ));
     poll(&mut link);
@@ -102,6 +103,7 @@ fn mission_download_serves_exactly_the_scene_mission() {
             seq,
             target_system: 1,
             target_component: 1,
+            ..Default::default()
         }));
         poll(&mut link);
         let got = peer.wait_for(|m| matches!(m, MavMessage::MISSION_ITEM_INT(_)));
@@ -142,11 +144,13 @@ fn mission_download_serves_exactly_the_scene_mission() {
         seq: 2,
         target_system: 1,
         target_component: 1,
+        ..Default::default()
     }));
     peer.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
         seq: 9,
         target_system: 1,
         target_component: 1,
+        ..Default::default()
     }));
     poll(&mut link);
     let got = peer.wait_for(|m| matches!(m, MavMessage::MISSION_ACK(_)));
@@ -168,6 +172,7 @@ fn mission_download_serves_exactly_the_scene_mission() {
         target_system: 1,
         target_component: 1,
         mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+        ..Default::default()
     }));
     poll(&mut link);
     assert_eq!(link.stats().mission_downloads, 1);
@@ -188,6 +193,7 @@ fn mission_upload_is_requested_item_by_item_and_surfaced() {
         count: 2,
         target_system: 1,
         target_component: 1,
+        ..Default::default()
     }));
     let mut events = poll(&mut link);
     for want in &new {
@@ -631,6 +637,7 @@ fn lockstep_acknowledgment_by_time_boot_ms_and_timesync() {
     peer.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
         tc1: 42,
         ts1: 5_000_000_000,
+        ..Default::default()
     }));
     poll(&mut link);
     assert!(!link.fsw_acknowledged(1020));
@@ -638,11 +645,16 @@ fn lockstep_acknowledgment_by_time_boot_ms_and_timesync() {
     peer.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
         tc1: 42,
         ts1: req.ts1,
+        ..Default::default()
     }));
     poll(&mut link);
     assert!(link.fsw_acknowledged(1020) && !link.fsw_acknowledged(1040));
     // The peer's own request is answered with our sim time.
-    peer.send(&MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 0, ts1: 777 }));
+    peer.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
+        tc1: 0,
+        ts1: 777,
+        ..Default::default()
+    }));
     poll(&mut link);
     let got = peer.wait_for(|m| matches!(m, MavMessage::TIMESYNC(t) if t.ts1 == 777));
     assert!(

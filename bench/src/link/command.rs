@@ -210,6 +210,7 @@ impl VehicleLink {
         self.send(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
             command,
             result,
+            ..Default::default()
         }));
     }
 

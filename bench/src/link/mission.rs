@@ -94,6 +94,7 @@ impl MissionItem {
             },
             current: u8::from(current),
             autocontinue: 1,
+            ..Default::default()
         })
     }
 
@@ -118,6 +119,7 @@ impl MissionItem {
             },
             current: u8::from(current),
             autocontinue: 1,
+            ..Default::default()
         })
     }
 }

@@ -50,6 +50,7 @@ impl VehicleLink {
             count,
             target_system: peer.0,
             target_component: peer.1,
+            ..Default::default()
         }));
     }
 
@@ -227,12 +228,14 @@ impl VehicleLink {
                 seq,
                 target_system: peer.0,
                 target_component: peer.1,
+                ..Default::default()
             })
         } else {
             MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
                 seq,
                 target_system: peer.0,
                 target_component: peer.1,
+                ..Default::default()
             })
         };
         self.send(msg);
@@ -243,6 +246,7 @@ impl VehicleLink {
             target_system: peer.0,
             target_component: peer.1,
             mavtype: result,
+            ..Default::default()
         }));
     }
 }

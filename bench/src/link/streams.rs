@@ -233,6 +233,7 @@ impl VehicleLink {
                 }
                 MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
                     seq: self.mission_current,
+                    ..Default::default()
                 })
             }
             Stream::Timesync => {

@@ -35,7 +35,11 @@ impl VehicleLink {
             self.timesync.sent.pop_front();
         }
         self.timesync.sent.push_back(ts1);
-        self.send(MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: 0, ts1 }));
+        self.send(MavMessage::TIMESYNC(TIMESYNC_DATA {
+            tc1: 0,
+            ts1,
+            ..Default::default()
+        }));
     }
 
     /// TIMESYNC from the flight software: a request to answer, or a reply to match.
@@ -43,7 +47,11 @@ impl VehicleLink {
         if d.tc1 == 0 {
             // A request: answer with our (sim) time.
             let tc1 = i64::from(self.now_ms) * 1_000_000;
-            self.send(MavMessage::TIMESYNC(TIMESYNC_DATA { tc1, ts1: d.ts1 }));
+            self.send(MavMessage::TIMESYNC(TIMESYNC_DATA {
+                tc1,
+                ts1: d.ts1,
+                ..Default::default()
+            }));
         } else if self.timesync.sent.contains(&d.ts1) {
             let ms = (d.ts1 / 1_000_000).clamp(0, i64::from(u32::MAX)) as u32;
             self.timesync.acked_ms = Some(self.timesync.acked_ms.map_or(ms, |m| m.max(ms)));

@@ -449,6 +449,7 @@ impl MavClient {
             MISSION_REQUEST_LIST_DATA {
                 target_system,
                 target_component,
+                ..Default::default()
             },
         ));
     }
@@ -459,6 +460,7 @@ impl MavClient {
             seq,
             target_system,
             target_component,
+            ..Default::default()
         }));
     }
 
@@ -674,6 +676,7 @@ impl MavClient {
             target_system,
             target_component,
             mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+            ..Default::default()
         }));
     }
 }

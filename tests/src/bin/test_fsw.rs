@@ -362,6 +362,7 @@ fn main() {
                 MISSION_REQUEST_LIST_DATA {
                     target_system: 1,
                     target_component: 1,
+                    ..Default::default()
                 },
             ));
             last_list = Instant::now();
@@ -381,6 +382,7 @@ fn main() {
                             seq: 0,
                             target_system: 1,
                             target_component: 1,
+                            ..Default::default()
                         }));
                     }
                 }
@@ -396,12 +398,14 @@ fn main() {
                             target_system: 1,
                             target_component: 1,
                             mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+                            ..Default::default()
                         }));
                     } else {
                         mav.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
                             seq: mission.len() as u16,
                             target_system: 1,
                             target_component: 1,
+                            ..Default::default()
                         }));
                     }
                 }
