@@ -393,12 +393,16 @@ fn commands_are_acknowledged() {
                 MavCmd::MAV_CMD_DO_CHANGE_SPEED,
                 MavResult::MAV_RESULT_ACCEPTED
             ),
-            (MavCmd::MAV_CMD_NAV_LAND, MavResult::MAV_RESULT_UNSUPPORTED),
+            (MavCmd::MAV_CMD_NAV_LAND, MavResult::MAV_RESULT_DENIED),
             (
                 MavCmd::MAV_CMD_DO_CHANGE_SPEED,
                 MavResult::MAV_RESULT_DENIED
             ),
-            (MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
+            // OFFBOARD without a setpoint stream: PX4's answer.
+            (
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+            ),
             (
                 MavCmd::MAV_CMD_DO_REPOSITION,
                 MavResult::MAV_RESULT_ACCEPTED
@@ -409,7 +413,7 @@ fn commands_are_acknowledged() {
             ),
         ]
     );
-    assert_eq!(ev.len(), 4, "{ev:?}");
+    assert_eq!(ev.len(), 3, "{ev:?}");
     assert_eq!(
         ev[0],
         LinkEvent::Command(Command::ChangeSpeed {
@@ -417,11 +421,7 @@ fn commands_are_acknowledged() {
             kind: SpeedKind::Airspeed
         })
     );
-    assert_eq!(
-        ev[1],
-        LinkEvent::Command(Command::SetMode(FlightMode::Offboard))
-    );
-    match &ev[2] {
+    match &ev[1] {
         LinkEvent::Command(Command::Reposition {
             lat_deg,
             lon_deg,
@@ -438,7 +438,7 @@ fn commands_are_acknowledged() {
         other => panic!("expected Reposition, got {other:?}"),
     }
     assert_eq!(
-        ev[3],
+        ev[2],
         LinkEvent::Command(Command::MissionStart { first_seq: 1 })
     );
     assert_eq!(link.mode(), FlightMode::Auto);

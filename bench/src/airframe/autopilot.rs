@@ -1,6 +1,7 @@
 //! The internal autopilot: flies the scene's mission (line-following of each
-//! leg, altitude hold, waypoint acceptance) or its scripted manoeuvre, and
-//! yields to externally supplied commands in override mode.
+//! leg, altitude hold, waypoint acceptance) or its scripted manoeuvre, circles
+//! a point when told to (Hold, Return home, reposition: a loiter circle of a
+//! given radius), and yields to externally supplied commands in override mode.
 
 use thiserror::Error;
 
@@ -34,6 +35,43 @@ pub enum AutopilotEvent {
     MissionComplete {
         /// Simulated time, seconds.
         t_s: f64,
+    },
+}
+
+/// A circle the autopilot flies: the centre (its `z` is the altitude held) and a
+/// signed radius (positive = clockwise seen from above, as PX4's NAV_LOITER_RAD
+/// and ArduPilot's WP_LOITER_RAD). A radius the airframe cannot turn is widened
+/// to the smallest it can ([`Autopilot::min_orbit_radius_m`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Orbit {
+    /// Centre, NED metres; z is the altitude flown.
+    pub center: Vec3,
+    /// Signed radius, metres.
+    pub radius_m: f64,
+}
+
+/// Why the autopilot circles (what the vehicle reports as its mode).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OrbitPurpose {
+    /// Hold / loiter where the mode was entered.
+    Hold,
+    /// Fly to a commanded point and circle it (DO_REPOSITION, ArduPilot GUIDED).
+    Reposition,
+    /// Return home at the return altitude and circle there.
+    Return,
+}
+
+/// What the autopilot navigates by when no external command overrides it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Navigation {
+    /// The mission (or the scene's manoeuvre).
+    Mission,
+    /// A loiter circle.
+    Orbit {
+        /// The circle.
+        orbit: Orbit,
+        /// Why.
+        purpose: OrbitPurpose,
     },
 }
 
@@ -96,6 +134,11 @@ pub struct Autopilot {
     complete: bool,
     override_cmd: Option<FlightCommand>,
     events: Vec<AutopilotEvent>,
+    nav: Navigation,
+    /// Airspeed target of every command the autopilot makes (DO_CHANGE_SPEED), m/s.
+    airspeed_mps: Option<f64>,
+    /// The vehicle's turn-rate limit, rad/s (for the smallest flyable circle).
+    max_turn_rps: f64,
 }
 
 impl Autopilot {
@@ -139,7 +182,86 @@ impl Autopilot {
             complete: false,
             override_cmd: None,
             events: Vec::new(),
+            nav: Navigation::Mission,
+            airspeed_mps: None,
+            max_turn_rps: if vehicle.max_turn_rate_rps.is_finite() {
+                vehicle.max_turn_rate_rps.abs()
+            } else {
+                0.0
+            },
         }
+    }
+
+    /// What the autopilot navigates by.
+    pub fn navigation(&self) -> Navigation {
+        self.nav
+    }
+
+    /// Circle `orbit` for `purpose` from now on (until [`Autopilot::fly_mission`]).
+    /// Waypoints are not checked while circling (PX4 and ArduPilot leave the mission paused).
+    pub fn orbit(&mut self, orbit: Orbit, purpose: OrbitPurpose) {
+        if orbit.center.iter().all(|c| c.is_finite()) && orbit.radius_m.is_finite() {
+            self.nav = Navigation::Orbit { orbit, purpose };
+        }
+    }
+
+    /// Changes the altitude of the circle being flown; false when not circling.
+    pub fn set_orbit_altitude(&mut self, z_m: f64) -> bool {
+        match &mut self.nav {
+            Navigation::Orbit { orbit, .. } if z_m.is_finite() => {
+                orbit.center.z = z_m;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Back to the mission: direct-to the current waypoint from here.
+    pub fn fly_mission(&mut self) {
+        if self.nav != Navigation::Mission {
+            self.nav = Navigation::Mission;
+            if self.current.is_some() {
+                self.leg = Leg::Direct { from: None };
+            }
+        }
+    }
+
+    /// Replaces the mission (an upload): flown from its first waypoint, direct-to
+    /// from here, when the autopilot next flies the mission; the navigation mode is kept.
+    pub fn set_mission(&mut self, mission: &Mission) {
+        self.waypoints = mission.waypoints.clone();
+        self.current = if self.manoeuvre.is_none() && !self.waypoints.is_empty() {
+            Some(0)
+        } else {
+            None
+        };
+        self.leg = Leg::Direct { from: None };
+        self.hold = None;
+        self.complete = false;
+    }
+
+    /// The airspeed every autopilot command asks for (`None`: keep the current one).
+    pub fn set_airspeed(&mut self, airspeed_mps: Option<f64>) {
+        self.airspeed_mps = airspeed_mps.filter(|v| v.is_finite() && *v > 0.0);
+    }
+
+    /// The smallest circle the airframe can fly at `airspeed_mps`: V / (0.9 ω_max)
+    /// (a 10 % margin leaves the guidance room to correct), metres.
+    pub fn min_orbit_radius_m(&self, airspeed_mps: f64) -> f64 {
+        if self.max_turn_rps > 0.0 && airspeed_mps.is_finite() {
+            airspeed_mps.abs() / (0.9 * self.max_turn_rps)
+        } else {
+            0.0
+        }
+    }
+
+    /// The radius actually flown for a requested signed radius (widened to the smallest flyable).
+    pub fn flown_radius_m(&self, radius_m: f64, airspeed_mps: f64) -> f64 {
+        let dir = if radius_m < 0.0 { -1.0 } else { 1.0 };
+        dir * radius_m
+            .abs()
+            .max(self.min_orbit_radius_m(airspeed_mps))
+            .max(1.0)
     }
 
     /// Index of the waypoint being flown to; `None` when complete or flying a manoeuvre.
@@ -199,7 +321,7 @@ impl Autopilot {
     /// Time of the next scripted command change after `t_s`, seconds, so a
     /// caller can cut its step there ([`advance`] does).
     pub fn next_switch_s(&self, t_s: f64) -> Option<f64> {
-        if self.override_cmd.is_some() {
+        if self.override_cmd.is_some() || self.nav != Navigation::Mission {
             return None;
         }
         let Some(Manoeuvre::SteadyTurn {
@@ -224,6 +346,18 @@ impl Autopilot {
             }
             return cmd;
         }
+        let cmd = self.own_command(state);
+        match self.airspeed_mps {
+            Some(v) => cmd.with_airspeed(v),
+            None => cmd,
+        }
+    }
+
+    /// The autopilot's own command: the circle, the manoeuvre or the mission.
+    fn own_command(&mut self, state: &AirframeState) -> FlightCommand {
+        if let Navigation::Orbit { orbit, .. } = self.nav {
+            return self.orbit_command(&orbit, state);
+        }
         if let Some(m) = self.manoeuvre {
             return self.manoeuvre_command(m, state);
         }
@@ -239,6 +373,19 @@ impl Autopilot {
                 FlightCommand::course_at(hold.0, hold.1)
             }
         }
+    }
+
+    /// The loiter circle: the vector field's course plus its rate fed forward
+    /// through the heading law (course + χ̇/k, so the P law turns at χ̇ on the
+    /// circle with no steady offset), altitude held at the centre's z.
+    fn orbit_command(&self, orbit: &Orbit, state: &AirframeState) -> FlightCommand {
+        let r = self.flown_radius_m(orbit.radius_m, state.airspeed_mps);
+        let v = state.ground_speed();
+        let course = match guidance::orbit_course(&orbit.center, r, &state.position, v) {
+            Some((course, rate)) => guidance::wrap_pi(course + rate / self.heading_gain),
+            None => state.course_rad(),
+        };
+        FlightCommand::course_at(course, orbit.center.z)
     }
 
     fn finish(&mut self, t_s: f64) {

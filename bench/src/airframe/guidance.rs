@@ -1,5 +1,6 @@
-//! Lateral guidance geometry: angle wrapping, direct-to courses and the
-//! line-following (vector-field) law that removes cross-track error on a leg.
+//! Lateral guidance geometry: angle wrapping, direct-to courses, the
+//! line-following (vector-field) law that removes cross-track error on a leg,
+//! and the loiter-circle vector field (Hold, Return, reposition).
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -71,6 +72,49 @@ pub fn line_following_course(leg: &LegGeometry, approach_rad: f64, l_m: f64) -> 
     wrap_pi(leg.course_rad - chi_inf * (2.0 / PI) * (leg.cross_track_m / l).atan())
 }
 
+/// Gain of the loiter-circle field: how steeply the course turns toward the
+/// circle per radius of radial error (2: 45° of correction at half a radius out,
+/// well damped with the heading law's first-order response).
+pub const ORBIT_GAIN: f64 = 2.0;
+
+/// Desired ground course of the loiter-circle vector field around `center` at
+/// `radius_m` (positive = clockwise seen from above, as PX4's NAV_LOITER_RAD and
+/// ArduPilot's WP_LOITER_RAD), and that course's rate of change for a vehicle
+/// on the field at `ground_speed_mps` — the feed-forward turn rate, V/R on the circle.
+///
+/// χ_d = φ + λ(π/2 + atan(K(d − R)/R)), φ the bearing from the centre, d the
+/// distance, λ = ±1 the direction. Far out it points at the centre, on the
+/// circle along the tangent, inside outward. Along the field
+/// χ̇ = λV cos a (1/d − (K/R) cos a sin a), a = atan(K(d − R)/R).
+/// `None` at the centre itself (no bearing) or for a radius below 1 m.
+pub fn orbit_course(
+    center: &Vec3,
+    radius_m: f64,
+    p: &Vec3,
+    ground_speed_mps: f64,
+) -> Option<(f64, f64)> {
+    let r = radius_m.abs();
+    if !(r.is_finite() && r >= 1.0) {
+        return None;
+    }
+    let (dx, dy) = (p.x - center.x, p.y - center.y);
+    let d = dx.hypot(dy);
+    if !(d.is_finite() && d >= 1e-3) {
+        return None;
+    }
+    let lambda = if radius_m < 0.0 { -1.0 } else { 1.0 };
+    let phi = dy.atan2(dx);
+    let a = (ORBIT_GAIN * (d - r) / r).atan();
+    let course = wrap_pi(phi + lambda * (FRAC_PI_2 + a));
+    let v = if ground_speed_mps.is_finite() {
+        ground_speed_mps.max(0.0)
+    } else {
+        0.0
+    };
+    let rate = lambda * v * a.cos() * (1.0 / d - ORBIT_GAIN / r * a.cos() * a.sin());
+    Some((course, rate))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -97,5 +141,22 @@ mod tests {
         // Right of track: steer left (course below the leg's).
         assert!(line_following_course(&g, 1.0, 50.0) < 0.0);
         assert!(leg_geometry(&Vec3::zeros(), &Vec3::zeros(), &Vec3::x()).is_none());
+    }
+
+    #[test]
+    fn orbit_field_is_tangent_on_the_circle_and_inbound_far_out() {
+        let c = Vec3::zeros();
+        // North of the centre on a clockwise circle: fly east at V/R.
+        let (course, rate) = orbit_course(&c, 100.0, &Vec3::new(100.0, 0.0, 0.0), 20.0).unwrap();
+        assert!((course - FRAC_PI_2).abs() < 1e-12);
+        assert!((rate - 0.2).abs() < 1e-12);
+        // Counter-clockwise: fly west, turning left.
+        let (course, rate) = orbit_course(&c, -100.0, &Vec3::new(100.0, 0.0, 0.0), 20.0).unwrap();
+        assert!((course + FRAC_PI_2).abs() < 1e-12 && rate < 0.0);
+        // Far north: nearly straight south, toward the centre.
+        let (course, _) = orbit_course(&c, 100.0, &Vec3::new(1e5, 0.0, 0.0), 20.0).unwrap();
+        assert!((course.abs() - PI).abs() < 0.02);
+        assert!(orbit_course(&c, 100.0, &c, 20.0).is_none());
+        assert!(orbit_course(&c, f64::NAN, &Vec3::x(), 20.0).is_none());
     }
 }

@@ -12,9 +12,12 @@ mod kinematics;
 mod state;
 mod wind;
 
-pub use autopilot::{Autopilot, AutopilotConfig, AutopilotError, AutopilotEvent, advance};
+pub use autopilot::{
+    Autopilot, AutopilotConfig, AutopilotError, AutopilotEvent, Navigation, Orbit, OrbitPurpose,
+    advance,
+};
 pub use command::{FlightCommand, Lateral, Vertical};
-pub use guidance::{leg_geometry, wrap_pi};
+pub use guidance::{leg_geometry, orbit_course, wrap_pi};
 pub use kinematics::{Airframe, AirframeConfig, AirframeError, arc_displacement};
 pub use state::AirframeState;
 pub use wind::WindField;

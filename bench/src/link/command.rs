@@ -1,18 +1,26 @@
 //! Command execution: COMMAND_LONG / COMMAND_INT (and SET_MODE) checked,
 //! executed and acknowledged with COMMAND_ACK — including commands the
-//! dialect does not know, which still get UNSUPPORTED.
+//! dialect does not know, which still get UNSUPPORTED. A refusal that has a
+//! reason (disarm in flight, a mode the bench does not fly, takeoff in the
+//! air) also says it in a STATUSTEXT, worded as the personality words it.
 
 use mavlink::MessageData;
 use mavlink::dialects::common::{
     COMMAND_ACK_DATA, COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavMessage, MavResult,
-    SET_MODE_DATA,
+    MavSeverity, SET_MODE_DATA,
 };
 use serde::Serialize;
 
 use super::codec;
 use super::mission::MissionItem;
-use super::mode::{FlightMode, mode_from};
+use super::mode::{self, FlightMode, ModeRequest};
+use super::personality::Autopilot;
 use super::{LinkEvent, VehicleLink};
+
+/// COMPONENT_ARM_DISARM param2 that forces the action (PX4 and ArduPilot).
+const FORCE_MAGIC: f32 = 21196.0;
+/// MAV_DO_REPOSITION_FLAGS_CHANGE_MODE: switch into the mode that flies the reposition.
+const REPOSITION_CHANGE_MODE: u32 = 1;
 
 /// Which speed a DO_CHANGE_SPEED sets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -61,6 +69,11 @@ pub enum Command {
     },
     /// A complete mission upload (or MISSION_CLEAR_ALL: an empty list).
     MissionUploaded(Vec<MissionItem>),
+    /// MAV_CMD_DO_CHANGE_ALTITUDE: hold (or keep circling) at this altitude.
+    ChangeAltitude {
+        /// Altitude above MSL, metres.
+        alt_msl_m: f64,
+    },
 }
 
 /// Arguments of COMMAND_LONG and COMMAND_INT in one shape.
@@ -106,12 +119,55 @@ impl VehicleLink {
         self.ack(d.command, result);
     }
 
-    /// SET_MODE (deprecated, unacknowledged): switch if the mode is one we fly.
+    /// SET_MODE (deprecated, unacknowledged): switch if the mode is one we fly
+    /// (a refusal still gets its STATUSTEXT). PX4 packs main/sub mode into
+    /// `custom_mode`; ArduPilot's `custom_mode` is the mode number.
     pub(super) fn set_mode_message(&mut self, d: &SET_MODE_DATA) {
-        if let Some(m) = mode_from(u32::from(d.base_mode.bits()), d.custom_mode >> 16 & 0xFF) {
-            self.mode = m;
-            self.events.push(LinkEvent::Command(Command::SetMode(m)));
+        let cm = d.custom_mode;
+        let (custom, sub) = match self.cfg.autopilot {
+            Autopilot::ArduPilot => (cm, 0),
+            _ => (cm >> 16 & 0xFF, cm >> 24),
+        };
+        self.set_mode_request(u32::from(d.base_mode.bits()), custom, sub);
+    }
+
+    /// A mode request (DO_SET_MODE, SET_MODE): the mode the bench will fly, or a refusal with its reason.
+    fn set_mode_request(&mut self, base: u32, custom: u32, sub: u32) -> MavResult {
+        let ap = self.cfg.autopilot;
+        match mode::decode_request(ap, base, custom, sub) {
+            // PX4 commander refuses OFFBOARD without a live setpoint stream.
+            ModeRequest::Fly(FlightMode::Offboard)
+                if self.mode != FlightMode::Offboard && !self.setpoints_flowing() =>
+            {
+                self.stats.mode_requests_refused += 1;
+                self.send_statustext(
+                    MavSeverity::MAV_SEVERITY_CRITICAL,
+                    "Switching to Offboard is currently not available",
+                );
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+            }
+            // GUIDED while following setpoints is the mode already flown.
+            ModeRequest::Fly(FlightMode::Guided) if self.mode == FlightMode::Offboard => {
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            ModeRequest::Fly(m) => {
+                self.mode = m;
+                self.events.push(LinkEvent::Command(Command::SetMode(m)));
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            req => {
+                self.stats.mode_requests_refused += 1;
+                let (result, text) = mode::refusal(ap, req, custom, sub);
+                self.send_statustext(MavSeverity::MAV_SEVERITY_CRITICAL, &text);
+                result
+            }
         }
+    }
+
+    /// Refuses a command with a reason: COMMAND_ACK `result` and a STATUSTEXT.
+    fn refuse(&mut self, result: MavResult, text: &str) -> MavResult {
+        self.send_statustext(MavSeverity::MAV_SEVERITY_CRITICAL, text);
+        result
     }
 
     /// Executes a command; the result goes into COMMAND_ACK.
@@ -139,18 +195,40 @@ impl VehicleLink {
             }
             MavCmd::MAV_CMD_DO_REPOSITION => self.reposition(a),
             MavCmd::MAV_CMD_DO_SET_MODE => {
-                if !a.p[0].is_finite() || !a.p[1].is_finite() {
-                    return MAV_RESULT_DENIED;
-                }
-                match mode_from(a.p[0] as u32, a.p[1] as u32) {
-                    Some(m) => {
-                        self.mode = m;
-                        self.events.push(LinkEvent::Command(Command::SetMode(m)));
-                        MAV_RESULT_ACCEPTED
+                let p = |v: f32| {
+                    if v.is_finite() && v >= 0.0 {
+                        v as u32
+                    } else {
+                        u32::MAX
                     }
-                    None => MAV_RESULT_DENIED,
+                };
+                if !a.p[0].is_finite() || !a.p[1].is_finite() {
+                    return self.refuse(
+                        MAV_RESULT_DENIED,
+                        "Mode change denied: mode is not a number",
+                    );
                 }
+                self.set_mode_request(
+                    p(a.p[0]),
+                    p(a.p[1]),
+                    if a.p[2].is_finite() { p(a.p[2]) } else { 0 },
+                )
             }
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                self.mode = FlightMode::Rtl;
+                self.events
+                    .push(LinkEvent::Command(Command::SetMode(FlightMode::Rtl)));
+                MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => self.arm_disarm(a.p[0], a.p[1]),
+            MavCmd::MAV_CMD_NAV_TAKEOFF | MavCmd::MAV_CMD_NAV_VTOL_TAKEOFF => {
+                self.refuse(MAV_RESULT_DENIED, "Takeoff denied: already flying")
+            }
+            MavCmd::MAV_CMD_NAV_LAND | MavCmd::MAV_CMD_NAV_VTOL_LAND => self.refuse(
+                MAV_RESULT_DENIED,
+                "Land denied: the bench's aircraft does not land",
+            ),
+            MavCmd::MAV_CMD_DO_CHANGE_ALTITUDE => self.change_altitude(a.p[0], a.p[1]),
             MavCmd::MAV_CMD_MISSION_START => self.mission_start(a.p[0]),
             MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => self.do_set_mission_current(a.p[0]),
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => self.set_message_interval(a.p[0], a.p[1]),
@@ -161,10 +239,93 @@ impl VehicleLink {
         }
     }
 
+    /// COMPONENT_ARM_DISARM: the aircraft is armed and flying from t = 0, so arming
+    /// is accepted (already armed, as PX4 and ArduPilot answer) and disarming is
+    /// denied with the autopilot's reason; a forced disarm (kill) too, since the
+    /// bench's aircraft cannot stop flying.
+    fn arm_disarm(&mut self, p1: f32, p2: f32) -> MavResult {
+        use MavResult::*;
+        if p1 == 1.0 {
+            return MAV_RESULT_ACCEPTED;
+        }
+        if p1 != 0.0 {
+            return self.refuse(MAV_RESULT_DENIED, "Arming denied: param1 must be 0 or 1");
+        }
+        if p2 == FORCE_MAGIC {
+            return self.refuse(
+                MAV_RESULT_DENIED,
+                "Kill denied: the bench's aircraft cannot stop flying",
+            );
+        }
+        let text = match self.cfg.autopilot {
+            Autopilot::ArduPilot => "Disarm denied: plane is flying",
+            _ => "Disarming denied: not landed",
+        };
+        self.refuse(MAV_RESULT_DENIED, text)
+    }
+
+    /// MAV_CMD_DO_CHANGE_ALTITUDE: param1 altitude, param2 its frame (MSL or relative to home).
+    fn change_altitude(&mut self, alt: f32, frame: f32) -> MavResult {
+        use MavResult::*;
+        let z = f64::from(alt);
+        if !z.is_finite() || z.abs() > 1.0e5 {
+            return self.refuse(
+                MAV_RESULT_DENIED,
+                "Altitude change denied: altitude out of range",
+            );
+        }
+        let home = self.telemetry.map(|t| t.alt_msl_m - t.rel_alt_m);
+        let alt_msl_m = match frame as i32 {
+            0 | 5 => z,
+            3 | 6 => match home {
+                Some(h) => z + h,
+                None => {
+                    return self.refuse(MAV_RESULT_DENIED, "Altitude change denied: no home yet");
+                }
+            },
+            _ => {
+                return self.refuse(
+                    MAV_RESULT_DENIED,
+                    "Altitude change denied: frame must be global or relative",
+                );
+            }
+        };
+        self.events
+            .push(LinkEvent::Command(Command::ChangeAltitude { alt_msl_m }));
+        MAV_RESULT_ACCEPTED
+    }
+
+    /// Whether the current mode flies a reposition without the change-mode flag:
+    /// PX4 repositions in Hold, ArduPlane in GUIDED.
+    fn reposition_mode(&self) -> bool {
+        match self.cfg.autopilot {
+            Autopilot::ArduPilot => {
+                matches!(self.mode, FlightMode::Guided | FlightMode::Offboard)
+            }
+            _ => matches!(self.mode, FlightMode::Hold | FlightMode::Guided),
+        }
+    }
+
     fn reposition(&mut self, a: &CommandArgs) -> MavResult {
         use MavResult::*;
         if !a.x.is_finite() || !a.y.is_finite() || a.x.abs() > 90.0 || a.y.abs() > 180.0 {
             return MAV_RESULT_DENIED;
+        }
+        let flags = if a.p[1].is_finite() && a.p[1] >= 0.0 {
+            a.p[1] as u32
+        } else {
+            0
+        };
+        if flags & REPOSITION_CHANGE_MODE == 0 && !self.reposition_mode() {
+            // ArduPlane answers FAILED here; PX4 would store the point for its next Hold.
+            let result = match self.cfg.autopilot {
+                Autopilot::ArduPilot => MAV_RESULT_FAILED,
+                _ => MAV_RESULT_DENIED,
+            };
+            return self.refuse(
+                result,
+                "Reposition denied: set the change-mode flag or switch to Hold/GUIDED first",
+            );
         }
         let home = self.telemetry.map(|t| t.alt_msl_m - t.rel_alt_m);
         let z = f64::from(a.z);
@@ -191,6 +352,7 @@ impl VehicleLink {
         }
         let yaw = f64::from(a.p[3]);
         let yaw_rad = yaw.is_finite().then_some(yaw);
+        self.mode = FlightMode::Guided;
         self.events.push(LinkEvent::Command(Command::Reposition {
             lat_deg: a.x,
             lon_deg: a.y,
@@ -210,6 +372,8 @@ impl VehicleLink {
         self.send(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
             command,
             result,
+            target_system: self.last_peer.0,
+            target_component: self.last_peer.1,
             ..Default::default()
         }));
     }

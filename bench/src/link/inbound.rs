@@ -2,13 +2,13 @@
 //! with a carry-over buffer), counting and logging what is rejected, and
 //! dispatching each valid message to the part of the link that owns it.
 
-use mavlink::dialects::common::{MISSION_REQUEST_DATA, MISSION_REQUEST_INT_DATA, MavMessage};
+use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, Message};
 
 use super::codec::{self, Scanned};
-use super::setpoint::{self, Setpoint};
+use super::setpoint::{self, Reject};
 use super::transport::Chunk;
-use super::{LinkEvent, VehicleLink, mission};
+use super::{VehicleLink, mission};
 use crate::wire::Direction;
 
 impl VehicleLink {
@@ -133,50 +133,44 @@ impl VehicleLink {
         match msg {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
                 let r = setpoint::decode_local(&d, self.telemetry.as_ref(), &self.cfg.limits);
-                self.setpoint_result(r);
+                self.setpoint_result(r, setpoint::uses_acceleration(d.type_mask.bits()));
             }
             MavMessage::SET_POSITION_TARGET_GLOBAL_INT(d) => {
                 let r = setpoint::decode_global(&d, self.telemetry.as_ref(), &self.cfg.limits);
-                self.setpoint_result(r);
+                self.setpoint_result(r, setpoint::uses_acceleration(d.type_mask.bits()));
             }
+            MavMessage::SET_ATTITUDE_TARGET(d) => {
+                let r = setpoint::decode_attitude(&d, &self.cfg.limits);
+                self.attitude_result(r);
+            }
+            MavMessage::SET_ACTUATOR_CONTROL_TARGET(_) => self.reject_setpoint(Reject::new(
+                "unsupported",
+                "SET_ACTUATOR_CONTROL_TARGET is not flown: the bench's airframe has no actuators",
+            )),
             MavMessage::COMMAND_LONG(d) => self.command_long(&d),
             MavMessage::COMMAND_INT(d) => self.command_int(&d),
             MavMessage::SET_MODE(d) => self.set_mode_message(&d),
             MavMessage::TIMESYNC(d) => self.timesync_received(d),
-            MavMessage::MISSION_REQUEST_LIST(_) => self.send_mission_count(peer),
-            MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA { seq, .. }) => {
-                self.serve_item(seq, peer, false)
+            MavMessage::MISSION_REQUEST_LIST(d) => self.send_mission_count(peer, d.mission_type),
+            MavMessage::MISSION_REQUEST_INT(d) => {
+                self.serve_item(d.seq, d.mission_type, peer, false)
             }
-            MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA { seq, .. }) => {
-                self.serve_item(seq, peer, true)
+            MavMessage::MISSION_REQUEST(d) => self.serve_item(d.seq, d.mission_type, peer, true),
+            MavMessage::MISSION_ACK(d) => {
+                self.mission_ack_received(d.mavtype, d.mission_type, peer)
             }
-            MavMessage::MISSION_ACK(d) => self.mission_ack_received(d.mavtype, peer),
-            MavMessage::MISSION_COUNT(d) => self.upload_start(d.count, peer),
+            MavMessage::MISSION_COUNT(d) => self.upload_start(d.count, d.mission_type, peer),
             MavMessage::MISSION_ITEM_INT(d) => {
                 let r = mission::from_item_int(&d);
-                self.upload_item(d.seq, r, peer, false);
+                self.upload_item(d.seq, d.mission_type, r, peer, false);
             }
             MavMessage::MISSION_ITEM(d) => {
                 let r = mission::from_item_float(&d);
-                self.upload_item(d.seq, r, peer, true);
+                self.upload_item(d.seq, d.mission_type, r, peer, true);
             }
-            MavMessage::MISSION_CLEAR_ALL(_) => self.mission_clear_all(peer),
+            MavMessage::MISSION_CLEAR_ALL(d) => self.mission_clear_all(peer, d.mission_type),
             MavMessage::MISSION_SET_CURRENT(d) => self.mission_set_current_received(d.seq),
             _ => {}
-        }
-    }
-
-    fn setpoint_result(&mut self, r: Result<Setpoint, String>) {
-        match r {
-            Ok(sp) => {
-                self.stats.setpoints_accepted += 1;
-                self.events.push(LinkEvent::Setpoint(sp));
-            }
-            Err(reason) => {
-                self.stats.setpoints_rejected += 1;
-                tracing::debug!(%reason, "setpoint rejected");
-                self.stats.last_reject_reason = Some(reason);
-            }
         }
     }
 }

@@ -63,6 +63,21 @@ impl MissionItem {
         }
     }
 
+    /// A NAV_WAYPOINT at a geodetic position, altitude above home
+    /// (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: what MAVSDK's Mission plugin requires).
+    pub fn waypoint_relative(
+        seq: u16,
+        lat_deg: f64,
+        lon_deg: f64,
+        rel_alt_m: f64,
+        acceptance_radius_m: f64,
+    ) -> Self {
+        MissionItem {
+            frame: MissionFrame::GlobalRelativeAlt,
+            ..Self::waypoint(seq, lat_deg, lon_deg, rel_alt_m, acceptance_radius_m)
+        }
+    }
+
     /// Latitude in degrees.
     pub fn lat_deg(&self) -> f64 {
         f64::from(self.x_lat_1e7) * 1e-7

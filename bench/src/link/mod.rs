@@ -19,6 +19,7 @@
 //! | `command` | COMMAND_LONG/INT and SET_MODE execution and COMMAND_ACK |
 //! | `mission_server` | mission download, upload (retries, timeouts), current item |
 //! | `timesync` | TIMESYNC answers and matching replies to our requests |
+//! | `statustext` | STATUSTEXT out: chunking and the per-kind rate limit |
 //! | `telemetry`, `mode`, `mission`, `setpoint` | the message contents each job sends or decodes |
 //! | `address`, `transport`, `codec` | where bytes go and how frames are cut |
 
@@ -40,6 +41,7 @@ mod outbox;
 mod personality;
 mod setpoint;
 mod stats;
+mod statustext;
 mod streams;
 mod telemetry;
 mod timesync;
@@ -57,10 +59,11 @@ pub use command::{Command, SpeedKind};
 pub use config::{LinkConfig, StreamRates};
 pub use error::LinkError;
 pub use mission::{MAV_CMD_NAV_WAYPOINT, MissionFrame, MissionItem};
-pub use mode::FlightMode;
+pub use mode::{FlightMode, mode_name};
 pub use personality::Autopilot;
-pub use setpoint::{Setpoint, SetpointFrame, SetpointLimits};
+pub use setpoint::{AttitudeTarget, Setpoint, SetpointFrame, SetpointLimits};
 pub use stats::{LinkStats, RawRecord};
+pub use statustext::STATUSTEXT_INTERVAL_MS;
 pub use telemetry::VehicleTelemetry;
 
 use mission_server::Upload;
@@ -75,6 +78,8 @@ use transport::Transport;
 pub enum LinkEvent {
     /// An accepted setpoint.
     Setpoint(Setpoint),
+    /// An accepted SET_ATTITUDE_TARGET.
+    AttitudeTarget(AttitudeTarget),
     /// An accepted command.
     Command(Command),
 }
@@ -111,6 +116,13 @@ pub struct VehicleLink {
     // evidence
     stats: LinkStats,
     raw: Vec<RawRecord>,
+    // statustext
+    texts: statustext::TextLimiter,
+    // setpoint / command: when the last setpoint was accepted, and how long a stream lives
+    last_setpoint_ms: Option<u32>,
+    offboard_timeout_ms: u32,
+    // mission_server: ArduPilot's item 0
+    mission_home: Option<MissionItem>,
 }
 
 impl VehicleLink {
@@ -138,6 +150,10 @@ impl VehicleLink {
             timesync: Timesync::default(),
             stats: LinkStats::default(),
             raw: Vec::new(),
+            texts: statustext::TextLimiter::default(),
+            last_setpoint_ms: None,
+            offboard_timeout_ms: 1000,
+            mission_home: None,
         })
     }
 
@@ -164,6 +180,12 @@ impl VehicleLink {
     /// Sets the mode reported in HEARTBEAT (the runner's offboard policy decides it).
     pub fn set_mode(&mut self, mode: FlightMode) {
         self.mode = mode;
+    }
+
+    /// How long after the last accepted setpoint OFFBOARD may still be entered, ms of
+    /// sim time (PX4's `COM_OF_LOSS_T`; the rig sets its offboard timeout here).
+    pub fn set_offboard_timeout_ms(&mut self, ms: u32) {
+        self.offboard_timeout_ms = ms;
     }
 
     /// Replaces the mission the link serves (current item reset to 0).
@@ -199,6 +221,7 @@ impl VehicleLink {
 
     /// Reports a waypoint reached: sends MISSION_ITEM_REACHED now.
     pub fn mission_item_reached(&mut self, seq: u16) {
+        let seq = seq.saturating_add(self.wire_offset());
         self.send(MavMessage::MISSION_ITEM_REACHED(
             MISSION_ITEM_REACHED_DATA { seq },
         ));

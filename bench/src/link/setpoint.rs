@@ -1,13 +1,19 @@
 //! Setpoints from the flight software: SET_POSITION_TARGET_LOCAL_NED and
 //! SET_POSITION_TARGET_GLOBAL_INT decoded per `type_mask` and converted to the
-//! world (NED) frame, with every used field checked before it is passed on.
+//! world (NED) frame, SET_ATTITUDE_TARGET decoded to roll/pitch/yaw or body
+//! rates and thrust, every used field checked before it is passed on. A
+//! refusal is a [`Reject`]: a short kind (the counter's key) and the reason.
 
 use mavlink::dialects::common::{
-    MavFrame, SET_POSITION_TARGET_GLOBAL_INT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavFrame, SET_ATTITUDE_TARGET_DATA, SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use serde::Serialize;
 
-use super::VehicleTelemetry;
+use mavlink::dialects::common::MavSeverity;
+
+use super::personality::Autopilot;
+use super::{FlightMode, LinkEvent, VehicleLink, VehicleTelemetry};
 use crate::frames::{Geodetic, geodetic_to_ned};
 use crate::scene::GeoOrigin;
 
@@ -21,6 +27,35 @@ const MASK_ACC: u16 = 0x1C0;
 const MASK_YAW: u16 = 0x400;
 /// `type_mask` bit: ignore yaw rate.
 const MASK_YAW_RATE: u16 = 0x800;
+
+/// SET_ATTITUDE_TARGET `type_mask` bits (set = ignore): body roll, pitch, yaw rate.
+const ATT_MASK_RATES: [u8; 3] = [0x01, 0x02, 0x04];
+/// SET_ATTITUDE_TARGET: ignore throttle (thrust).
+const ATT_MASK_THROTTLE: u8 = 0x40;
+/// SET_ATTITUDE_TARGET: ignore the attitude quaternion.
+const ATT_MASK_ATTITUDE: u8 = 0x80;
+/// How far from 1 a quaternion's norm may be (clients send f32 quaternions).
+const QUATERNION_NORM_TOLERANCE: f64 = 1e-2;
+
+/// Why a setpoint was refused: `kind` keys the counter and the rate limit of
+/// its STATUSTEXT, `reason` says exactly what was wrong.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Reject {
+    /// Short class: `non-finite`, `out-of-range`, `partial-mask`, `empty-mask`,
+    /// `acceleration`, `frame`, `no-state`, `quaternion`, `mode`, `unsupported`.
+    pub kind: &'static str,
+    /// The reason in words.
+    pub reason: String,
+}
+
+impl Reject {
+    pub(crate) fn new(kind: &'static str, reason: impl Into<String>) -> Self {
+        Reject {
+            kind,
+            reason: reason.into(),
+        }
+    }
+}
 
 /// The frame a setpoint arrived in (its values are already converted to world NED).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -60,6 +95,15 @@ pub struct Setpoint {
 }
 
 impl Setpoint {
+    /// Whether the velocity was given relative to the vehicle's heading
+    /// (BODY_NED, BODY_OFFSET_NED, BODY_FRD): a yaw rate then turns that frame.
+    pub fn is_body_frame(&self) -> bool {
+        matches!(
+            self.frame,
+            SetpointFrame::BodyNed | SetpointFrame::BodyOffsetNed | SetpointFrame::BodyFrd
+        )
+    }
+
     /// Course over ground (rad from north) of the velocity setpoint, if it has a horizontal part.
     pub fn course_rad(&self) -> Option<f64> {
         let v = self.velocity_ned?;
@@ -104,18 +148,22 @@ impl Default for SetpointLimits {
 }
 
 /// A triple per its three mask bits: all ignored → None, all used → checked values.
-fn triple(mask: u16, bits: u16, vals: [f32; 3], what: &str) -> Result<Option<[f64; 3]>, String> {
+fn triple(mask: u16, bits: u16, vals: [f32; 3], what: &str) -> Result<Option<[f64; 3]>, Reject> {
     let ignored = mask & bits;
     if ignored == bits {
         return Ok(None);
     }
     if ignored != 0 {
-        return Err(format!(
-            "partial {what} (type_mask ignores some axes) is not supported"
+        return Err(Reject::new(
+            "partial-mask",
+            format!("partial {what} (type_mask ignores some axes) is not supported"),
         ));
     }
     if vals.iter().any(|v| !v.is_finite()) {
-        return Err(format!("{what} has a non-finite component {vals:?}"));
+        return Err(Reject::new(
+            "non-finite",
+            format!("{what} has a non-finite component {vals:?}"),
+        ));
     }
     Ok(Some(vals.map(f64::from)))
 }
@@ -126,11 +174,14 @@ fn yaw_fields(
     yaw: f32,
     yaw_rate: f32,
     limits: &SetpointLimits,
-) -> Result<(Option<f64>, Option<f64>), String> {
+) -> Result<(Option<f64>, Option<f64>), Reject> {
     let yaw = if mask & MASK_YAW == 0 {
         let y = f64::from(yaw);
         if !y.is_finite() || y.abs() > 4.0 * std::f64::consts::PI {
-            return Err(format!("yaw {yaw} rad is not finite or beyond ±4π"));
+            return Err(Reject::new(
+                "out-of-range",
+                format!("yaw {yaw} rad is not finite or beyond ±4π"),
+            ));
         }
         Some(wrap_pi(y))
     } else {
@@ -139,9 +190,12 @@ fn yaw_fields(
     let rate = if mask & MASK_YAW_RATE == 0 {
         let r = f64::from(yaw_rate);
         if !r.is_finite() || r.abs() > limits.max_yaw_rate_rps {
-            return Err(format!(
-                "yaw rate {yaw_rate} rad/s is not finite or beyond ±{}",
-                limits.max_yaw_rate_rps
+            return Err(Reject::new(
+                "out-of-range",
+                format!(
+                    "yaw rate {yaw_rate} rad/s is not finite or beyond ±{}",
+                    limits.max_yaw_rate_rps
+                ),
             ));
         }
         Some(r)
@@ -171,13 +225,13 @@ fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
-fn check_speed(v: Option<[f64; 3]>, limits: &SetpointLimits) -> Result<(), String> {
+fn check_speed(v: Option<[f64; 3]>, limits: &SetpointLimits) -> Result<(), Reject> {
     if let Some(v) = v {
         let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         if n > limits.max_speed_mps {
-            return Err(format!(
-                "velocity {n:.1} m/s exceeds {} m/s",
-                limits.max_speed_mps
+            return Err(Reject::new(
+                "out-of-range",
+                format!("velocity {n:.1} m/s exceeds {} m/s", limits.max_speed_mps),
             ));
         }
     }
@@ -198,7 +252,7 @@ pub(crate) fn decode_local(
     d: &SET_POSITION_TARGET_LOCAL_NED_DATA,
     tel: Option<&VehicleTelemetry>,
     limits: &SetpointLimits,
-) -> Result<Setpoint, String> {
+) -> Result<Setpoint, Reject> {
     let mask = d.type_mask.bits();
     let frame = match d.coordinate_frame {
         MavFrame::MAV_FRAME_LOCAL_NED => SetpointFrame::LocalNed,
@@ -207,8 +261,9 @@ pub(crate) fn decode_local(
         MavFrame::MAV_FRAME_BODY_OFFSET_NED => SetpointFrame::BodyOffsetNed,
         MavFrame::MAV_FRAME_BODY_FRD => SetpointFrame::BodyFrd,
         other => {
-            return Err(format!(
-                "frame {other:?} is not supported for local setpoints"
+            return Err(Reject::new(
+                "frame",
+                format!("frame {other:?} is not supported for local setpoints"),
             ));
         }
     };
@@ -217,7 +272,12 @@ pub(crate) fn decode_local(
     let (yaw_rad, yaw_rate_rps) = yaw_fields(mask, d.yaw, d.yaw_rate, limits)?;
     let needs_state = frame != SetpointFrame::LocalNed && (pos.is_some() || vel.is_some());
     let state = match (needs_state, tel) {
-        (true, None) => return Err(format!("{frame:?} setpoint before any vehicle state")),
+        (true, None) => {
+            return Err(Reject::new(
+                "no-state",
+                format!("{frame:?} setpoint before any vehicle state"),
+            ));
+        }
         (_, t) => t,
     };
     let (here, yaw) = state
@@ -235,9 +295,9 @@ pub(crate) fn decode_local(
     if let Some(p) = position_ned
         && p.iter().any(|c| c.abs() > limits.max_position_m)
     {
-        return Err(format!(
-            "position {p:?} beyond ±{} m",
-            limits.max_position_m
+        return Err(Reject::new(
+            "out-of-range",
+            format!("position {p:?} beyond ±{} m", limits.max_position_m),
         ));
     }
     check_speed(velocity_ned, limits)?;
@@ -251,9 +311,12 @@ pub(crate) fn decode_local(
     };
     if nothing_used(&sp) {
         return Err(if mask & MASK_ACC != MASK_ACC {
-            "acceleration/force setpoints are not supported".to_string()
+            Reject::new(
+                "acceleration",
+                "acceleration/force setpoints are not supported: a fixed wing follows position and velocity",
+            )
         } else {
-            "type_mask ignores every field".to_string()
+            Reject::new("empty-mask", "type_mask ignores every field")
         });
     }
     Ok(sp)
@@ -267,7 +330,7 @@ pub(crate) fn decode_global(
     d: &SET_POSITION_TARGET_GLOBAL_INT_DATA,
     tel: Option<&VehicleTelemetry>,
     limits: &SetpointLimits,
-) -> Result<Setpoint, String> {
+) -> Result<Setpoint, Reject> {
     let mask = d.type_mask.bits();
     let frame = match d.coordinate_frame {
         MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => SetpointFrame::GlobalMsl,
@@ -275,8 +338,9 @@ pub(crate) fn decode_global(
             SetpointFrame::GlobalRelativeAlt
         }
         other => {
-            return Err(format!(
-                "frame {other:?} is not supported for global setpoints"
+            return Err(Reject::new(
+                "frame",
+                format!("frame {other:?} is not supported for global setpoints"),
             ));
         }
     };
@@ -285,17 +349,27 @@ pub(crate) fn decode_global(
     let position_ned = if mask & MASK_POS == MASK_POS {
         None
     } else if mask & MASK_POS != 0 {
-        return Err("partial position (type_mask ignores some axes) is not supported".to_string());
+        return Err(Reject::new(
+            "partial-mask",
+            "partial position (type_mask ignores some axes) is not supported",
+        ));
     } else {
-        let t =
-            tel.ok_or_else(|| "global position setpoint before any vehicle state".to_string())?;
+        let t = tel.ok_or_else(|| {
+            Reject::new(
+                "no-state",
+                "global position setpoint before any vehicle state",
+            )
+        })?;
         if d.lat_int.unsigned_abs() > 900_000_000
             || d.lon_int.unsigned_abs() > 1_800_000_000
             || !d.alt.is_finite()
         {
-            return Err(format!(
-                "global position ({}, {}, {}) out of range",
-                d.lat_int, d.lon_int, d.alt
+            return Err(Reject::new(
+                "out-of-range",
+                format!(
+                    "global position ({}, {}, {}) out of range",
+                    d.lat_int, d.lon_int, d.alt
+                ),
             ));
         }
         let alt_msl = match frame {
@@ -317,9 +391,12 @@ pub(crate) fn decode_global(
         if p.iter()
             .any(|c| !c.is_finite() || c.abs() > limits.max_position_m)
         {
-            return Err(format!(
-                "global position converts to {p:?}, beyond ±{} m",
-                limits.max_position_m
+            return Err(Reject::new(
+                "out-of-range",
+                format!(
+                    "global position converts to {p:?}, beyond ±{} m",
+                    limits.max_position_m
+                ),
             ));
         }
         Some(p)
@@ -334,9 +411,208 @@ pub(crate) fn decode_global(
         yaw_rate_rps,
     };
     if nothing_used(&sp) {
-        return Err("type_mask uses no supported field".to_string());
+        return Err(if mask & MASK_ACC != MASK_ACC {
+            Reject::new(
+                "acceleration",
+                "acceleration/force setpoints are not supported: a fixed wing follows position and velocity",
+            )
+        } else {
+            Reject::new("empty-mask", "type_mask uses no supported field")
+        });
     }
     Ok(sp)
+}
+
+/// Whether a setpoint uses the acceleration/force triple (honoured only through
+/// its position/velocity part: the airframe has no acceleration input).
+pub(crate) fn uses_acceleration(mask: u16) -> bool {
+    mask & MASK_ACC != MASK_ACC
+}
+
+/// A SET_ATTITUDE_TARGET as the link hands it on: the attitude (as Euler
+/// angles) or the body rates, and the thrust; unused fields are `None`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AttitudeTarget {
+    /// `time_boot_ms` the flight software stamped on the message.
+    pub time_boot_ms: u32,
+    /// Roll (bank) from the quaternion, rad (positive = right wing down).
+    pub roll_rad: Option<f64>,
+    /// Pitch from the quaternion, rad (positive = nose up).
+    pub pitch_rad: Option<f64>,
+    /// Yaw from the quaternion, rad from north.
+    pub yaw_rad: Option<f64>,
+    /// Body roll rate, rad/s.
+    pub roll_rate_rps: Option<f64>,
+    /// Body pitch rate, rad/s.
+    pub pitch_rate_rps: Option<f64>,
+    /// Body yaw rate, rad/s (positive = nose right).
+    pub yaw_rate_rps: Option<f64>,
+    /// Normalised thrust 0..1.
+    pub thrust: Option<f64>,
+}
+
+/// Decodes SET_ATTITUDE_TARGET: the quaternion (w, x, y, z; body → NED) must
+/// be finite and of unit norm, rates within `limits.max_yaw_rate_rps`, thrust
+/// in [0, 1]. A body-frame thrust vector (`thrust_body`, bit 5) is not flown.
+pub(crate) fn decode_attitude(
+    d: &SET_ATTITUDE_TARGET_DATA,
+    limits: &SetpointLimits,
+) -> Result<AttitudeTarget, Reject> {
+    let mask = d.type_mask.bits();
+    let (mut roll, mut pitch, mut yaw) = (None, None, None);
+    if mask & ATT_MASK_ATTITUDE == 0 {
+        let q = d.q.map(f64::from);
+        if q.iter().any(|v| !v.is_finite()) {
+            return Err(Reject::new(
+                "non-finite",
+                format!("attitude quaternion {:?} is not finite", d.q),
+            ));
+        }
+        let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if (n - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+            return Err(Reject::new(
+                "quaternion",
+                format!("attitude quaternion {:?} has norm {n:.3}, not 1", d.q),
+            ));
+        }
+        let [w, x, y, z] = q.map(|v| v / n);
+        roll = Some((2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y)));
+        pitch = Some((2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin());
+        yaw = Some((2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z)));
+    }
+    let rates = [d.body_roll_rate, d.body_pitch_rate, d.body_yaw_rate];
+    let mut used = [None; 3];
+    for (i, bit) in ATT_MASK_RATES.iter().enumerate() {
+        if mask & bit != 0 {
+            continue;
+        }
+        let r = f64::from(rates[i]);
+        if !r.is_finite() || r.abs() > limits.max_yaw_rate_rps {
+            return Err(Reject::new(
+                "out-of-range",
+                format!(
+                    "body rate {} rad/s is not finite or beyond ±{}",
+                    rates[i], limits.max_yaw_rate_rps
+                ),
+            ));
+        }
+        used[i] = Some(r);
+    }
+    let thrust = if mask & ATT_MASK_THROTTLE == 0 {
+        let t = f64::from(d.thrust);
+        if !(0.0..=1.0).contains(&t) {
+            return Err(Reject::new(
+                "out-of-range",
+                format!("thrust {} is not in [0, 1]", d.thrust),
+            ));
+        }
+        Some(t)
+    } else {
+        None
+    };
+    let at = AttitudeTarget {
+        time_boot_ms: d.time_boot_ms,
+        roll_rad: roll,
+        pitch_rad: pitch,
+        yaw_rad: yaw,
+        roll_rate_rps: used[0],
+        pitch_rate_rps: used[1],
+        yaw_rate_rps: used[2],
+        thrust,
+    };
+    if roll.is_none() && used.iter().all(Option::is_none) {
+        return Err(Reject::new(
+            "empty-mask",
+            "attitude target uses neither the attitude nor a body rate",
+        ));
+    }
+    Ok(at)
+}
+
+impl VehicleLink {
+    /// A decoded position/velocity setpoint: passed on, or refused out loud.
+    /// `acceleration` says the message also carried an acceleration, which the
+    /// airframe cannot follow: its position/velocity part is flown and the
+    /// acceleration is counted and named in a STATUSTEXT.
+    pub(super) fn setpoint_result(&mut self, r: Result<Setpoint, Reject>, acceleration: bool) {
+        let r = r.and_then(|sp| self.setpoint_allowed().map(|()| sp));
+        match r {
+            Ok(sp) => {
+                if acceleration {
+                    self.stats.setpoint_acceleration_ignored += 1;
+                    self.send_statustext_limited(
+                        "acceleration-ignored",
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Setpoint acceleration ignored: the fixed wing follows position/velocity",
+                    );
+                }
+                self.setpoint_accepted();
+                self.events.push(LinkEvent::Setpoint(sp));
+            }
+            Err(rej) => self.reject_setpoint(rej),
+        }
+    }
+
+    /// A decoded SET_ATTITUDE_TARGET: passed on, or refused out loud.
+    pub(super) fn attitude_result(&mut self, r: Result<AttitudeTarget, Reject>) {
+        match r.and_then(|at| self.setpoint_allowed().map(|()| at)) {
+            Ok(at) => {
+                self.stats.attitude_targets_accepted += 1;
+                self.setpoint_accepted();
+                self.events.push(LinkEvent::AttitudeTarget(at));
+            }
+            Err(rej) => self.reject_setpoint(rej),
+        }
+    }
+
+    /// Counts a refused setpoint by kind, logs it, and says why in a
+    /// (rate-limited) STATUSTEXT: a refusal is never silent.
+    pub(super) fn reject_setpoint(&mut self, rej: Reject) {
+        self.stats.setpoints_rejected += 1;
+        *self
+            .stats
+            .setpoint_rejects
+            .entry(rej.kind.to_string())
+            .or_default() += 1;
+        tracing::debug!(kind = rej.kind, reason = %rej.reason, "setpoint rejected");
+        self.log_raw(
+            crate::wire::Direction::FromFsw,
+            &[],
+            "SETPOINT_REJECTED",
+            format!("{}: {}", rej.kind, rej.reason),
+        );
+        let text = format!("Setpoint rejected: {}", rej.reason);
+        self.send_statustext_limited(rej.kind, MavSeverity::MAV_SEVERITY_WARNING, &text);
+        self.stats.last_reject_reason = Some(rej.reason);
+    }
+
+    fn setpoint_accepted(&mut self) {
+        self.stats.setpoints_accepted += 1;
+        self.last_setpoint_ms = Some(self.now_ms);
+    }
+
+    /// ArduPlane takes external position and attitude targets only in GUIDED
+    /// (`GCS_MAVLINK_Plane::handle_set_*_target`); PX4 takes them in any mode
+    /// (the bench then switches to OFFBOARD, see `docs/vehicle-link.md`).
+    fn setpoint_allowed(&self) -> Result<(), Reject> {
+        match self.cfg.autopilot {
+            Autopilot::ArduPilot
+                if !matches!(self.mode, FlightMode::Offboard | FlightMode::Guided) =>
+            {
+                Err(Reject::new(
+                    "mode",
+                    "ArduPlane takes setpoints only in GUIDED mode",
+                ))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether setpoints are flowing: one was accepted within the offboard timeout (sim time).
+    pub(super) fn setpoints_flowing(&self) -> bool {
+        self.last_setpoint_ms
+            .is_some_and(|t| self.now_ms.saturating_sub(t) <= self.offboard_timeout_ms)
+    }
 }
 
 #[cfg(test)]
@@ -379,6 +655,48 @@ mod tests {
         );
         // BODY frame without state.
         assert!(decode_local(&local(1479, MavFrame::MAV_FRAME_BODY_NED), None, &lim).is_err());
+    }
+
+    #[test]
+    fn attitude_quaternion_to_euler_and_bad_quaternions() {
+        let lim = SetpointLimits::default();
+        let (r, p, y) = (0.3f64, -0.1f64, 1.2f64);
+        // MAVSDK's Euler → quaternion (offboard_impl.cpp).
+        let (cr, sr) = ((r / 2.0).cos(), (r / 2.0).sin());
+        let (cp, sp) = ((p / 2.0).cos(), (p / 2.0).sin());
+        let (cy, sy) = ((y / 2.0).cos(), (y / 2.0).sin());
+        let q = [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+        .map(|v| v as f32);
+        let mut d = SET_ATTITUDE_TARGET_DATA {
+            q,
+            thrust: 0.6,
+            type_mask: mavlink::dialects::common::AttitudeTargetTypemask::from_bits_retain(0x07),
+            ..Default::default()
+        };
+        let at = decode_attitude(&d, &lim).unwrap();
+        assert!((at.roll_rad.unwrap() - r).abs() < 1e-5);
+        assert!((at.pitch_rad.unwrap() - p).abs() < 1e-5);
+        assert!((at.yaw_rad.unwrap() - y).abs() < 1e-5);
+        assert_eq!(at.thrust, Some(0.6f32 as f64));
+        assert_eq!(at.yaw_rate_rps, None);
+        d.q = [f32::NAN, 0.0, 0.0, 0.0];
+        assert_eq!(decode_attitude(&d, &lim).unwrap_err().kind, "non-finite");
+        d.q = [0.0; 4];
+        assert_eq!(decode_attitude(&d, &lim).unwrap_err().kind, "quaternion");
+        // Rates only: the (zero) quaternion is not looked at.
+        d.type_mask = mavlink::dialects::common::AttitudeTargetTypemask::from_bits_retain(0x80);
+        d.body_yaw_rate = 0.3;
+        assert_eq!(
+            decode_attitude(&d, &lim).unwrap().yaw_rate_rps,
+            Some(0.3f32 as f64)
+        );
+        d.thrust = 7.0;
+        assert_eq!(decode_attitude(&d, &lim).unwrap_err().kind, "out-of-range");
     }
 
     #[test]

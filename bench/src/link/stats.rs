@@ -66,6 +66,16 @@ pub struct LinkStats {
     pub last_message_time_boot_ms: Option<u32>,
     /// Highest `time_boot_ms` the flight software sent.
     pub fsw_time_boot_ms: Option<u32>,
+    /// Setpoints (and attitude targets) rejected, by kind (`non-finite`, `frame`, `mode`, …).
+    pub setpoint_rejects: BTreeMap<String, u64>,
+    /// SET_ATTITUDE_TARGET messages passed on (also counted in `setpoints_accepted`).
+    pub attitude_targets_accepted: u64,
+    /// Accepted setpoints whose acceleration part was not flown.
+    pub setpoint_acceleration_ignored: u64,
+    /// Rate-limited STATUSTEXTs held back (announced with the next of their kind).
+    pub statustexts_held_back: u64,
+    /// Mode requests refused (a mode the bench does not fly, unknown, or not available now).
+    pub mode_requests_refused: u64,
 }
 
 impl VehicleLink {

@@ -221,7 +221,7 @@ impl VehicleLink {
 
     fn send_stream(&mut self, stream: Stream, t: &VehicleTelemetry) {
         let msg = match stream {
-            Stream::Heartbeat => heartbeat(self.mode),
+            Stream::Heartbeat => heartbeat(self.cfg.autopilot, self.mode),
             Stream::SystemTime => t.system_time(),
             Stream::Attitude => t.attitude(),
             Stream::LocalPosition => t.local_position(),
@@ -231,10 +231,7 @@ impl VehicleLink {
                 if self.mission.is_empty() {
                     return;
                 }
-                MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
-                    seq: self.mission_current,
-                    ..Default::default()
-                })
+                self.mission_current_message()
             }
             Stream::Timesync => {
                 self.send_timesync_request();

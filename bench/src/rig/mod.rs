@@ -33,10 +33,10 @@ use serde::Serialize;
 
 use crate::airframe::{AirframeState, AutopilotEvent};
 use crate::faults::{FaultEvent, FaultSet, LineFaultModel};
-use crate::link::{FlightMode, LinkConfig, LinkError, LinkStats, RawRecord, VehicleLink};
+use crate::link::{Autopilot, LinkConfig, LinkError, LinkStats, RawRecord, VehicleLink};
 use crate::rs400::{DeviceError, DeviceStats, Rs400Device, check_line_capacity, max_frame_len};
 use crate::rs400::{LinkState, Transport, TransportError};
-use crate::scene::{GeoOrigin, Scene, Vehicle};
+use crate::scene::{GeoOrigin, Scene};
 use crate::sim::{Advance, ShotRecord, SimError, SimOptions, Simulation};
 use crate::time::{SimTimeUs, seconds};
 use crate::wire::WireChunk;
@@ -102,6 +102,8 @@ pub struct RigConfig {
     pub record: bool,
     /// Sim time without setpoints before the autopilot returns to the mission, seconds.
     pub offboard_timeout_s: f64,
+    /// The autopilot the vehicle link poses as (modes, mission numbering, defaults).
+    pub autopilot: Autopilot,
 }
 
 impl Default for RigConfig {
@@ -113,6 +115,7 @@ impl Default for RigConfig {
             mavlink: Some(DEFAULT_MAVLINK.to_string()),
             record: false,
             offboard_timeout_s: 1.0,
+            autopilot: Autopilot::default(),
         }
     }
 }
@@ -178,9 +181,10 @@ pub struct Rig {
     line: Rs400Line,
     link: Option<VehicleLink>,
     offboard: Offboard,
+    /// Home, loiter radius and return altitude (`commands`).
+    nav: commands::NavSettings,
     faults: FaultSet,
     origin: GeoOrigin,
-    vehicle: Vehicle,
     rs400_path: PathBuf,
     baud: u32,
     record: bool,
@@ -236,26 +240,36 @@ impl Rig {
             ClockMode::Lockstep => Rs400Line::Lockstep { port, pump },
             ClockMode::Realtime => Rs400Line::Pending { port, pump },
         };
+        // Home: the t = 0 position at the origin's altitude (relative altitude 0).
+        let start = sim.state().position;
+        let home = crate::scene::Vec3::new(start.x, start.y, 0.0);
         let link = match &cfg.mavlink {
             Some(address) => {
                 let mut l = VehicleLink::open(LinkConfig {
                     address: address.clone(),
                     raw_log: cfg.record,
+                    autopilot: cfg.autopilot,
                     ..LinkConfig::default()
                 })?;
                 l.set_mission(mission_items(&scene.origin, &scene.mission));
+                let g = crate::frames::ned_to_geodetic(&scene.origin, &home);
+                l.set_mission_home(g.lat_rad.to_degrees(), g.lon_rad.to_degrees(), g.alt_m);
+                l.set_offboard_timeout_ms((cfg.offboard_timeout_s * 1e3).clamp(0.0, 1e9) as u32);
                 Some(l)
             }
             None => None,
         };
+        let mut offboard = Offboard::new(cfg.offboard_timeout_s);
+        let (gmin, gmax) = scene.vehicle.climb_angle_limits_rad;
+        offboard.set_climb_limits(gmin, gmax);
         Ok(Rig {
             sim,
             line,
             link,
-            offboard: Offboard::new(cfg.offboard_timeout_s),
+            offboard,
+            nav: commands::NavSettings::new(cfg.autopilot, home),
             faults,
             origin: scene.origin,
-            vehicle: scene.vehicle.clone(),
             rs400_path,
             baud: line_settings.baud,
             record: cfg.record,
@@ -320,7 +334,7 @@ impl Rig {
         self.line.device_stats()
     }
 
-    /// Following setpoints or a reposition rather than the mission.
+    /// Following setpoints rather than the autopilot's own navigation (mission, Hold, Return, reposition).
     pub fn offboard_active(&self) -> bool {
         self.offboard.active()
     }
@@ -426,14 +440,12 @@ impl Rig {
     /// Step 4: the offboard policy picks what to fly, and the simulation advances to
     /// `t_us`; its shots go to the line, autopilot events to the link.
     pub fn step(&mut self, t_us: SimTimeUs) {
-        if self.offboard.expire(self.now_us)
-            && let Some(l) = self.link.as_mut()
-        {
+        if self.offboard.expire(self.now_us) {
             tracing::info!(
                 t_s = seconds(self.now_us),
-                "offboard: setpoints lost, back to the mission"
+                "offboard: setpoints lost, the autopilot takes over"
             );
-            l.set_mode(FlightMode::Auto);
+            self.on_setpoints_lost();
         }
         let from = self.now_us;
         match self.offboard.command(self.sim.state()) {

@@ -1,23 +1,40 @@
-//! The offboard policy (PX4-like): the mission flies until setpoints arrive;
+//! The offboard policy (PX4-like): the autopilot flies until setpoints arrive;
 //! while they keep coming the latest one is followed within the airframe's
-//! limits; after `timeout` without one the autopilot returns to the mission.
-//! See `docs/vehicle-link.md` ("Offboard semantics") and `docs/closed-loop.md`.
+//! limits; after `timeout` without one the autopilot takes over again.
+//! Position/velocity setpoints and attitude targets are mapped onto the
+//! fixed wing here. See `docs/vehicle-link.md` ("Setpoints", "Offboard
+//! semantics") and `docs/closed-loop.md`.
+
+use std::f64::consts::FRAC_PI_2;
 
 use crate::airframe::{AirframeState, FlightCommand, Lateral, Vertical};
-use crate::link::Setpoint;
+use crate::link::{AttitudeTarget, Setpoint};
 use crate::scene::Vec3;
 use crate::time::SimTimeUs;
+
+/// Standard gravity, m/s² (coordinated turn: ω = g·tan φ / V).
+const G: f64 = 9.806_65;
+/// Largest bank an attitude target is taken at, rad (tan φ grows without bound at 90°).
+const MAX_BANK_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
 
 /// Below this horizontal speed a velocity setpoint gives no course, m/s.
 const MIN_HORIZONTAL_MPS: f64 = 1e-3;
 
-/// What the vehicle is following when not on the mission.
+/// What the vehicle is following while setpoints come.
 #[derive(Debug, Clone, PartialEq)]
 enum Target {
     /// The latest setpoint, and the altitude held for setpoints without a vertical part.
     Setpoint { sp: Setpoint, hold_z: f64 },
-    /// A DO_REPOSITION point (held until another command; no timeout).
-    Reposition(Vec3),
+    /// The latest attitude target, and the altitude held when it has no vertical part.
+    Attitude { at: AttitudeTarget, hold_z: f64 },
+}
+
+impl Target {
+    fn hold_z(&self) -> f64 {
+        match self {
+            Target::Setpoint { hold_z, .. } | Target::Attitude { hold_z, .. } => *hold_z,
+        }
+    }
 }
 
 /// The policy's state.
@@ -27,6 +44,8 @@ pub struct Offboard {
     last_setpoint_us: SimTimeUs,
     target: Option<Target>,
     airspeed_mps: Option<f64>,
+    /// The vehicle's climb-angle limits (min, max), rad: thrust maps onto them.
+    climb_limits_rad: (f64, f64),
 }
 
 impl Offboard {
@@ -42,23 +61,36 @@ impl Offboard {
             last_setpoint_us: 0,
             target: None,
             airspeed_mps: None,
+            climb_limits_rad: (-0.26, 0.26),
         }
+    }
+
+    /// The vehicle's climb-angle limits (min ≤ 0 ≤ max), rad, onto which thrust maps.
+    pub fn set_climb_limits(&mut self, min_rad: f64, max_rad: f64) {
+        if min_rad.is_finite() && max_rad.is_finite() && min_rad <= 0.0 && max_rad >= 0.0 {
+            self.climb_limits_rad = (min_rad, max_rad);
+        }
+    }
+
+    /// The altitude of the moment offboard began, kept for targets without a vertical part.
+    fn hold_z(&self, state: &AirframeState) -> f64 {
+        self.target
+            .as_ref()
+            .map_or(state.position.z, Target::hold_z)
     }
 
     /// A setpoint was accepted at sim time `t_us`.
     pub fn on_setpoint(&mut self, t_us: SimTimeUs, sp: Setpoint, state: &AirframeState) {
-        // Keep the altitude of the moment offboard began for setpoints without a vertical part.
-        let hold_z = match &self.target {
-            Some(Target::Setpoint { hold_z, .. }) => *hold_z,
-            _ => state.position.z,
-        };
+        let hold_z = self.hold_z(state);
         self.target = Some(Target::Setpoint { sp, hold_z });
         self.last_setpoint_us = t_us;
     }
 
-    /// DO_REPOSITION: fly to `target` (world NED) until told otherwise.
-    pub fn on_reposition(&mut self, target: Vec3) {
-        self.target = Some(Target::Reposition(target));
+    /// An attitude target was accepted at sim time `t_us`.
+    pub fn on_attitude(&mut self, t_us: SimTimeUs, at: AttitudeTarget, state: &AirframeState) {
+        let hold_z = self.hold_z(state);
+        self.target = Some(Target::Attitude { at, hold_z });
+        self.last_setpoint_us = t_us;
     }
 
     /// DO_CHANGE_SPEED: the airspeed flown while following setpoints.
@@ -68,32 +100,32 @@ impl Offboard {
         }
     }
 
-    /// Back to the mission now (SetMode(Auto), MissionStart).
+    /// Stops following setpoints now (a mode command: the autopilot flies again).
     pub fn to_mission(&mut self) {
         self.target = None;
     }
 
     /// Drops a setpoint target older than the timeout at `t_us`; true if it just expired.
     pub fn expire(&mut self, t_us: SimTimeUs) -> bool {
-        if matches!(self.target, Some(Target::Setpoint { .. }))
-            && t_us.saturating_sub(self.last_setpoint_us) > self.timeout_us
-        {
+        if self.target.is_some() && t_us.saturating_sub(self.last_setpoint_us) > self.timeout_us {
             self.target = None;
             return true;
         }
         false
     }
 
-    /// Following something other than the mission.
+    /// Following setpoints (rather than the autopilot's own navigation).
     pub fn active(&self) -> bool {
         self.target.is_some()
     }
 
-    /// The command to fly now, or `None` for the mission.
+    /// The command to fly now, or `None` for the autopilot's own navigation.
     pub fn command(&self, state: &AirframeState) -> Option<FlightCommand> {
         let cmd = match self.target.as_ref()? {
             Target::Setpoint { sp, hold_z } => command_of(sp, state, *hold_z),
-            Target::Reposition(p) => FlightCommand::toward(p, state),
+            Target::Attitude { at, hold_z } => {
+                command_of_attitude(at, state, *hold_z, self.climb_limits_rad)
+            }
         };
         Some(match self.airspeed_mps {
             Some(v) => cmd.with_airspeed(v),
@@ -102,16 +134,22 @@ impl Offboard {
     }
 }
 
-/// Maps a setpoint to a fixed-wing command. Lateral: a velocity's course wins
-/// (a fixed wing's heading follows its course), then a position, a yaw, a yaw
-/// rate. Vertical: the velocity's climb rate, the position's altitude, else
-/// the held altitude. Speed is held (the airframe clamps turn rate and climb).
+/// Maps a setpoint to a fixed-wing command. Lateral: in a body frame
+/// (BODY_NED, BODY_OFFSET_NED, BODY_FRD) a yaw rate turns the frame, so it is
+/// flown as the turn rate (the body velocity's forward part is the speed the
+/// vehicle already flies); otherwise a velocity's course wins (a fixed wing's
+/// heading follows its course), then a position, a yaw, a yaw rate. Vertical:
+/// the velocity's climb rate, the position's altitude, else the held altitude.
+/// Speed is held (the airframe clamps turn rate and climb).
 pub fn command_of(sp: &Setpoint, state: &AirframeState, hold_z: f64) -> FlightCommand {
     let horizontal = sp
         .velocity_ned
         .filter(|v| v[0].hypot(v[1]) > MIN_HORIZONTAL_MPS);
     let position = sp.position_ned.map(|p| Vec3::new(p[0], p[1], p[2]));
-    let lateral = if let Some(v) = horizontal {
+    let body_turn = sp.yaw_rate_rps.filter(|_| sp.is_body_frame());
+    let lateral = if let Some(rps) = body_turn {
+        Lateral::TurnRate { rps }
+    } else if let Some(v) = horizontal {
         Lateral::Course {
             rad: v[1].atan2(v[0]),
         }
@@ -128,6 +166,54 @@ pub fn command_of(sp: &Setpoint, state: &AirframeState, hold_z: f64) -> FlightCo
         Vertical::ClimbRate { up_mps: -v[2] }
     } else if let Some(p) = &position {
         Vertical::Altitude { z_m: p.z }
+    } else {
+        Vertical::Altitude { z_m: hold_z }
+    };
+    FlightCommand {
+        lateral,
+        vertical,
+        airspeed_mps: None,
+    }
+}
+
+/// Maps an attitude target onto the fixed wing, which flies coordinated turns
+/// and has no angle of attack in its kinematics:
+/// - lateral: a roll angle φ is the bank of a coordinated turn, flown as the
+///   turn rate g·tan φ / V (φ limited to ±80°); else a body yaw rate is the
+///   turn rate; else wings level. Roll and pitch *rates* alone do not turn a
+///   fixed wing: they are not flown.
+/// - vertical: a pitch angle is the flight-path angle (limited by the airframe);
+///   else the thrust sets it — 0.5 level, 1 the largest climb angle, 0 the
+///   steepest descent; else the altitude of the moment offboard began is held.
+/// - the yaw of a quaternion is not flown (a fixed wing's heading follows its bank).
+pub fn command_of_attitude(
+    at: &AttitudeTarget,
+    state: &AirframeState,
+    hold_z: f64,
+    climb_limits_rad: (f64, f64),
+) -> FlightCommand {
+    let v = state.airspeed_mps.max(1.0);
+    let lateral = if let Some(phi) = at.roll_rad {
+        Lateral::TurnRate {
+            rps: G * phi.clamp(-MAX_BANK_RAD, MAX_BANK_RAD).tan() / v,
+        }
+    } else if let Some(rps) = at.yaw_rate_rps {
+        Lateral::TurnRate { rps }
+    } else {
+        Lateral::TurnRate { rps: 0.0 }
+    };
+    let (lo, hi) = climb_limits_rad;
+    let vertical = if let Some(theta) = at.pitch_rad {
+        Vertical::ClimbAngle {
+            rad: theta.clamp(-FRAC_PI_2, FRAC_PI_2),
+        }
+    } else if let Some(t) = at.thrust {
+        let rad = if t >= 0.5 {
+            (t - 0.5) * 2.0 * hi
+        } else {
+            (0.5 - t) * 2.0 * lo
+        };
+        Vertical::ClimbAngle { rad }
     } else {
         Vertical::Altitude { z_m: hold_z }
     };
@@ -195,12 +281,61 @@ mod tests {
     }
 
     #[test]
-    fn reposition_has_no_timeout_and_mission_clears_it() {
+    fn body_frame_yaw_rate_turns_and_local_course_does_not() {
+        let s = Setpoint {
+            frame: SetpointFrame::BodyNed,
+            velocity_ned: Some([15.0, 0.0, 0.0]),
+            yaw_rate_rps: Some(18f64.to_radians()),
+            ..sp(0)
+        };
+        let c = command_of(&s, &state(), -50.0);
+        assert_eq!(
+            c.lateral,
+            Lateral::TurnRate {
+                rps: 18f64.to_radians()
+            }
+        );
+        let local = Setpoint {
+            frame: SetpointFrame::LocalNed,
+            ..s
+        };
+        assert!(matches!(
+            command_of(&local, &state(), -50.0).lateral,
+            Lateral::Course { .. }
+        ));
+    }
+
+    #[test]
+    fn attitude_maps_to_coordinated_turn_and_climb() {
+        let st = state();
+        let at = AttitudeTarget {
+            time_boot_ms: 0,
+            roll_rad: Some(20f64.to_radians()),
+            pitch_rad: Some(0.05),
+            yaw_rad: Some(0.0),
+            roll_rate_rps: None,
+            pitch_rate_rps: None,
+            yaw_rate_rps: None,
+            thrust: Some(0.5),
+        };
+        let c = command_of_attitude(&at, &st, -50.0, (-0.2, 0.3));
+        let want = G * 20f64.to_radians().tan() / st.airspeed_mps;
+        assert!(matches!(c.lateral, Lateral::TurnRate { rps } if (rps - want).abs() < 1e-12));
+        assert_eq!(c.vertical, Vertical::ClimbAngle { rad: 0.05 });
+        let rates = AttitudeTarget {
+            roll_rad: None,
+            pitch_rad: None,
+            yaw_rad: None,
+            yaw_rate_rps: Some(0.2),
+            thrust: Some(1.0),
+            ..at
+        };
+        let c = command_of_attitude(&rates, &st, -50.0, (-0.2, 0.3));
+        assert_eq!(c.lateral, Lateral::TurnRate { rps: 0.2 });
+        assert_eq!(c.vertical, Vertical::ClimbAngle { rad: 0.3 });
         let mut o = Offboard::new(1.0);
-        o.on_reposition(Vec3::new(100.0, 0.0, -60.0));
-        assert!(!o.expire(100_000_000));
+        o.on_attitude(1_000_000, rates, &st);
         assert!(o.active());
-        o.to_mission();
-        assert!(!o.active());
+        assert!(o.expire(2_000_001));
     }
 }

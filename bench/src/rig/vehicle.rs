@@ -37,7 +37,9 @@ pub fn telemetry(origin: &GeoOrigin, t_us: SimTimeUs, s: &AirframeState) -> Vehi
     }
 }
 
-/// The scene's waypoints as NAV_WAYPOINT items (altitude above MSL).
+/// The scene's waypoints as NAV_WAYPOINT items, altitude above home (the
+/// origin's altitude, as the telemetry's relative altitude): frame
+/// GLOBAL_RELATIVE_ALT_INT, which MAVSDK's Mission plugin requires.
 pub fn mission_items(origin: &GeoOrigin, mission: &Mission) -> Vec<MissionItem> {
     mission
         .waypoints
@@ -45,11 +47,11 @@ pub fn mission_items(origin: &GeoOrigin, mission: &Mission) -> Vec<MissionItem> 
         .enumerate()
         .map(|(i, w)| {
             let g = ned_to_geodetic(origin, &w.position);
-            MissionItem::waypoint(
+            MissionItem::waypoint_relative(
                 u16::try_from(i).unwrap_or(u16::MAX),
                 g.lat_rad.to_degrees(),
                 g.lon_rad.to_degrees(),
-                g.alt_m,
+                -w.position.z,
                 w.acceptance_radius_m,
             )
         })

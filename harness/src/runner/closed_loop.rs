@@ -186,6 +186,7 @@ fn rig_config(cfg: &RunConfig) -> RigConfig {
         mavlink: cfg.mavlink.clone(),
         record: cfg.raw_log,
         offboard_timeout_s: cfg.offboard_timeout_s,
+        ..RigConfig::default()
     }
 }
 
