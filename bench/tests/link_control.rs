@@ -74,13 +74,21 @@ fn ack_of(got: &[MavMessage]) -> Option<MavResult> {
     })
 }
 
+/// STATUSTEXTs as a client shows them: chunks with the same non-zero `id` joined in order.
 fn texts(got: &[MavMessage]) -> Vec<String> {
-    got.iter()
-        .filter_map(|m| match m {
-            MavMessage::STATUSTEXT(s) => Some(s.text.to_str().unwrap_or("").to_string()),
-            _ => None,
-        })
-        .collect()
+    let mut out: Vec<(u16, String)> = Vec::new();
+    for m in got {
+        if let MavMessage::STATUSTEXT(s) = m {
+            let piece = s.text.to_str().unwrap_or("").to_string();
+            match out.last_mut() {
+                Some((id, text)) if s.id != 0 && *id == s.id && s.chunk_seq > 0 => {
+                    text.push_str(&piece)
+                }
+                _ => out.push((s.id, piece)),
+            }
+        }
+    }
+    out.into_iter().map(|(_, t)| t).collect()
 }
 
 /// The HEARTBEAT of the next tick at `t_ms` (heartbeats are 1 Hz: space the ticks).
