@@ -7,6 +7,12 @@ use skybench::scene::BenchSettings;
 use skybench::time::{ClockChoice, check_speed};
 use skybench_harness::runner::RunConfig;
 
+/// `--autopilot px4|ardupilot`: the autopilot the vehicle link poses as.
+pub fn parse_autopilot(s: &str) -> Result<skybench::link::Autopilot, String> {
+    skybench::link::Autopilot::parse(s)
+        .ok_or_else(|| format!("{s:?}: expected px4 or ardupilot (ArduPlane)"))
+}
+
 /// Clock choice on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Clock {

@@ -27,6 +27,10 @@ pub struct RunArgs {
     pub fsw: Option<String>,
     #[command(flatten)]
     pub clock: ClockArgs,
+    /// The autopilot the bench poses as: px4 (MAV_AUTOPILOT_PX4, PX4 modes and
+    /// parameters) or ardupilot (ArduPlane).
+    #[arg(long, value_parser = super::clock::parse_autopilot, default_value = "px4")]
+    pub autopilot: skybench::link::Autopilot,
     /// MAVLink address the bench opens (default: udpin on 127.0.0.1, ephemeral port).
     #[arg(long)]
     pub mavlink: Option<String>,
@@ -124,6 +128,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         ..RunConfig::default()
     };
     a.clock.apply(&scene.bench, &mut cfg);
+    cfg.autopilot = a.autopilot;
     let mut console = ClockConsole;
     // The evidence is written as the run goes: a power cut keeps all but the last chunk.
     let mut recorder = match &a.record {

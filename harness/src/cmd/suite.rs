@@ -40,6 +40,10 @@ pub struct SuiteArgs {
     pub fsw: Option<String>,
     #[command(flatten)]
     pub clock: ClockArgs,
+    /// The autopilot the bench poses as: px4 (MAV_AUTOPILOT_PX4, PX4 modes and
+    /// parameters) or ardupilot (ArduPlane).
+    #[arg(long, value_parser = super::clock::parse_autopilot, default_value = "px4")]
+    pub autopilot: skybench::link::Autopilot,
     /// Lockstep watchdog: seconds to wait for one answer before "stalled".
     #[arg(long, default_value_t = 5.0)]
     pub stall_timeout: f64,
@@ -126,6 +130,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
     signals::install().context("installing the Ctrl-C handler")?;
     let mut cfg = SuiteConfig {
         fsw_command,
+        autopilot: a.autopilot,
         clock: a.clock.fixed_choice(),
         speed: a.clock.speed,
         timesync: a.clock.timesync,

@@ -207,6 +207,7 @@ fn rig_config(cfg: &RunConfig) -> RigConfig {
         offboard_timeout_s: cfg.offboard_timeout_s,
         speed: cfg.speed,
         timesync_each_state: cfg.timesync,
+        autopilot: cfg.autopilot,
         ..RigConfig::default()
     }
 }

@@ -21,6 +21,8 @@ pub struct FswSpec {
 pub struct RunConfig {
     /// The clock asked for; `Auto` decides at the first state (see `docs/closed-loop.md`).
     pub clock: ClockChoice,
+    /// The autopilot the vehicle link poses as (`--autopilot`).
+    pub autopilot: skybench::link::Autopilot,
     /// Paced runs: sim seconds per wall second (`--speed`; 1 = real time).
     pub speed: f64,
     /// Send a TIMESYNC request with every state and count the replies as acknowledgements.
@@ -61,6 +63,7 @@ impl Default for RunConfig {
     fn default() -> Self {
         Self {
             clock: ClockChoice::Auto,
+            autopilot: skybench::link::Autopilot::default(),
             speed: 1.0,
             timesync: false,
             clock_probe: Duration::from_secs(2),

@@ -136,6 +136,8 @@ pub struct SuiteConfig {
     pub fsw_command: String,
     /// Clock of every run (`None`: each scene's `[bench] clock`, else auto).
     pub clock: Option<ClockChoice>,
+    /// The autopilot the vehicle link poses as.
+    pub autopilot: skybench::link::Autopilot,
     /// Pacing factor of paced runs (`None`: each scene's, else 1).
     pub speed: Option<f64>,
     /// TIMESYNC with every state (or where a scene asks for it).
@@ -169,6 +171,7 @@ impl Default for SuiteConfig {
         Self {
             fsw_command: String::new(),
             clock: None,
+            autopilot: skybench::link::Autopilot::default(),
             speed: None,
             timesync: false,
             clock_probe: Duration::from_secs(2),
@@ -466,6 +469,7 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         speed: cfg.speed.or(scene.bench.speed).unwrap_or(1.0),
         timesync: cfg.timesync || scene.bench.timesync.unwrap_or(false),
         clock_probe: cfg.clock_probe,
+        autopilot: cfg.autopilot,
         fsw: Some(FswSpec {
             command: cfg.fsw_command.clone(),
             log: None,
