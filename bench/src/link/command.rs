@@ -157,6 +157,7 @@ impl VehicleLink {
             MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL => self.get_message_interval(a.p[0]),
             MavCmd::MAV_CMD_REQUEST_MESSAGE => self.request_message(a.p[0]),
             MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => self.request_autopilot_version(),
+            MavCmd::MAV_CMD_GET_HOME_POSITION => self.request_home_position(),
             _ => MAV_RESULT_UNSUPPORTED,
         }
     }

@@ -1,13 +1,17 @@
-//! The link's configuration: address, identity, default stream rates and setpoint bounds.
+//! The link's configuration: address, identity, default stream rates, setpoint
+//! bounds and the vehicle's parameters at start.
 
 use serde::Serialize;
 
 use super::address::DEFAULT_ADDRESS;
+use super::params::VehicleParams;
 use super::personality::Autopilot;
 use super::setpoint::SetpointLimits;
 
-/// Stream rates in Hz (0 disables a stream).
+/// Stream rates in Hz (0 disables a stream). A rate left out of a
+/// deserialised config keeps its default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct StreamRates {
     /// HEARTBEAT.
     pub heartbeat_hz: f64,
@@ -25,6 +29,14 @@ pub struct StreamRates {
     pub mission_current_hz: f64,
     /// TIMESYNC requests from the bench (for lockstep with FSWs that answer them).
     pub timesync_hz: f64,
+    /// SYS_STATUS (sensor health; PX4 streams it at 1 Hz).
+    pub sys_status_hz: f64,
+    /// GPS_RAW_INT (the GNSS fix).
+    pub gps_raw_hz: f64,
+    /// HOME_POSITION (PX4: 0.5 Hz; also sent on request).
+    pub home_position_hz: f64,
+    /// EXTENDED_SYS_STATE (landed state, VTOL state).
+    pub extended_sys_state_hz: f64,
 }
 
 impl Default for StreamRates {
@@ -38,6 +50,11 @@ impl Default for StreamRates {
             vfr_hud_hz: 10.0,
             mission_current_hz: 1.0,
             timesync_hz: 0.0,
+            // PX4's rates on a normal-mode link (mavlink_main.cpp, MAVLINK_MODE_NORMAL).
+            sys_status_hz: 1.0,
+            gps_raw_hz: 1.0,
+            home_position_hz: 0.5,
+            extended_sys_state_hz: 1.0,
         }
     }
 }
@@ -57,6 +74,9 @@ pub struct LinkConfig {
     pub rates: StreamRates,
     /// Setpoint bounds.
     pub limits: SetpointLimits,
+    /// The vehicle's parameters at start (the rig fills them from the scene).
+    #[serde(default)]
+    pub params: VehicleParams,
     /// Record every message in and out for [`super::VehicleLink::drain_raw_log`].
     pub raw_log: bool,
 }
@@ -70,6 +90,7 @@ impl Default for LinkConfig {
             component_id: 1,
             rates: StreamRates::default(),
             limits: SetpointLimits::default(),
+            params: VehicleParams::default(),
             raw_log: false,
         }
     }

@@ -1,17 +1,21 @@
 //! The stream scheduler: which telemetry message goes out when. Each stream
 //! has an interval (from [`StreamRates`], changed by SET_MESSAGE_INTERVAL) and
 //! a due time in sim µs; a tick sends the streams that are due, in a fixed
-//! order, plus any the flight software requested once.
+//! order, plus any the flight software requested once (REQUEST_MESSAGE,
+//! GET_HOME_POSITION, REQUEST_AUTOPILOT_CAPABILITIES) and the next slice of a
+//! parameter list.
 
 use mavlink::MessageData;
 use mavlink::dialects::common::{
-    ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
-    LOCAL_POSITION_NED_DATA, MESSAGE_INTERVAL_DATA, MISSION_CURRENT_DATA, MavMessage,
-    MavProtocolCapability, MavResult, SYSTEM_TIME_DATA, TIMESYNC_DATA, VFR_HUD_DATA,
+    ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA,
+    GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
+    MESSAGE_INTERVAL_DATA, MISSION_CURRENT_DATA, MavMessage, MavResult, SYS_STATUS_DATA,
+    SYSTEM_TIME_DATA, TIMESYNC_DATA, VFR_HUD_DATA,
 };
 
 use super::VehicleLink;
 use super::config::StreamRates;
+use super::health::{self, Home};
 use super::mode::heartbeat;
 use super::telemetry::VehicleTelemetry;
 
@@ -26,10 +30,15 @@ enum Stream {
     VfrHud,
     MissionCurrent,
     Timesync,
+    SysStatus,
+    GpsRaw,
+    HomePosition,
+    ExtendedSysState,
 }
 
-/// All streams, in send order within a tick.
-const STREAMS: [Stream; 8] = [
+/// All streams, in send order within a tick (and in declaration order: a
+/// stream's discriminant indexes its schedule).
+const STREAMS: [Stream; 12] = [
     Stream::Heartbeat,
     Stream::SystemTime,
     Stream::Attitude,
@@ -38,6 +47,10 @@ const STREAMS: [Stream; 8] = [
     Stream::VfrHud,
     Stream::MissionCurrent,
     Stream::Timesync,
+    Stream::SysStatus,
+    Stream::GpsRaw,
+    Stream::HomePosition,
+    Stream::ExtendedSysState,
 ];
 
 impl Stream {
@@ -51,6 +64,10 @@ impl Stream {
             Stream::VfrHud => VFR_HUD_DATA::ID,
             Stream::MissionCurrent => MISSION_CURRENT_DATA::ID,
             Stream::Timesync => TIMESYNC_DATA::ID,
+            Stream::SysStatus => SYS_STATUS_DATA::ID,
+            Stream::GpsRaw => GPS_RAW_INT_DATA::ID,
+            Stream::HomePosition => HOME_POSITION_DATA::ID,
+            Stream::ExtendedSysState => EXTENDED_SYS_STATE_DATA::ID,
         }
     }
 
@@ -68,6 +85,10 @@ impl Stream {
             Stream::VfrHud => r.vfr_hud_hz,
             Stream::MissionCurrent => r.mission_current_hz,
             Stream::Timesync => r.timesync_hz,
+            Stream::SysStatus => r.sys_status_hz,
+            Stream::GpsRaw => r.gps_raw_hz,
+            Stream::HomePosition => r.home_position_hz,
+            Stream::ExtendedSysState => r.extended_sys_state_hz,
         }
     }
 }
@@ -108,8 +129,12 @@ impl Scheduler {
 }
 
 impl VehicleLink {
-    /// Sends every stream due at `telemetry`'s time (and MISSION_CURRENT if it changed).
+    /// Sends every stream due at `telemetry`'s time (and MISSION_CURRENT if it
+    /// changed), then the next slice of a parameter list. The first telemetry fixes home.
     pub(super) fn send_due_streams(&mut self, telemetry: &VehicleTelemetry) {
+        if self.home.is_none() {
+            self.home = Some(Home::at(telemetry));
+        }
         let now_us = u64::from(telemetry.time_boot_ms) * 1000;
         for (i, stream) in STREAMS.iter().enumerate() {
             let schedule = &mut self.scheduler.schedules[i];
@@ -131,6 +156,7 @@ impl VehicleLink {
             self.mission_current_changed = false;
             self.send_stream(Stream::MissionCurrent, telemetry);
         }
+        self.send_param_slice();
     }
 
     /// Sends the messages REQUEST_MESSAGE asked for since the last tick.
@@ -193,27 +219,34 @@ impl VehicleLink {
         if Stream::from_message_id(id).is_none() && id != AUTOPILOT_VERSION_DATA::ID {
             return MAV_RESULT_DENIED;
         }
-        self.scheduler.requested.push(id);
+        self.request_once(id);
         MAV_RESULT_ACCEPTED
     }
 
     /// MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: AUTOPILOT_VERSION at the next tick.
     pub(super) fn request_autopilot_version(&mut self) -> MavResult {
-        self.scheduler.requested.push(AUTOPILOT_VERSION_DATA::ID);
+        self.request_once(AUTOPILOT_VERSION_DATA::ID);
         MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// MAV_CMD_GET_HOME_POSITION: HOME_POSITION at the next tick (home is the first tick's position).
+    pub(super) fn request_home_position(&mut self) -> MavResult {
+        self.request_once(HOME_POSITION_DATA::ID);
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// Queues a one-off message for the next tick; a message already queued is
+    /// sent once (a flood of requests cannot grow the queue).
+    fn request_once(&mut self, id: u32) {
+        if !self.scheduler.requested.contains(&id) {
+            self.scheduler.requested.push(id);
+        }
     }
 
     fn send_by_id(&mut self, id: u32) {
         if id == AUTOPILOT_VERSION_DATA::ID {
-            let caps = MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
-                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2;
-            self.send(MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
-                capabilities: caps,
-                ..Default::default()
-            }));
+            let (sys, comp) = (self.cfg.system_id, self.cfg.component_id);
+            self.send(health::autopilot_version(self.cfg.autopilot, sys, comp));
         } else if let (Some(s), Some(t)) = (Stream::from_message_id(id), self.telemetry) {
             self.send_stream(s, &t);
         }
@@ -239,6 +272,13 @@ impl VehicleLink {
                 self.send_timesync_request();
                 return;
             }
+            Stream::SysStatus => health::sys_status(&self.gnss, self.comm_errors()),
+            Stream::GpsRaw => health::gps_raw(t, &self.gnss),
+            Stream::HomePosition => match &self.home {
+                Some(h) => health::home_position(h),
+                None => return,
+            },
+            Stream::ExtendedSysState => health::extended_sys_state(),
         };
         self.send(msg);
     }
