@@ -162,6 +162,11 @@ impl VehicleLink {
             }
             MavMessage::MISSION_CLEAR_ALL(_) => self.mission_clear_all(peer),
             MavMessage::MISSION_SET_CURRENT(d) => self.mission_set_current_received(d.seq),
+            MavMessage::PARAM_REQUEST_LIST(_) => self.param_request_list(),
+            MavMessage::PARAM_REQUEST_READ(d) => self.param_request_read(&d, peer),
+            MavMessage::PARAM_SET(d) => self.param_set(&d, peer),
+            MavMessage::FILE_TRANSFER_PROTOCOL(d) => self.ftp_received(&d, peer),
+            MavMessage::PING(d) => self.ping_received(&d, peer),
             _ => {}
         }
     }

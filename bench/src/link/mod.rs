@@ -19,6 +19,9 @@
 //! | `command` | COMMAND_LONG/INT and SET_MODE execution and COMMAND_ACK |
 //! | `mission_server` | mission download, upload (retries, timeouts), current item |
 //! | `timesync` | TIMESYNC answers and matching replies to our requests |
+//! | `params` | the parameter protocol over the typed [`VehicleParams`] |
+//! | `health` | SYS_STATUS, GPS_RAW_INT, HOME_POSITION, EXTENDED_SYS_STATE, AUTOPILOT_VERSION, PING |
+//! | `ftp` | MAVLink FTP, refused with NAKs the clients fall back on |
 //! | `telemetry`, `mode`, `mission`, `setpoint` | the message contents each job sends or decodes |
 //! | `address`, `transport`, `codec` | where bytes go and how frames are cut |
 
@@ -32,11 +35,14 @@ mod codec;
 mod command;
 mod config;
 mod error;
+mod ftp;
+mod health;
 mod inbound;
 mod mission;
 mod mission_server;
 mod mode;
 mod outbox;
+mod params;
 mod personality;
 mod setpoint;
 mod stats;
@@ -56,15 +62,21 @@ pub use address::{DEFAULT_ADDRESS, LinkAddress, peer_address};
 pub use command::{Command, SpeedKind};
 pub use config::{LinkConfig, StreamRates};
 pub use error::LinkError;
+pub use health::{GNSS_HEALTHY_EPH_M, GnssAccuracy, capabilities};
 pub use mission::{MAV_CMD_NAV_WAYPOINT, MissionFrame, MissionItem};
 pub use mode::FlightMode;
+pub use params::{
+    PARAM_SLICE, ParamChange, VehicleParam, VehicleParams, decode_value, encode_value, param_name,
+};
 pub use personality::Autopilot;
 pub use setpoint::{Setpoint, SetpointFrame, SetpointLimits};
 pub use stats::{LinkStats, RawRecord};
 pub use telemetry::VehicleTelemetry;
 
+use health::Home;
 use mission_server::Upload;
 use outbox::Batch;
+use params::ParamState;
 use streams::Scheduler;
 use timesync::Timesync;
 use transport::Transport;
@@ -77,6 +89,8 @@ pub enum LinkEvent {
     Setpoint(Setpoint),
     /// An accepted command.
     Command(Command),
+    /// A parameter the flight software set to a new value (PARAM_SET).
+    ParamChanged(ParamChange),
 }
 
 /// The vehicle link. See the module docs.
@@ -108,6 +122,11 @@ pub struct VehicleLink {
     upload: Option<Upload>,
     // timesync
     timesync: Timesync,
+    // params, health
+    params: ParamState,
+    /// Where the vehicle was at the first tick.
+    home: Option<Home>,
+    gnss: GnssAccuracy,
     // evidence
     stats: LinkStats,
     raw: Vec<RawRecord>,
@@ -122,6 +141,9 @@ impl VehicleLink {
             transport,
             address,
             scheduler: Scheduler::new(&cfg.rates),
+            params: ParamState::new(cfg.params),
+            home: None,
+            gnss: GnssAccuracy::default(),
             cfg,
             now_ms: 0,
             telemetry: None,
@@ -256,6 +278,7 @@ impl VehicleLink {
         for chunk in chunks {
             self.receive(chunk);
         }
+        self.send_param_slice();
         self.transport.flush();
         std::mem::take(&mut self.events)
     }
@@ -265,6 +288,7 @@ impl VehicleLink {
     /// events. For fuzzing (`fuzz/`) and socket-free tests.
     pub fn ingest(&mut self, bytes: &[u8], datagram: bool) -> Vec<LinkEvent> {
         self.receive_bytes(bytes, datagram);
+        self.send_param_slice();
         self.transport.flush();
         std::mem::take(&mut self.events)
     }

@@ -66,6 +66,14 @@ pub struct LinkStats {
     pub last_message_time_boot_ms: Option<u32>,
     /// Highest `time_boot_ms` the flight software sent.
     pub fsw_time_boot_ms: Option<u32>,
+    /// PARAM_SETs applied (the value held changed, or already was the one asked for).
+    pub param_sets_accepted: u64,
+    /// PARAM_SETs refused (wrong type, NaN, out of range, read-only); reason in `last_reject_reason`.
+    pub param_sets_rejected: u64,
+    /// PARAM_REQUEST_READs and PARAM_SETs for a name or index the autopilot does not have.
+    pub param_unknown: u64,
+    /// MAVLink FTP requests refused with a NAK.
+    pub ftp_refused: u64,
 }
 
 impl VehicleLink {
