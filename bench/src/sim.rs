@@ -229,6 +229,11 @@ impl Simulation {
         &mut self.autopilot
     }
 
+    /// The airframe, to change its limits (a parameter set by the flight software).
+    pub fn airframe_mut(&mut self) -> &mut Airframe {
+        &mut self.airframe
+    }
+
     /// Time of the next scheduled shot.
     pub fn next_shot_us(&self) -> SimTimeUs {
         (self.next_shot_index as f64 * self.shot_period_us).round() as SimTimeUs

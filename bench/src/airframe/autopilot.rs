@@ -343,6 +343,16 @@ impl Autopilot {
             airspeed_mps: None,
         }
     }
+
+    /// Sets every waypoint's acceptance radius (NAV_ACC_RAD / WP_RADIUS), metres;
+    /// a non-finite or negative value is ignored.
+    pub fn set_acceptance_radius_m(&mut self, radius_m: f64) {
+        if radius_m.is_finite() && radius_m >= 0.0 {
+            for w in &mut self.waypoints {
+                w.acceptance_radius_m = radius_m;
+            }
+        }
+    }
 }
 
 /// Fly `dt_s` seconds on the autopilot: command, step, and cut the step at

@@ -80,6 +80,8 @@ pub struct Airframe {
     cell: u64,
     /// Time elapsed inside the current cell, seconds, in [0, GUST_GRID_S).
     cell_elapsed_s: f64,
+    /// Airspeed flown when a command gives none (FW_AIRSPD_TRIM); `None` holds the current one.
+    cruise_mps: Option<f64>,
 }
 
 /// `x` limited to [lo, hi] without `f64::clamp`'s panics (lo ≤ hi is ensured by callers;
@@ -215,6 +217,7 @@ impl Airframe {
             wind,
             cell: 0,
             cell_elapsed_s: 0.0,
+            cruise_mps: None,
         };
         af.update_derived();
         af
@@ -345,8 +348,8 @@ impl Airframe {
         };
         let omega = limit(rps, -self.limits.max_turn_rps, self.limits.max_turn_rps);
         let lag_settled = self.limits.turn_lag_s == 0.0 || self.state.turn_rate_rps == omega;
-        let speed_settled = cmd
-            .airspeed_mps
+        let speed_settled = self
+            .speed_command(cmd)
             .is_none_or(|v| self.airspeed_target(v) == self.state.airspeed_mps);
         (lag_settled && speed_settled).then_some(omega)
     }
@@ -456,7 +459,9 @@ impl Airframe {
     /// One piece (≤ one grid cell) with constant controls: exact lag, exact arc.
     fn substep(&mut self, cmd: &FlightCommand, h: f64) {
         let v0 = self.state.airspeed_mps;
-        let target = cmd.airspeed_mps.map_or(v0, |v| self.airspeed_target(v));
+        let target = self
+            .speed_command(cmd)
+            .map_or(v0, |v| self.airspeed_target(v));
         let max_dv = self.config.airspeed_accel_mps2 * h;
         let v1 = v0 + limit(target - v0, -max_dv, max_dv);
         let v = 0.5 * (v0 + v1); // exact mean for a constant acceleration
@@ -480,6 +485,41 @@ impl Airframe {
         let s = &mut self.state;
         s.ground_velocity = s.air_velocity() + wind;
         s.bank_rad = (s.airspeed_mps * s.turn_rate_rps / STANDARD_GRAVITY).atan();
+    }
+
+    /// The airspeed a command asks for: its own, else the cruise airspeed if one is set.
+    fn speed_command(&self, cmd: &FlightCommand) -> Option<f64> {
+        cmd.airspeed_mps.or(self.cruise_mps)
+    }
+
+    /// Sets the turn-rate limit, rad/s (a roll-limit parameter at cruise airspeed);
+    /// a non-finite or negative value is ignored.
+    pub fn set_max_turn_rate_rps(&mut self, rps: f64) {
+        if rps.is_finite() && rps >= 0.0 {
+            self.limits.max_turn_rps = rps;
+        }
+    }
+
+    /// Sets the climb-angle limits (min ≤ 0 ≤ max, radians, inside ±90°); other values are ignored.
+    pub fn set_climb_angle_limits_rad(&mut self, min_rad: f64, max_rad: f64) {
+        if min_rad > -FRAC_PI_2 && min_rad <= 0.0 && (0.0..FRAC_PI_2).contains(&max_rad) {
+            self.limits.climb = (min_rad, max_rad);
+        }
+    }
+
+    /// Sets the airspeed range commands are clamped to, m/s (0 < min ≤ max); other values are ignored.
+    pub fn set_airspeed_range_mps(&mut self, min_mps: f64, max_mps: f64) {
+        if min_mps.is_finite() && max_mps.is_finite() && min_mps > 0.0 && min_mps <= max_mps {
+            self.limits.airspeed = (min_mps, max_mps);
+        }
+    }
+
+    /// Sets the airspeed flown when a command gives none (the mission's, and
+    /// setpoints' without a speed), m/s; a non-finite or non-positive value is ignored.
+    pub fn set_cruise_airspeed_mps(&mut self, v_mps: f64) {
+        if v_mps.is_finite() && v_mps > 0.0 {
+            self.cruise_mps = Some(v_mps);
+        }
     }
 }
 

@@ -15,6 +15,6 @@ mod wind;
 pub use autopilot::{Autopilot, AutopilotConfig, AutopilotError, AutopilotEvent, advance};
 pub use command::{FlightCommand, Lateral, Vertical};
 pub use guidance::{leg_geometry, wrap_pi};
-pub use kinematics::{Airframe, AirframeConfig, AirframeError, arc_displacement};
+pub use kinematics::{Airframe, AirframeConfig, AirframeError, STANDARD_GRAVITY, arc_displacement};
 pub use state::AirframeState;
 pub use wind::WindField;

@@ -21,6 +21,7 @@ impl Rig {
                 }
             }
             LinkEvent::Command(c) => self.apply_command(c),
+            LinkEvent::ParamChanged(c) => self.apply_param(c),
         }
     }
 

@@ -22,6 +22,7 @@
 mod commands;
 mod line;
 mod offboard;
+mod params;
 mod pump;
 mod realtime;
 mod vehicle;
@@ -44,6 +45,7 @@ use crate::wire::WireChunk;
 use line::Rs400Line;
 pub use line::SETTLE_TIMEOUT;
 pub use offboard::{Offboard, command_of};
+pub use params::{climb_angle_limits_rad, gnss_accuracy, turn_rate_limit_rps, vehicle_params};
 pub use pump::{Rs400Pump, write_to_port};
 pub use realtime::{LineRunner, MeasurementSource, RunnerStats};
 pub use vehicle::{mission_from_items, mission_items, telemetry};
@@ -241,8 +243,10 @@ impl Rig {
                 let mut l = VehicleLink::open(LinkConfig {
                     address: address.clone(),
                     raw_log: cfg.record,
+                    params: vehicle_params(scene, cfg.offboard_timeout_s),
                     ..LinkConfig::default()
                 })?;
+                l.set_gnss_accuracy(gnss_accuracy(scene));
                 l.set_mission(mission_items(&scene.origin, &scene.mission));
                 Some(l)
             }
@@ -342,8 +346,10 @@ impl Rig {
             return;
         };
         for ev in l.poll_timeout(timeout) {
-            if let crate::link::LinkEvent::Command(c) = ev {
-                self.apply_command(c);
+            match ev {
+                crate::link::LinkEvent::Command(c) => self.apply_command(c),
+                crate::link::LinkEvent::ParamChanged(c) => self.apply_param(c),
+                _ => {}
             }
         }
     }

@@ -89,6 +89,19 @@ impl Offboard {
         self.target.is_some()
     }
 
+    /// Changes the setpoint-loss timeout (COM_OF_LOSS_T); a non-finite or
+    /// non-positive value is ignored. A target already held times out by the new value.
+    pub fn set_timeout_s(&mut self, timeout_s: f64) {
+        if timeout_s.is_finite() && timeout_s > 0.0 {
+            self.timeout_us = (timeout_s * 1e6).round() as SimTimeUs;
+        }
+    }
+
+    /// The setpoint-loss timeout, µs.
+    pub fn timeout_us(&self) -> SimTimeUs {
+        self.timeout_us
+    }
+
     /// The command to fly now, or `None` for the mission.
     pub fn command(&self, state: &AirframeState) -> Option<FlightCommand> {
         let cmd = match self.target.as_ref()? {
