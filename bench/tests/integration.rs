@@ -19,6 +19,7 @@ mod beam_cast;
 mod beam_geometry;
 mod beam_physics;
 mod fault_overrides;
+mod link_params;
 mod link_tcp;
 mod link_udp;
 mod mesh_load;

@@ -679,7 +679,7 @@ fn default_udpout_form_streams_to_the_listening_fsw_and_hears_back() {
             }
             names.push(mavlink::Message::message_name(&m));
         }
-        if names.len() >= 6 {
+        if names.len() >= 10 {
             break;
         }
     }
@@ -691,7 +691,11 @@ fn default_udpout_form_streams_to_the_listening_fsw_and_hears_back() {
             "ATTITUDE",
             "LOCAL_POSITION_NED",
             "GLOBAL_POSITION_INT",
-            "VFR_HUD"
+            "VFR_HUD",
+            "SYS_STATUS",
+            "GPS_RAW_INT",
+            "HOME_POSITION",
+            "EXTENDED_SYS_STATE"
         ]
     );
     // The FSW answers to where the stream came from.
