@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use common::{Peer, pair, poll, tel};
 use mavlink::dialects::common::*;
-use mavlink::{MavHeader, MavlinkReader};
+use mavlink::{MavHeader, MavlinkReader, MessageData};
 use skybench::link::{
     Autopilot, GnssAccuracy, LinkConfig, LinkEvent, PARAM_SLICE, ParamChange, VehicleLink,
     VehicleParam, VehicleParams,
@@ -145,8 +145,14 @@ fn sys_status_reports_every_sensor_healthy_and_the_battery_unknown() {
             | S::MAV_SYS_STATUS_AHRS
             | S::MAV_SYS_STATUS_PREARM_CHECK;
         assert!(s.onboard_control_sensors_present.contains(needed), "{s:?}");
-        assert_eq!(s.onboard_control_sensors_health, s.onboard_control_sensors_present);
-        assert_eq!(s.onboard_control_sensors_enabled, s.onboard_control_sensors_present);
+        assert_eq!(
+            s.onboard_control_sensors_health,
+            s.onboard_control_sensors_present
+        );
+        assert_eq!(
+            s.onboard_control_sensors_enabled,
+            s.onboard_control_sensors_present
+        );
         assert!(
             !s.onboard_control_sensors_present
                 .contains(S::MAV_SYS_STATUS_SENSOR_BATTERY),
@@ -222,7 +228,10 @@ fn home_is_the_first_position_streamed_and_on_request() {
     moved.rel_alt_m = 120.0;
     peer.drain();
     for command in [
-        cmd_long(MavCmd::MAV_CMD_REQUEST_MESSAGE, HOME_POSITION_DATA::ID as f32),
+        cmd_long(
+            MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            HOME_POSITION_DATA::ID as f32,
+        ),
         cmd_long(MavCmd::MAV_CMD_GET_HOME_POSITION, 0.0),
     ] {
         let (_, msgs) = exchange(&mut link, &mut peer, &command);
@@ -364,19 +373,32 @@ fn autopilot_version_per_personality() {
             | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
             | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     ));
-    assert!(!px4.capabilities.contains(C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST));
+    assert!(
+        !px4.capabilities
+            .contains(C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+    );
     assert_eq!(px4.flight_sw_version >> 16, 0x010F, "PX4 v1.15");
     assert_eq!(px4.flight_sw_version & 0xFF, 0xFF, "a release");
     let ap = version(Autopilot::ArduPilot, 1);
-    assert!(ap.capabilities.contains(C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST));
-    assert!(!ap.capabilities.contains(C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE));
+    assert!(
+        ap.capabilities
+            .contains(C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+    );
+    assert!(
+        !ap.capabilities
+            .contains(C::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
+    );
     assert_eq!(ap.flight_sw_version >> 16, 0x0405, "ArduPlane 4.5");
     for v in [&px4, &ap] {
         assert!(!v.capabilities.contains(C::MAV_PROTOCOL_CAPABILITY_FTP));
         assert_ne!(v.uid, 0);
     }
     assert_eq!(px4.uid, version(Autopilot::Px4, 1).uid, "deterministic");
-    assert_ne!(px4.uid, version(Autopilot::Px4, 7).uid, "from the system id");
+    assert_ne!(
+        px4.uid,
+        version(Autopilot::Px4, 7).uid,
+        "from the system id"
+    );
 }
 
 /// Requests the list and collects every PARAM_VALUE (ticks send the slices).
@@ -507,7 +529,10 @@ fn param_set_round_trips_and_raises_an_event() {
         })]
     );
     let p = &param_values(&msgs)[0];
-    assert_eq!((id_str(&p.param_id).as_str(), p.param_value), ("COM_OF_LOSS_T", 3.0));
+    assert_eq!(
+        (id_str(&p.param_id).as_str(), p.param_value),
+        ("COM_OF_LOSS_T", 3.0)
+    );
     assert_eq!(link.params().offboard_loss_timeout_s, 3.0);
     // The same value again is acknowledged but changes nothing.
     let (ev, msgs) = exchange(&mut link, &mut peer, &set("COM_OF_LOSS_T", 3.0, real));
@@ -550,15 +575,13 @@ fn refused_sets_answer_with_the_held_value() {
         let (ev, msgs) = exchange(&mut link, &mut peer, &set(name, value, real));
         assert!(ev.is_empty(), "{name} = {value}");
         let p = &param_values(&msgs)[0];
-        let held = link
-            .params()
-            .get(match name {
-                "COM_OF_LOSS_T" => VehicleParam::OffboardLossTimeout,
-                "FW_R_LIM" => VehicleParam::RollLimit,
-                "FW_AIRSPD_MIN" => VehicleParam::MinAirspeed,
-                _ => VehicleParam::AcceptanceRadius,
-            });
-        assert_eq!(f64::from(p.param_value), (held as f32).into(), "{name}");
+        let held = link.params().get(match name {
+            "COM_OF_LOSS_T" => VehicleParam::OffboardLossTimeout,
+            "FW_R_LIM" => VehicleParam::RollLimit,
+            "FW_AIRSPD_MIN" => VehicleParam::MinAirspeed,
+            _ => VehicleParam::AcceptanceRadius,
+        });
+        assert_eq!(f64::from(p.param_value), f64::from(held as f32), "{name}");
     }
     assert_eq!(link.params(), &VehicleParams::default());
     // PX4 ignores a set of the wrong type.
@@ -699,7 +722,8 @@ const SCENE: &str = "name = \"params\"\nduration_s = 60\n[vehicle]\nposition_m =
 
 /// A rig on an ephemeral port and a socket posing as its flight software.
 fn rig_and_peer() -> (Rig, UdpSocket, SocketAddr) {
-    let scene = skybench::scene::load_str(SCENE, "params", std::path::Path::new(".")).expect("scene");
+    let scene =
+        skybench::scene::load_str(SCENE, "params", std::path::Path::new(".")).expect("scene");
     let rig = Rig::new(&scene, &RigConfig::default()).expect("rig");
     let peer = rig.mavlink_peer().expect("a link");
     let port = peer.rsplit(':').next().expect("port");
@@ -771,7 +795,10 @@ fn com_of_loss_t_changes_when_the_rig_returns_to_the_mission() {
     let default = offboard_lasts_s(None);
     assert!((1.0..1.1).contains(&default), "default 1 s: {default}");
     let longer = offboard_lasts_s(Some(3.0));
-    assert!((3.0..3.1).contains(&longer), "COM_OF_LOSS_T = 3 s: {longer}");
+    assert!(
+        (3.0..3.1).contains(&longer),
+        "COM_OF_LOSS_T = 3 s: {longer}"
+    );
 }
 
 #[test]

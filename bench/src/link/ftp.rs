@@ -92,7 +92,10 @@ mod tests {
     #[test]
     fn opens_are_not_found_and_unknown_opcodes_unknown() {
         assert_eq!(answer(OP_OPEN_FILE_RO), (OP_NAK, Some(ERR_FILE_NOT_FOUND)));
-        assert_eq!(answer(OP_BURST_READ_FILE), (OP_NAK, Some(ERR_INVALID_SESSION)));
+        assert_eq!(
+            answer(OP_BURST_READ_FILE),
+            (OP_NAK, Some(ERR_INVALID_SESSION))
+        );
         assert_eq!(answer(OP_RESET_SESSIONS), (OP_ACK, None));
         assert_eq!(answer(99), (OP_NAK, Some(ERR_UNKNOWN_COMMAND)));
     }

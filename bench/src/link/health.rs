@@ -220,7 +220,11 @@ pub fn capabilities(autopilot: Autopilot) -> Cap {
 
 /// AUTOPILOT_VERSION: a release version per personality, a uid derived from our
 /// ids ("SKYBENCH" with the system and component id in the low bytes).
-pub(super) fn autopilot_version(autopilot: Autopilot, system_id: u8, component_id: u8) -> MavMessage {
+pub(super) fn autopilot_version(
+    autopilot: Autopilot,
+    system_id: u8,
+    component_id: u8,
+) -> MavMessage {
     let version = match autopilot {
         Autopilot::Px4 => PX4_VERSION,
         Autopilot::ArduPilot => ARDUPLANE_VERSION,
@@ -295,9 +299,18 @@ mod tests {
         let MavMessage::SYS_STATUS(s) = sys_status(&bad, 0) else {
             panic!("SYS_STATUS");
         };
-        assert!(!s.onboard_control_sensors_health.contains(S::MAV_SYS_STATUS_SENSOR_GPS));
-        assert!(s.onboard_control_sensors_health.contains(S::MAV_SYS_STATUS_SENSOR_3D_GYRO));
-        assert!(s.onboard_control_sensors_present.contains(S::MAV_SYS_STATUS_SENSOR_GPS));
+        assert!(
+            !s.onboard_control_sensors_health
+                .contains(S::MAV_SYS_STATUS_SENSOR_GPS)
+        );
+        assert!(
+            s.onboard_control_sensors_health
+                .contains(S::MAV_SYS_STATUS_SENSOR_3D_GYRO)
+        );
+        assert!(
+            s.onboard_control_sensors_present
+                .contains(S::MAV_SYS_STATUS_SENSOR_GPS)
+        );
     }
 
     #[test]

@@ -219,8 +219,8 @@ const fn entry(name: &'static str, kind: MavParamType, slot: Slot) -> Entry {
     Entry { name, kind, slot }
 }
 
-use MavParamType::{MAV_PARAM_TYPE_INT16 as I16, MAV_PARAM_TYPE_INT32 as I32};
 use MavParamType::MAV_PARAM_TYPE_REAL32 as F32;
+use MavParamType::{MAV_PARAM_TYPE_INT16 as I16, MAV_PARAM_TYPE_INT32 as I32};
 use Slot::{Fixed, SystemId, Typed};
 use VehicleParam as P;
 
@@ -509,7 +509,10 @@ mod tests {
                 assert!(t[i + 1..].iter().all(|o| o.name != e.name), "{}", e.name);
             }
         }
-        assert_eq!(param_name(Autopilot::ArduPilot, P::OffboardLossTimeout), None);
+        assert_eq!(
+            param_name(Autopilot::ArduPilot, P::OffboardLossTimeout),
+            None
+        );
     }
 
     #[test]
