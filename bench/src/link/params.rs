@@ -6,6 +6,8 @@
 //! slices of [`PARAM_SLICE`], one per tick and per poll, so a client's
 //! socket never sees a burst. A value that changed raises
 //! [`super::LinkEvent::ParamChanged`]; what it does to the flight is the rig's.
+// Every MAVLink literal ends in `..Default::default()` (see `health.rs`).
+#![allow(clippy::needless_update)]
 
 use mavlink::dialects::common::{
     MavMessage, MavParamError, MavParamType, PARAM_ERROR_DATA, PARAM_REQUEST_READ_DATA,
