@@ -252,6 +252,9 @@ impl VehicleLink {
         }
     }
 
+    // MISSION_CURRENT ends in `..Default::default()` for its extension fields
+    // (`mav2-message-extensions`); without them the update looks needless.
+    #[allow(clippy::needless_update)]
     fn send_stream(&mut self, stream: Stream, t: &VehicleTelemetry) {
         let msg = match stream {
             Stream::Heartbeat => heartbeat(self.mode),
@@ -266,6 +269,7 @@ impl VehicleLink {
                 }
                 MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
                     seq: self.mission_current,
+                    ..Default::default()
                 })
             }
             Stream::Timesync => {
