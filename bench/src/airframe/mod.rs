@@ -18,6 +18,6 @@ pub use autopilot::{
 };
 pub use command::{FlightCommand, Lateral, Vertical};
 pub use guidance::{leg_geometry, orbit_course, wrap_pi};
-pub use kinematics::{Airframe, AirframeConfig, AirframeError, arc_displacement};
+pub use kinematics::{Airframe, AirframeConfig, AirframeError, STANDARD_GRAVITY, arc_displacement};
 pub use state::AirframeState;
 pub use wind::WindField;

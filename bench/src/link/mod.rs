@@ -20,6 +20,9 @@
 //! | `mission_server` | mission download, upload (retries, timeouts), current item |
 //! | `timesync` | TIMESYNC answers and matching replies to our requests |
 //! | `statustext` | STATUSTEXT out: chunking and the per-kind rate limit |
+//! | `params` | the parameter protocol over the typed [`VehicleParams`] |
+//! | `health` | SYS_STATUS, GPS_RAW_INT, HOME_POSITION, EXTENDED_SYS_STATE, AUTOPILOT_VERSION, PING |
+//! | `ftp` | MAVLink FTP, refused with NAKs the clients fall back on |
 //! | `telemetry`, `mode`, `mission`, `setpoint` | the message contents each job sends or decodes |
 //! | `address`, `transport`, `codec` | where bytes go and how frames are cut |
 
@@ -34,11 +37,14 @@ mod codec;
 mod command;
 mod config;
 mod error;
+mod ftp;
+mod health;
 mod inbound;
 mod mission;
 mod mission_server;
 mod mode;
 mod outbox;
+mod params;
 mod personality;
 mod setpoint;
 mod stats;
@@ -60,8 +66,12 @@ pub use address::{DEFAULT_ADDRESS, LinkAddress, peer_address};
 pub use command::{Command, SpeedKind};
 pub use config::{LinkConfig, StreamRates};
 pub use error::LinkError;
+pub use health::{GNSS_HEALTHY_EPH_M, GnssAccuracy, capabilities};
 pub use mission::{MAV_CMD_NAV_WAYPOINT, MissionFrame, MissionItem};
 pub use mode::{FlightMode, mode_name};
+pub use params::{
+    PARAM_SLICE, ParamChange, VehicleParam, VehicleParams, decode_value, encode_value, param_name,
+};
 pub use personality::Autopilot;
 pub use setpoint::{AttitudeTarget, Setpoint, SetpointFrame, SetpointLimits};
 pub use stats::{LinkStats, RawRecord};
@@ -69,8 +79,10 @@ pub use statustext::STATUSTEXT_INTERVAL_MS;
 pub use telemetry::VehicleTelemetry;
 
 use acks::SentStamps;
+use health::Home;
 use mission_server::Upload;
 use outbox::Batch;
+use params::ParamState;
 use streams::Scheduler;
 use timesync::Timesync;
 use transport::Transport;
@@ -85,6 +97,8 @@ pub enum LinkEvent {
     AttitudeTarget(AttitudeTarget),
     /// An accepted command.
     Command(Command),
+    /// A parameter the flight software set to a new value (PARAM_SET).
+    ParamChanged(ParamChange),
 }
 
 /// The vehicle link. See the module docs.
@@ -119,6 +133,11 @@ pub struct VehicleLink {
     // acks
     /// Stamps of the states sent: what a trusted acknowledgement may carry.
     sent_stamps: SentStamps,
+    // params, health
+    params: ParamState,
+    /// Where the vehicle was at the first tick.
+    home: Option<Home>,
+    gnss: GnssAccuracy,
     // evidence
     stats: LinkStats,
     raw: Vec<RawRecord>,
@@ -140,6 +159,9 @@ impl VehicleLink {
             transport,
             address,
             scheduler: Scheduler::new(&cfg.rates),
+            params: ParamState::new(cfg.params),
+            home: None,
+            gnss: GnssAccuracy::default(),
             cfg,
             now_ms: 0,
             telemetry: None,
@@ -296,6 +318,7 @@ impl VehicleLink {
         for chunk in chunks {
             self.receive(chunk);
         }
+        self.send_param_slice();
         self.transport.flush();
         std::mem::take(&mut self.events)
     }
@@ -305,6 +328,7 @@ impl VehicleLink {
     /// events. For fuzzing (`fuzz/`) and socket-free tests.
     pub fn ingest(&mut self, bytes: &[u8], datagram: bool) -> Vec<LinkEvent> {
         self.receive_bytes(bytes, datagram);
+        self.send_param_slice();
         self.transport.flush();
         std::mem::take(&mut self.events)
     }

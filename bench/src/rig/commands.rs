@@ -115,6 +115,7 @@ impl Rig {
                 self.offboard.on_attitude(self.now_us, at, self.sim.state());
             }
             LinkEvent::Command(c) => self.apply_command(c),
+            LinkEvent::ParamChanged(c) => self.apply_param(c),
         }
         self.sync_mode();
     }

@@ -23,6 +23,7 @@ mod clock;
 mod commands;
 mod line;
 mod offboard;
+mod params;
 mod pump;
 mod realtime;
 mod vehicle;
@@ -46,6 +47,7 @@ pub use clock::{ClockChoice, ClockMode, PacedClock, SPEED_RANGE, check_speed, in
 use line::Rs400Line;
 pub use line::SETTLE_TIMEOUT;
 pub use offboard::{Offboard, command_of};
+pub use params::{climb_angle_limits_rad, gnss_accuracy, turn_rate_limit_rps, vehicle_params};
 pub use pump::{Rs400Pump, write_to_port};
 pub use realtime::{LineRunner, MeasurementSource, RunnerStats};
 pub use vehicle::{mission_from_items, mission_items, telemetry};
@@ -264,8 +266,10 @@ impl Rig {
                     address: address.clone(),
                     raw_log: cfg.record,
                     autopilot: cfg.autopilot,
+                    params: vehicle_params(scene, cfg.offboard_timeout_s),
                     ..LinkConfig::default()
                 })?;
+                l.set_gnss_accuracy(gnss_accuracy(scene));
                 l.set_mission(mission_items(&scene.origin, &scene.mission));
                 let g = crate::frames::ned_to_geodetic(&scene.origin, &home);
                 l.set_mission_home(g.lat_rad.to_degrees(), g.lon_rad.to_degrees(), g.alt_m);
@@ -277,7 +281,7 @@ impl Rig {
         let mut offboard = Offboard::new(cfg.offboard_timeout_s);
         let (gmin, gmax) = scene.vehicle.climb_angle_limits_rad;
         offboard.set_climb_limits(gmin, gmax);
-        Ok(Rig {
+        let mut rig = Rig {
             sim,
             line,
             link,
@@ -296,7 +300,13 @@ impl Rig {
             settling: true,
             settle_misses: 0,
             out: Drained::default(),
-        })
+        };
+        // The hold/RTL circle flies what the parameters say (NAV_LOITER_RAD, RTL_RETURN_ALT…).
+        if let Some(p) = rig.vehicle_params().copied() {
+            rig.set_loiter_radius_m(p.loiter_radius_m);
+            rig.set_rtl_altitude_m(p.rtl_altitude_m);
+        }
+        Ok(rig)
     }
 
     /// The RS400 device path the flight software opens (pty slave, its link, or the port).
@@ -424,8 +434,10 @@ impl Rig {
             return;
         };
         for ev in l.poll_timeout(timeout) {
-            if let crate::link::LinkEvent::Command(c) = ev {
-                self.apply_command(c);
+            match ev {
+                crate::link::LinkEvent::Command(c) => self.apply_command(c),
+                crate::link::LinkEvent::ParamChanged(c) => self.apply_param(c),
+                _ => {}
             }
         }
     }
