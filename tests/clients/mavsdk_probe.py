@@ -37,7 +37,7 @@ async def connect(address):
     drone = await mavsdk.first_autopilot(timeout_s=10.0)
     if drone is None:
         fail("no autopilot found within 10 s")
-    log(f"autopilot found: system {await drone.get_system_id()}, autopilot {await drone.autopilot_type()}")
+    log(f"autopilot found: system {await drone.get_system_id()}, autopilot {(await drone.autopilot_type()).name}")
     return mavsdk, drone
 
 

@@ -10,6 +10,8 @@
 mod support;
 
 // The tests, one module per former test binary.
+/// The real client libraries (MAVSDK, pymavlink, MAVProxy) against `skybench run`.
+mod clients;
 mod closed_loop;
 mod faults_e2e;
 mod saa_closed_loop;
