@@ -15,6 +15,7 @@ import os
 import queue
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -22,6 +23,10 @@ import threading
 import time
 
 from common import RangeFinder, fail, log, parser, stay_up
+
+PROMPT = re.compile(r"^(\S+> )+")
+# PX4 custom main/sub modes (px4_custom_mode.h) of the modes this session may ask for.
+PX4_MODES = {"LOITER": (4, 3), "MISSION": (4, 4), "RTL": (4, 5), "OFFBOARD": (6, 0)}
 
 
 class Session:
@@ -32,7 +37,7 @@ class Session:
         if exe is None:
             fail("mavproxy.py not found (pip install MAVProxy)")
         self.state = tempfile.mkdtemp(prefix="mavproxy-")
-        cmd = [sys.executable, "-u", exe, f"--master={master}", f"--state-basedir={self.state}"]
+        cmd = [sys.executable, "-u", exe, f"--master={master}", "--no-state"]
         log("starting: " + " ".join(cmd))
         self.proc = subprocess.Popen(
             cmd,
@@ -45,10 +50,22 @@ class Session:
         )
         self.lines = queue.Queue()
         threading.Thread(target=self._read, daemon=True).start()
+        signal.signal(signal.SIGTERM, self._stop)
+
+    def _stop(self, *_):
+        """Stopped by the bench: stop MAVProxy too and leave nothing behind."""
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=2)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+        shutil.rmtree(self.state, ignore_errors=True)
+        os._exit(0)
 
     def _read(self):
         for line in self.proc.stdout:
-            line = line.rstrip("\n")
+            # Reading its stdin, MAVProxy prints a prompt ("MISSION> ") without a newline.
+            line = PROMPT.sub("", line.rstrip("\n"))
             log(f"mavproxy| {line}")
             self.lines.put(line)
         self.lines.put(None)
@@ -93,10 +110,21 @@ def main():
     log(f"check mavproxy-modes: {modes}")
 
     mp.send(f"mode {args.mode}")
-    changed = mp.expect(rf"^Mode ({re.escape(args.mode)})\b|Unknown mode (\S+)", 10, f"mode {args.mode}")
-    if changed.group(2):
+    pattern = rf"^Mode (?P<now>{re.escape(args.mode)})\b|Unknown mode (?P<unknown>\S+)|ERROR in command \['(?P<error>[^']*)'\]"
+    changed = mp.expect(pattern, 10, f"mode {args.mode}")
+    if changed.group("unknown"):
         fail(f"MAVProxy does not know mode {args.mode} for this vehicle")
-    log(f"check mavproxy-mode-changed: {changed.group(1)}")
+    if changed.group("error") is not None:
+        # MAVProxy 1.8's `mode NAME` hands pymavlink's PX4 mode tuple to
+        # set_mode(), which packs it as a float and fails; PX4 users then send
+        # the mode command themselves: DO_SET_MODE with PX4's main/sub mode.
+        if args.mode not in PX4_MODES:
+            fail(f"`mode {args.mode}` failed in MAVProxy")
+        log(f"check mavproxy-mode-command: `mode {args.mode}` failed in MAVProxy; sending DO_SET_MODE")
+        main_mode, sub_mode = PX4_MODES[args.mode]
+        mp.send(f"long DO_SET_MODE 1 {main_mode} {sub_mode}")
+        changed = mp.expect(rf"^Mode (?P<now>{re.escape(args.mode)})\b", 10, f"mode {args.mode}")
+    log(f"check mavproxy-mode-changed: {changed.group('now')}")
 
     mp.send("param fetch")
     n = int(mp.expect(r"Received (\d+) parameters", 30, "the parameters").group(1))
