@@ -263,17 +263,18 @@ async def run(args):
         return 1
     log("offboard started")
 
-    last_log = 0.0
+    last_log, done = 0.0, None
     while True:
         p, v = vehicle.position, vehicle.velocity
         pos = avoider.local(p.latitude_deg, p.longitude_deg)
         r = finder.fresh_range()
         goal = avoider.target(pos, vehicle.yaw_deg, r)
         if goal is None:
-            log("mission done: holding the last course")
-            goal = (avoider.waypoints[-1][0], avoider.waypoints[-1][1], avoider.waypoints[-1][2])
-            course = vehicle.yaw_deg
-            alt_err = 0.0
+            # Past the last waypoint: keep the last course and altitude, as a mission's end would.
+            if not done:
+                log("mission done: holding the last course")
+                done = (vehicle.yaw_deg, p.relative_altitude_m)
+            course, alt_err = done[0], done[1] - p.relative_altitude_m
         else:
             (n, e), alt, rel = goal
             course = math.degrees(math.atan2(e - pos[1], n - pos[0]))

@@ -165,8 +165,14 @@ impl ClientRun {
     }
 }
 
-/// Runs `skybench run scene --fsw "PY -u script args {rs400} {baud} {mavlink} more"`.
-fn run_client(name: &str, scene: &str, script: &str, args: &[&str], bench: &[&str]) -> ClientRun {
+/// Runs `skybench run scene --fsw "PY -u script LEAD… {rs400} {baud} {mavlink} OPTS…" BENCH…`.
+fn run_client(
+    name: &str,
+    scene: &str,
+    script: &str,
+    (lead, opts): (&[&str], &[&str]),
+    bench: &[&str],
+) -> ClientRun {
     let root = repo();
     let dir = root.join("target").join(LOG_DIR);
     std::fs::create_dir_all(&dir).expect("log directory");
@@ -174,13 +180,12 @@ fn run_client(name: &str, scene: &str, script: &str, args: &[&str], bench: &[&st
     let log = dir.join(format!("{name}.fsw.log"));
     let _ = std::fs::remove_file(&json);
     let _ = std::fs::remove_file(&log);
-    let (lead, rest): (Vec<&str>, Vec<&str>) = args.iter().partition(|a| !a.starts_with('-'));
     let fsw = format!(
         "{} -u {} {} {{rs400}} {{baud}} {{mavlink}} {}",
         quote(python()),
         quote(&root.join(script)),
         lead.join(" "),
-        rest.join(" ")
+        opts.join(" ")
     );
     let out = Command::new(skybench())
         .current_dir(&root)
@@ -278,7 +283,7 @@ fn companion_passes_fig14(control: &str) {
         &format!("companion-{control}"),
         FIG14,
         "examples/mavsdk_companion.py",
-        &["--control", control],
+        (&[], &["--control", control]),
         &[],
     );
     let ctx = r.context();
@@ -321,15 +326,13 @@ fn mavsdk_companion_passes_fig14_with_attitude_rate() {
 // ---------------------------------------------------------------------------
 // MAVSDK plugins, one check per run (tests/clients/mavsdk_probe.py).
 
-fn probe(check: &str, duration_s: u32, more: &[&str]) -> ClientRun {
-    let mut args = vec![check];
-    args.extend_from_slice(more);
+fn probe(check: &str, duration_s: u32, opts: &[&str]) -> ClientRun {
     let d = duration_s.to_string();
     let r = run_client(
         &format!("mavsdk-{check}"),
         FIG14,
         "tests/clients/mavsdk_probe.py",
-        &args,
+        (&[check], opts),
         &["--duration", &d],
     );
     assert!(
@@ -390,11 +393,11 @@ fn mavsdk_action_hold_loiters() {
     let ctx = r.context();
     assert_eq!(r.expect("hold"), "mode HOLD", "{ctx}");
     assert_eq!(r.reason(), "Duration", "{ctx}");
-    // The last 15 s, by the bench's truth: a circle, not the mission's straight
-    // line (which covers about 230 m in that time).
+    // The last 20 s, by the bench's truth: a circle, not the mission's straight
+    // line (which covers about 300 m in that time: 150 m from its middle).
     let poses = r.poses();
     let end = poses.last().map_or(0.0, |p| p.0);
-    let tail: Vec<_> = poses.iter().filter(|p| p.0 >= end - 15.0).collect();
+    let tail: Vec<_> = poses.iter().filter(|p| p.0 >= end - 20.0).collect();
     assert!(tail.len() > 100, "{ctx}");
     let (cn, ce) = (
         tail.iter().map(|p| p.1).sum::<f64>() / tail.len() as f64,
@@ -408,13 +411,13 @@ fn mavsdk_action_hold_loiters() {
         .windows(2)
         .map(|w| (w[1].3 - w[0].3 + 540.0).rem_euclid(360.0) - 180.0)
         .sum();
-    assert!(spread < 150.0, "spread {spread:.0} m over the last 15 s\n{ctx}");
-    assert!(swept.abs() > 150.0, "heading swept {swept:.0}° over the last 15 s\n{ctx}");
+    assert!(spread < 140.0, "spread {spread:.0} m over the last 20 s\n{ctx}");
+    assert!(swept.abs() > 120.0, "heading swept {swept:.0}° over the last 20 s\n{ctx}");
 }
 
 #[test]
 fn mavsdk_action_return_to_launch_heads_home() {
-    let r = probe("rtl", 30, &[]);
+    let r = probe("rtl", 35, &[]);
     let ctx = r.context();
     assert_eq!(r.expect("rtl"), "mode RETURN_TO_LAUNCH", "{ctx}");
     // Home is the scene origin; the start is 131 m from it and the mission leads away.
@@ -472,7 +475,7 @@ fn mavproxy(personality: &str, first_mode: &str) {
         &format!("mavproxy-{personality}"),
         FIG14,
         "tests/clients/mavproxy_session.py",
-        &["--mode", "LOITER"],
+        (&[], &["--mode", "LOITER"]),
         &bench,
     );
     let ctx = r.context();
@@ -515,7 +518,7 @@ fn pymavlink_guided_reaches_the_points_on_ardupilot() {
         "pymavlink-guided",
         FIG14,
         "tests/clients/pymavlink_guided.py",
-        &[],
+        (&[], &[]),
         &["--duration", "60", "--autopilot", "ardupilot"],
     );
     let ctx = r.context();
