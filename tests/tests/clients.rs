@@ -349,11 +349,7 @@ fn mavsdk_mission_download_matches_the_scene_and_an_upload_reads_back() {
     let r = probe("mission", 15, &[]);
     let ctx = r.context();
     let n = s.mission.waypoints.len();
-    assert_eq!(
-        r.expect("mission-download"),
-        format!("{n} items"),
-        "{ctx}"
-    );
+    assert_eq!(r.expect("mission-download"), format!("{n} items"), "{ctx}");
     for (k, w) in s.mission.waypoints.iter().enumerate() {
         let item = r
             .lines
@@ -361,17 +357,32 @@ fn mavsdk_mission_download_matches_the_scene_and_an_upload_reads_back() {
             .find_map(|l| l.strip_prefix(&format!("item {k} ")))
             .unwrap_or_else(|| panic!("no item {k}\n{ctx}"));
         let (lat, lon) = geodetic(&s, &w.position);
-        assert!((num(item, "lat") - lat).abs() < 1e-6, "item {k} {item}: lat {lat}");
-        assert!((num(item, "lon") - lon).abs() < 1e-6, "item {k} {item}: lon {lon}");
+        assert!(
+            (num(item, "lat") - lat).abs() < 1e-6,
+            "item {k} {item}: lat {lat}"
+        );
+        assert!(
+            (num(item, "lon") - lon).abs() < 1e-6,
+            "item {k} {item}: lon {lon}"
+        );
         // Home is the scene origin: the relative altitude is the height above it.
-        assert!((num(item, "rel_alt") + w.position.z).abs() < 0.1, "item {k} {item}");
+        assert!(
+            (num(item, "rel_alt") + w.position.z).abs() < 0.1,
+            "item {k} {item}"
+        );
         assert!(
             (num(item, "radius") - w.acceptance_radius_m).abs() < 0.1,
             "item {k} {item}"
         );
     }
-    assert_eq!(r.expect("mission-upload"), format!("{} items uploaded", n + 1));
-    assert_eq!(r.expect("mission-readback"), format!("{} items equal", n + 1));
+    assert_eq!(
+        r.expect("mission-upload"),
+        format!("{} items uploaded", n + 1)
+    );
+    assert_eq!(
+        r.expect("mission-readback"),
+        format!("{} items equal", n + 1)
+    );
     assert!(r.link("mission_uploads") >= 1, "{ctx}");
 }
 
@@ -380,7 +391,11 @@ fn mavsdk_telemetry_health_is_all_ok() {
     let r = probe("health", 12, &[]);
     let ctx = r.context();
     assert!(r.expect("health").starts_with("all ok"), "{ctx}");
-    let fields: Vec<&String> = r.lines.iter().filter(|l| l.starts_with("health ")).collect();
+    let fields: Vec<&String> = r
+        .lines
+        .iter()
+        .filter(|l| l.starts_with("health "))
+        .collect();
     assert_eq!(fields.len(), 7, "{ctx}");
     for f in fields {
         assert!(f.ends_with("=True"), "{f}\n{ctx}");
@@ -411,8 +426,14 @@ fn mavsdk_action_hold_loiters() {
         .windows(2)
         .map(|w| (w[1].3 - w[0].3 + 540.0).rem_euclid(360.0) - 180.0)
         .sum();
-    assert!(spread < 140.0, "spread {spread:.0} m over the last 20 s\n{ctx}");
-    assert!(swept.abs() > 120.0, "heading swept {swept:.0}° over the last 20 s\n{ctx}");
+    assert!(
+        spread < 140.0,
+        "spread {spread:.0} m over the last 20 s\n{ctx}"
+    );
+    assert!(
+        swept.abs() > 120.0,
+        "heading swept {swept:.0}° over the last 20 s\n{ctx}"
+    );
 }
 
 #[test]
@@ -427,7 +448,10 @@ fn mavsdk_action_return_to_launch_heads_home() {
         .filter(|p| p.0 > 10.0)
         .map(|p| p.1.hypot(p.2))
         .fold(f64::INFINITY, f64::min);
-    assert!(closest < 100.0, "closest to home after 10 s: {closest:.0} m\n{ctx}");
+    assert!(
+        closest < 100.0,
+        "closest to home after 10 s: {closest:.0} m\n{ctx}"
+    );
 }
 
 #[test]
@@ -459,7 +483,10 @@ fn mavsdk_param_set_changes_the_value_read_back() {
     let v = numbers(set);
     assert!(v.len() >= 3, "{set}\n{ctx}");
     let (before, asked, back) = (v[v.len() - 3], v[v.len() - 2], v[v.len() - 1]);
-    assert!((back - asked).abs() < 1e-4 && (asked - before).abs() > 0.1, "{set}\n{ctx}");
+    assert!(
+        (back - asked).abs() < 1e-4 && (asked - before).abs() > 0.1,
+        "{set}\n{ctx}"
+    );
 }
 
 // ---------------------------------------------------------------------------
@@ -522,7 +549,10 @@ fn pymavlink_guided_reaches_the_points_on_ardupilot() {
         &["--duration", "60", "--autopilot", "ardupilot"],
     );
     let ctx = r.context();
-    assert!(r.expect("guided-heartbeat").contains("autopilot=3"), "{ctx}");
+    assert!(
+        r.expect("guided-heartbeat").contains("autopilot=3"),
+        "{ctx}"
+    );
     assert_eq!(r.expect("guided-mode"), "GUIDED", "{ctx}");
     for step in ["guided-reposition", "guided-position-target"] {
         let d = numbers(r.expect(step));
