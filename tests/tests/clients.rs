@@ -196,6 +196,9 @@ fn run_client(
         // Until the default clock (`--clock auto`) lands: a MAVSDK app does not
         // follow the lockstep rule, so it gets the wall clock explicitly.
         .args(["--clock", "realtime"])
+        // Python with MAVProxy or MAVSDK takes seconds to import on a loaded
+        // 2-core machine: a slow boot is not what these tests judge.
+        .args(["--connect-timeout", "30"])
         .arg("--json")
         .arg(&json)
         .arg("--json-full")
