@@ -57,7 +57,7 @@ fn make_venv() -> Result<PathBuf, String> {
         ));
     }
     let stdout = String::from_utf8_lossy(&out.stdout);
-    let py = stdout.lines().last().map(str::trim).unwrap_or_default();
+    let py = stdout.lines().next_back().map(str::trim).unwrap_or_default();
     if py.is_empty() || !Path::new(py).is_file() {
         return Err(format!(
             "{} printed no python path (stdout {stdout:?})",
