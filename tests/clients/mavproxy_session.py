@@ -110,8 +110,13 @@ def main():
     log(f"check mavproxy-modes: {modes}")
 
     mp.send(f"mode {args.mode}")
-    pattern = rf"^Mode (?P<now>{re.escape(args.mode)})\b|Unknown mode (?P<unknown>\S+)|ERROR in command \['(?P<error>[^']*)'\]"
+    pattern = (
+        rf"^Mode (?P<now>{re.escape(args.mode)})\b|Unknown mode (?P<unknown>\S+)"
+        rf"|ERROR in command \['(?P<error>[^']*)'\]|Got COMMAND_ACK: DO_SET_MODE: (?P<refused>(?!ACCEPTED)\S+)"
+    )
     changed = mp.expect(pattern, 10, f"mode {args.mode}")
+    if changed.group("refused"):
+        fail(f"the vehicle answered `mode {args.mode}` (DO_SET_MODE) with {changed.group('refused')}")
     if changed.group("unknown"):
         fail(f"MAVProxy does not know mode {args.mode} for this vehicle")
     if changed.group("error") is not None:
