@@ -119,7 +119,8 @@ fn a_recorded_run_reads_back_with_mcap_and_rescores_to_the_same_verdict() {
     );
     let run = ev.run.as_ref().expect("run metadata");
     assert_eq!(run.seed, 7);
-    assert_eq!(run.clock_mode, "lockstep");
+    // The clock asked for (the default); what was used is the `skybench.clock` record.
+    assert_eq!(run.clock_mode, "auto");
     assert!(!run.fsw_command.is_empty());
     // Every frame on the RS400 line was decoded back.
     assert_eq!(

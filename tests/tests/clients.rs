@@ -57,7 +57,11 @@ fn make_venv() -> Result<PathBuf, String> {
         ));
     }
     let stdout = String::from_utf8_lossy(&out.stdout);
-    let py = stdout.lines().next_back().map(str::trim).unwrap_or_default();
+    let py = stdout
+        .lines()
+        .next_back()
+        .map(str::trim)
+        .unwrap_or_default();
     if py.is_empty() || !Path::new(py).is_file() {
         return Err(format!(
             "{} printed no python path (stdout {stdout:?})",
@@ -466,8 +470,10 @@ fn mavsdk_action_goto_location_flies_there() {
         .iter()
         .map(|p| (p.1 - n).hypot(p.2 - e))
         .fold(f64::INFINITY, f64::min);
+    // A fixed wing does not stop at a goto point: PX4 circles it at NAV_LOITER_RAD
+    // (80 m by default), so "there" is on that circle.
     assert!(
-        closest < 80.0,
+        closest < 80.0 + 15.0,
         "closest to the goto point ({n:.0}, {e:.0}): {closest:.0} m\n{ctx}"
     );
     assert!(r.outcome["collision"].is_null(), "{ctx}");

@@ -10,9 +10,9 @@
 mod support;
 
 // The tests, one module per former test binary.
-mod clock;
 /// The real client libraries (MAVSDK, pymavlink, MAVProxy) against `skybench run`.
 mod clients;
+mod clock;
 mod closed_loop;
 mod faults_e2e;
 mod saa_closed_loop;

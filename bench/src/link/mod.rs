@@ -276,7 +276,7 @@ impl VehicleLink {
     /// phase, a lockstep wait): a client's heartbeat watchdog runs on its wall clock,
     /// and a client that only listens must find the vehicle.
     pub fn send_heartbeat_now(&mut self) {
-        self.send(mode::heartbeat(self.mode));
+        self.send(mode::heartbeat(self.cfg.autopilot, self.mode));
         self.transport.flush();
     }
 

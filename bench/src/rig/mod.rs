@@ -266,7 +266,7 @@ impl Rig {
                     address: address.clone(),
                     raw_log: cfg.record,
                     autopilot: cfg.autopilot,
-                    params: vehicle_params(scene, cfg.offboard_timeout_s),
+                    params: vehicle_params(scene, cfg.offboard_timeout_s, cfg.autopilot),
                     ..LinkConfig::default()
                 })?;
                 l.set_gnss_accuracy(gnss_accuracy(scene));

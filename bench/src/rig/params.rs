@@ -18,7 +18,11 @@ const MAX_CLIMB_FRACTION: f64 = 0.99;
 /// The parameters of `scene`'s vehicle, with the rig's offboard timeout. The
 /// roll limit and climb/sink rates are the scene's turn-rate and climb-angle
 /// limits expressed at its cruise airspeed (coordinated turn: ω = g·tan φ / V).
-pub fn vehicle_params(scene: &Scene, offboard_timeout_s: f64) -> VehicleParams {
+pub fn vehicle_params(
+    scene: &Scene,
+    offboard_timeout_s: f64,
+    autopilot: crate::link::Autopilot,
+) -> VehicleParams {
     let v = &scene.vehicle;
     let cruise = v.airspeed_mps;
     let (gmin, gmax) = v.climb_angle_limits_rad;
@@ -37,7 +41,16 @@ pub fn vehicle_params(scene: &Scene, offboard_timeout_s: f64) -> VehicleParams {
             .to_degrees(),
         max_climb_mps: cruise * gmax.sin(),
         max_sink_mps: -cruise * gmin.sin(),
-        ..VehicleParams::default()
+        // The autopilots' own defaults: PX4 NAV_LOITER_RAD 80 m, RTL_RETURN_ALT 60 m;
+        // ArduPlane WP_LOITER_RAD 60 m, RTL_ALTITUDE 100 m.
+        ..match autopilot {
+            crate::link::Autopilot::ArduPilot => VehicleParams {
+                loiter_radius_m: 60.0,
+                rtl_altitude_m: 100.0,
+                ..VehicleParams::default()
+            },
+            _ => VehicleParams::default(),
+        }
     }
 }
 
@@ -133,7 +146,7 @@ mod tests {
     #[test]
     fn limits_round_trip_through_the_parameters() {
         let s = scene("");
-        let p = vehicle_params(&s, 1.5);
+        let p = vehicle_params(&s, 1.5, crate::link::Autopilot::Px4);
         assert_eq!(p.offboard_loss_timeout_s, 1.5);
         assert_eq!(p.acceptance_radius_m, 25.0);
         assert!((turn_rate_limit_rps(&p) - s.vehicle.max_turn_rate_rps).abs() < 1e-12);

@@ -122,6 +122,9 @@ pub(super) fn await_ack(
 
 /// What the first state showed of the flight software.
 pub(super) enum Probe {
+    /// It answered the state of t = 0 with stamp 0 — also what a client that stamps
+    /// nothing sends (pymavlink users pass 0): decide at the next state.
+    Provisional,
     /// It answered with the state's stamp: lockstep.
     Lockstep(ClockDecision),
     /// It did not, or stamped its own clock: paced.
@@ -152,6 +155,9 @@ pub(super) fn probe(
     };
     loop {
         rig.poll_link(Duration::ZERO);
+        if rig.acknowledged(awaited_ms) && awaited_ms == 0 {
+            return Probe::Provisional;
+        }
         if rig.acknowledged(awaited_ms) {
             return Probe::Lockstep(decision(
                 ClockMode::Lockstep,

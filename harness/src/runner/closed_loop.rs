@@ -82,6 +82,7 @@ pub fn run_observed(
         let awaited = rig.publish_state();
         match (clock.as_ref().map(|d| d.used), awaited) {
             (None, Some(ms)) => match probe(&mut rig, ms, t, &mut fsw, cfg, &mut keep) {
+                Probe::Provisional => {}
                 Probe::Lockstep(d) => clock = Some(announce(&d, obs)),
                 Probe::Paced(d) => {
                     rig = rig.go_paced()?;
@@ -208,7 +209,6 @@ fn rig_config(cfg: &RunConfig) -> RigConfig {
         speed: cfg.speed,
         timesync_each_state: cfg.timesync,
         autopilot: cfg.autopilot,
-        ..RigConfig::default()
     }
 }
 
