@@ -5,7 +5,7 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
-use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd, MavMessage};
 use mavlink::{MavHeader, MavlinkReader};
 use skybench::link::{LinkConfig, LinkEvent, VehicleLink, VehicleTelemetry};
 
@@ -14,6 +14,23 @@ pub struct Peer {
     pub sock: UdpSocket,
     pub link_addr: SocketAddr,
     seq: u8,
+}
+
+/// COMMAND_LONG to the bench's autopilot (system 1, component 1), params 1–7.
+pub fn command_long(command: MavCmd, p: [f32; 7]) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command,
+        target_system: 1,
+        target_component: 1,
+        confirmation: 0,
+    })
 }
 
 /// Telemetry at a sim time, vehicle heading `yaw_rad`.

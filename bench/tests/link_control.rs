@@ -6,6 +6,7 @@
 #![allow(deprecated)]
 
 use crate::link_common as common;
+use crate::link_common::command_long as cmd;
 
 use common::{pair, poll, tel};
 use mavlink::dialects::common::*;
@@ -24,22 +25,6 @@ fn ardupilot() -> LinkConfig {
         raw_log: true,
         ..LinkConfig::default()
     }
-}
-
-fn cmd(command: MavCmd, p: [f32; 7]) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system: 1,
-        target_component: 1,
-        confirmation: 0,
-    })
 }
 
 fn set_mode(p1: f32, p2: f32, p3: f32) -> MavMessage {

@@ -46,13 +46,7 @@ fn connected(autopilot: Autopilot) -> (VehicleLink, Peer) {
 }
 
 fn cmd_long(command: MavCmd, p1: f32) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p1,
-        command,
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    })
+    common::command_long(command, [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 }
 
 fn sys_status(msgs: &[MavMessage]) -> Vec<SYS_STATUS_DATA> {

@@ -4,6 +4,7 @@
 #![allow(deprecated)]
 
 use crate::link_common as common;
+use crate::link_common::command_long as cmd_long;
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -36,22 +37,6 @@ fn local_sp(mask: u16, frame: MavFrame, v: [f32; 3], yaw_rate: f32, t: u32) -> M
         target_component: 1,
         coordinate_frame: frame,
         ..Default::default()
-    })
-}
-
-fn cmd_long(command: MavCmd, p: [f32; 7]) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system: 1,
-        target_component: 1,
-        confirmation: 0,
     })
 }
 

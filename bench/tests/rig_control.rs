@@ -6,6 +6,7 @@
 //! setpoint and keeps GUIDED when setpoints stop — for both personalities.
 #![allow(deprecated)]
 
+use crate::link_common::command_long as cmd;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::Path;
 use std::time::Duration;
@@ -122,22 +123,6 @@ impl Bench {
         let p = self.rig.state().position;
         [p.x, p.y, p.z]
     }
-}
-
-fn cmd(command: MavCmd, p: [f32; 7]) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command,
-        target_system: 1,
-        target_component: 1,
-        confirmation: 0,
-    })
 }
 
 /// Latitude/longitude of a point `east_m` east of the scenes' origin.
