@@ -121,6 +121,8 @@ pub struct VehicleLink {
     // inbound
     /// Bytes of a stream transport not yet forming a whole frame.
     rx_stream: Vec<u8>,
+    /// Scratch for one read from the transport (a whole datagram fits).
+    rx_buf: Box<[u8]>,
     events: Vec<LinkEvent>,
     last_peer: (u8, u8),
     // mission_server
@@ -169,6 +171,7 @@ impl VehicleLink {
             sequence: 0,
             batch: None,
             rx_stream: Vec::new(),
+            rx_buf: vec![0; 65536].into_boxed_slice(),
             events: Vec::new(),
             last_peer: (0, 0),
             mission: Vec::new(),
@@ -310,10 +313,10 @@ impl VehicleLink {
     /// Like [`Self::poll`], but waits up to `timeout` for the first bytes when none are pending.
     pub fn poll_timeout(&mut self, timeout: Duration) -> Vec<LinkEvent> {
         let mut chunks = Vec::new();
-        self.transport.read_available(&mut chunks);
+        self.transport.read_available(&mut self.rx_buf, &mut chunks);
         if chunks.is_empty() && !timeout.is_zero() {
             self.transport.wait_readable(timeout);
-            self.transport.read_available(&mut chunks);
+            self.transport.read_available(&mut self.rx_buf, &mut chunks);
         }
         for chunk in chunks {
             self.receive(chunk);

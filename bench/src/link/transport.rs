@@ -238,18 +238,20 @@ impl Transport {
 
     /// Reads everything available now. I/O errors other than "would block"
     /// drop a TCP peer (it may reconnect) and are otherwise ignored.
-    pub(crate) fn read_available(&mut self, out: &mut Vec<Chunk>) {
-        let mut buf = [0u8; 65536];
+    /// `buf` is the caller's scratch buffer, big enough for any datagram (64 KiB):
+    /// kept between calls, because zeroing 64 KiB on every poll was the largest
+    /// single cost of a lockstep tick.
+    pub(crate) fn read_available(&mut self, buf: &mut [u8], out: &mut Vec<Chunk>) {
         self.try_connect();
         self.accept();
         match self {
             Transport::UdpOut { sock, .. } => {
-                while let Ok((n, _from)) = sock.recv_from(&mut buf) {
+                while let Ok((n, _from)) = sock.recv_from(buf) {
                     out.push(Chunk::Datagram(buf[..n].to_vec()));
                 }
             }
             Transport::UdpIn { sock, peer } => {
-                while let Ok((n, from)) = sock.recv_from(&mut buf) {
+                while let Ok((n, from)) = sock.recv_from(buf) {
                     *peer = Some(from);
                     out.push(Chunk::Datagram(buf[..n].to_vec()));
                 }
@@ -258,7 +260,7 @@ impl Transport {
                 let mut drop_it = false;
                 if let Some(s) = stream {
                     loop {
-                        match s.read(&mut buf) {
+                        match s.read(buf) {
                             Ok(0) => {
                                 drop_it = true;
                                 break;
@@ -280,7 +282,7 @@ impl Transport {
             Transport::Serial { port, .. } => {
                 // The first read may wait (timeout set by wait_readable); later ones do not.
                 loop {
-                    match port.read(&mut buf) {
+                    match port.read(buf) {
                         Ok(0) => break,
                         Ok(n) => out.push(Chunk::Stream(buf[..n].to_vec())),
                         Err(_) => break,

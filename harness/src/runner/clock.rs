@@ -23,6 +23,13 @@ use crate::signals;
 /// conditions (exit, Ctrl-C, watchdogs).
 pub(super) const POLL_SLICE: Duration = Duration::from_millis(20);
 
+/// How long a lockstep wait looks for the answer without sleeping. A lockstep FSW
+/// answers in tens of microseconds; sleeping in `poll` costs a wake-up on top
+/// (tens of microseconds more on a VM, where the wake-up is an inter-processor
+/// interrupt), which halves the real-time factor. Between looks the thread
+/// yields, so an FSW on the same core runs.
+const SPIN_WINDOW: Duration = Duration::from_micros(200);
+
 /// Longest the vehicle stays silent on the link while the bench waits: MAVSDK drops a
 /// system after 3 s without HEARTBEAT (of its wall clock), QGroundControl after 3.5 s.
 const KEEPALIVE_GAP: Duration = Duration::from_secs(1);
@@ -104,6 +111,12 @@ pub(super) fn await_ack(
         rig.poll_link(Duration::ZERO);
         if rig.acknowledged(awaited_ms) {
             return None;
+        }
+        // The other conditions wait for the end of the spin: looking for the FSW's exit
+        // is a syscall, and an answer usually comes first.
+        if wait.elapsed() < SPIN_WINDOW {
+            std::thread::yield_now();
+            continue;
         }
         if let Some(r) = fsw.as_mut().and_then(fsw_end) {
             return Some(r);

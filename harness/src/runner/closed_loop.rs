@@ -34,6 +34,9 @@ use super::outcome::{
 use crate::signals;
 use skybench::world::query::ContactTest;
 
+/// How often the loop looks for the flight software's exit, in wall time.
+const EXIT_LOOK_EVERY: Duration = Duration::from_millis(1);
+
 /// Runs `scene` with `cfg` to its end.
 pub fn run(scene: &Scene, cfg: &RunConfig) -> Result<RunOutcome, RunError> {
     struct NoObserver;
@@ -75,6 +78,7 @@ pub fn run_observed(
     let mut keep = Keepalive::new();
     let contact = ContactTest::new(&scene.vehicle.hull);
     let mut t: SimTimeUs = 0;
+    let mut exit_looked = Instant::now();
     while p.reason.is_none() {
         if let Some(c) = &paced {
             wait_for_clock(&mut rig, c, t, &mut keep);
@@ -109,8 +113,13 @@ pub fn run_observed(
             p.collision = Some((seconds(t), name));
             p.reason.get_or_insert(EndReason::Collision);
         }
-        if let Some(r) = fsw.as_mut().and_then(fsw_end) {
-            p.reason.get_or_insert(r);
+        // Looking for the FSW's exit is a syscall: once a millisecond of wall time is
+        // enough (the lockstep wait looks too whenever an answer is slow).
+        if exit_looked.elapsed() >= EXIT_LOOK_EVERY {
+            exit_looked = Instant::now();
+            if let Some(r) = fsw.as_mut().and_then(fsw_end) {
+                p.reason.get_or_insert(r);
+            }
         }
         if signals::stop_requested() {
             p.reason.get_or_insert(EndReason::Interrupted);
