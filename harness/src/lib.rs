@@ -1,6 +1,7 @@
 //! `skybench-harness` library: the parts of the CLI that other binaries and tests reuse.
 
 pub mod evidence;
+pub mod output;
 pub mod paper;
 pub mod plot;
 pub mod report;
