@@ -384,11 +384,20 @@ fn run_metadata_with_runtime_fields(read: &Option<RunMetadata>) -> RunMetadata {
 fn a_writer_dropped_without_finish_leaves_a_finalised_file()
 -> Result<(), Box<dyn std::error::Error>> {
     let path = temp_path("dropped.mcap");
-    {
+    let partial = {
         let mut w = EvidenceWriter::create(&path)?;
         write_everything(&mut w, 50)?;
-        // No finish(): an early return, an FSW crash, a handled Ctrl-C.
-    }
+        w.partial_path().to_path_buf()
+        // No finish(): an early return, an FSW crash, a write error.
+    };
+    // Finalised with its summary, but under `.partial`: only finish() gives the final
+    // name, which promises a finished run's evidence.
+    assert!(
+        !path.exists(),
+        "an unfinished writer must not take the final name"
+    );
+    assert_eq!(partial.file_name(), Some("dropped.mcap.partial".as_ref()));
+    let path = partial;
     let bytes = std::fs::read(&path)?;
     let summary = mcap::Summary::read(&bytes)?.ok_or("dropped file has no summary")?;
     assert_eq!(
@@ -414,8 +423,9 @@ fn a_file_cut_off_mid_run_reads_up_to_its_last_complete_chunk()
     };
     let mut w = EvidenceWriter::create_with_options(&path, opts)?;
     write_everything(&mut w, 4000)?;
-    // Simulate the power loss while the writer is still open: copy what is on disk now.
-    let on_disk = std::fs::read(&path)?;
+    // Simulate the power loss while the writer is still open: copy what is on disk now
+    // (it streams into `long.mcap.partial` until finished).
+    let on_disk = std::fs::read(w.partial_path())?;
     drop(w);
 
     // Where the complete chunks end, per the mcap crate's own linear reader.

@@ -115,6 +115,9 @@ struct ChannelSlot {
 /// without it does the same, best effort, without panicking.
 pub struct EvidenceWriter {
     path: PathBuf,
+    /// Where the bytes go until [`Self::finish`] renames them to `path`
+    /// (`path.partial`; `path` itself for a device such as `/dev/null`).
+    partial: PathBuf,
     mcap: Option<Writer<DurableFile>>,
     options: EvidenceOptions,
     slots: [ChannelSlot; Topic::ALL.len()],
@@ -137,19 +140,31 @@ fn ns(t_us: u64) -> u64 {
 const MESSAGE_OVERHEAD: u64 = 1 + 8 + 2 + 4 + 8 + 8;
 
 impl EvidenceWriter {
-    /// Creates (truncating) the evidence file at `path` with default options.
+    /// Creates the evidence file for `path` with default options (see
+    /// [`Self::create_with_options`]).
     pub fn create(path: impl AsRef<Path>) -> Result<Self, EvidenceError> {
         Self::create_with_options(path, EvidenceOptions::default())
     }
 
-    /// Creates (truncating) the evidence file at `path`.
+    /// Creates the evidence file for `path`: the bytes stream into `path.partial`
+    /// (truncated if it exists) and [`Self::finish`] renames it to `path`, so a file under
+    /// the final name is always a finished run's; a killed or failed run leaves
+    /// `path.partial`, readable to its last chunk. A device (`/dev/null`) is written in place.
     pub fn create_with_options(
         path: impl AsRef<Path>,
         options: EvidenceOptions,
     ) -> Result<Self, EvidenceError> {
         let path = path.as_ref().to_path_buf();
-        let file = File::create(&path).map_err(|source| EvidenceError::Create {
-            path: path.clone(),
+        let partial = if crate::output::is_special(&path) {
+            path.clone()
+        } else {
+            // An earlier run's file under the final name must not pass for this run's
+            // while it streams (or after it was killed).
+            crate::output::remove_stale(&path);
+            crate::output::partial_path(&path)
+        };
+        let file = File::create(&partial).map_err(|source| EvidenceError::Create {
+            path: partial.clone(),
             source,
         })?;
         let sink = DurableFile {
@@ -176,6 +191,7 @@ impl EvidenceWriter {
         })?;
         let mut w = Self {
             path,
+            partial,
             mcap: Some(mcap),
             options,
             slots: [ChannelSlot::default(); Topic::ALL.len()],
@@ -190,9 +206,14 @@ impl EvidenceWriter {
         Ok(w)
     }
 
-    /// The file being written.
+    /// The evidence file's final name (it exists once [`Self::finish`] succeeded).
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The file the bytes are streamed into until [`Self::finish`]: `path.partial`.
+    pub fn partial_path(&self) -> &Path {
+        &self.partial
     }
 
     fn writer(&mut self) -> Result<&mut Writer<DurableFile>, EvidenceError> {
@@ -541,9 +562,23 @@ impl EvidenceWriter {
         self.write_foxglove(Topic::Log, t, &msg)
     }
 
-    /// Writes the summary and index and closes the file.
+    /// Writes the summary and index, syncs the file and renames it from `path.partial` to
+    /// its final name (then syncs the directory). On an error the final name is not
+    /// created: what was written stays in `path.partial`.
     pub fn finish(mut self) -> Result<EvidenceSummary, EvidenceError> {
-        self.finish_inner()
+        let summary = self.finish_inner()?;
+        // (An error above returns before the rename: the final name stays absent.)
+        if self.partial != self.path {
+            let io_err = |source| EvidenceError::Io {
+                path: self.path.clone(),
+                what: "renaming the finished file into place",
+                source,
+            };
+            std::fs::rename(&self.partial, &self.path)
+                .and_then(|()| crate::output::sync_parent_io(&self.path))
+                .map_err(io_err)?;
+        }
+        Ok(summary)
     }
 
     fn finish_inner(&mut self) -> Result<EvidenceSummary, EvidenceError> {
@@ -573,9 +608,10 @@ impl EvidenceWriter {
 }
 
 impl Drop for EvidenceWriter {
-    /// Finalises a file that was not finished (error return, FSW crash, Ctrl-C handled by the
-    /// caller). Never panics: a failure here only means the file stays summary-less, which the
-    /// reader handles.
+    /// Finalises a file that was not finished (error return, FSW crash, a write error)
+    /// with its summary, but leaves it under `path.partial`: it is not a finished run's
+    /// evidence, and the final name promises one. Never panics: a failure here only means
+    /// the file stays summary-less, which the reader handles.
     fn drop(&mut self) {
         if self.mcap.is_some() {
             let _ = catch_unwind(AssertUnwindSafe(|| {
