@@ -82,16 +82,23 @@ pub(crate) trait Picture {
 }
 
 /// Draws `picture` on a white `size` (pixels) canvas to `path`, SVG or PNG by its extension.
+/// The picture is drawn under a temporary name and renamed into place
+/// ([`crate::output::write_atomic_with`]): a file under `path` is always a whole picture.
 pub(crate) fn draw_picture(
     picture: &impl Picture,
     path: &Path,
     size: (u32, u32),
 ) -> Result<(), PlotError> {
     let format = Format::of(path)?;
-    match format {
-        Format::Svg => paint(picture, SVGBackend::new(path, size), path, format),
-        Format::Png => paint(picture, BitMapBackend::new(path, size), path, format),
-    }
+    crate::output::write_atomic_with(
+        path,
+        // Errors name `path`, the file the caller asked for, not the temporary one.
+        |tmp| match format {
+            Format::Svg => paint(picture, SVGBackend::new(tmp, size), path, format),
+            Format::Png => paint(picture, BitMapBackend::new(tmp, size), path, format),
+        },
+        |e| draw_err(path, skybench::error_chain(&e)),
+    )
 }
 
 fn paint<DB: DrawingBackend>(
