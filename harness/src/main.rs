@@ -68,7 +68,15 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(err) => {
             eprintln!("skybench: error: {err:#}");
-            ExitCode::from(2)
+            // An output that could not be written is not the user's bad input.
+            let output = err
+                .chain()
+                .any(|c| c.is::<skybench_harness::output::OutputError>());
+            ExitCode::from(if output {
+                skybench_harness::output::EXIT_OUTPUT
+            } else {
+                2
+            })
         }
     }
 }

@@ -11,7 +11,7 @@ use skybench::time::ClockChoice;
 use skybench_harness::runner::{
     self, ClockDecision, FswSpec, Observer, Rs400Port, RunConfig, RunOutcome,
 };
-use skybench_harness::signals;
+use skybench_harness::{output, signals};
 
 use super::clock::ClockArgs;
 use super::faults::FaultArgs;
@@ -130,20 +130,31 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     a.clock.apply(&scene.bench, &mut cfg);
     cfg.autopilot = a.autopilot;
     let mut console = ClockConsole;
+    // One writer per evidence file: a second run recording to it is refused at once.
+    let _lock = match lock_record(a.record.as_deref()) {
+        Ok(l) => l,
+        Err(code) => return Ok(code),
+    };
     // The evidence is written as the run goes: a power cut keeps all but the last chunk.
     let mut recorder = match &a.record {
-        Some(path) => Some(
-            runner::record::StreamRecorder::create(
-                path,
-                &a.scene,
-                &scene,
-                cfg.clock,
-                None,
-                a.faults.metadata(),
-                Some(&mut console),
-            )
-            .with_context(|| format!("{}: cannot record", path.display()))?,
-        ),
+        Some(path) => match runner::record::StreamRecorder::create(
+            path,
+            &a.scene,
+            &scene,
+            cfg.clock,
+            None,
+            a.faults.metadata(),
+            Some(&mut console),
+        ) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!(
+                    "skybench: error: cannot record: {}",
+                    skybench::error_chain(&e)
+                );
+                return Ok(ExitCode::from(output::EXIT_OUTPUT));
+            }
+        },
         None => None,
     };
     let result = match recorder.as_mut() {
@@ -159,32 +170,87 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     };
     print_summary(&outcome);
     let judged = runner::record::judge(&scene, &outcome);
-    match &judged {
-        Ok(j) => print_verdict(&j.verdict),
-        Err(e) => println!("  verdict:    not computed: {}", skybench::error_chain(e)),
-    }
-    if let (Some(path), Some(rec)) = (&a.record, recorder) {
-        let summary = rec
-            .finish(&outcome, &judged)
-            .with_context(|| format!("{}: writing evidence", path.display()))?;
-        println!(
-            "  evidence:   {} ({} messages, {} chunks, {} attachments, {} bytes)",
-            path.display(),
-            summary.messages,
-            summary.chunks,
-            summary.attachments,
-            summary.bytes
-        );
-    }
-    if let Some(path) = &a.json {
-        write_json(path, &outcome, a.json_full)?;
+    let mut outputs_ok = conclude(a.record.as_deref().zip(recorder), &outcome, &judged, true);
+    if let Some(path) = &a.json
+        && let Err(e) = write_json(path, &outcome, a.json_full)
+    {
+        println!("  json:       NOT written: {e:#}");
+        eprintln!("skybench: error: {e:#}");
+        outputs_ok = false;
     }
     // A clean end that fails the scene's [expect] is still a failed run.
     let code = match (outcome.exit_code(), &judged) {
+        (130, _) => 130,
+        // A verdict without its evidence (or JSON) is not a result to act on.
+        _ if !outputs_ok => output::EXIT_OUTPUT,
         (0, Ok(j)) if !j.verdict.passed => 1,
         (c, _) => c,
     };
     Ok(ExitCode::from(code))
+}
+
+/// Takes the lock of the `--record` file, if any; a refusal is printed and becomes the
+/// exit code.
+pub fn lock_record(record: Option<&Path>) -> Result<Option<output::OutputLock>, ExitCode> {
+    let Some(path) = record else {
+        return Ok(None);
+    };
+    match output::lock_file(path) {
+        Ok(l) => Ok(Some(l)),
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            Err(ExitCode::from(output::EXIT_OUTPUT))
+        }
+    }
+}
+
+/// Finalises the streamed evidence (if recording), then prints the verdict (if
+/// `verdict`) and where the evidence is — or that it was NOT written, with the path and
+/// the error, on the same screen as the verdict. The verdict is never printed before its
+/// evidence is on disk. Returns false when the evidence could not be written.
+pub fn conclude(
+    record: Option<(&Path, runner::record::StreamRecorder<'_>)>,
+    outcome: &RunOutcome,
+    judged: &Result<runner::record::Judged, skybench_harness::score::ScoreError>,
+    verdict: bool,
+) -> bool {
+    let finished = record.map(|(path, rec)| (path, rec.finish(outcome, judged)));
+    if verdict {
+        match judged {
+            Ok(j) => print_verdict(&j.verdict),
+            Err(e) => println!("  verdict:    not computed: {}", skybench::error_chain(e)),
+        }
+    }
+    match finished {
+        None => true,
+        Some((path, Ok(summary))) => {
+            println!(
+                "  evidence:   {} ({} messages, {} chunks, {} attachments, {} bytes)",
+                path.display(),
+                summary.messages,
+                summary.chunks,
+                summary.attachments,
+                summary.bytes
+            );
+            true
+        }
+        Some((path, Err(e))) => {
+            let partial = output::partial_path(path);
+            let kept = if partial.is_file() {
+                format!(" (what was written is in {})", partial.display())
+            } else {
+                String::new()
+            };
+            let line = format!(
+                "evidence NOT written: {}: {}{kept}",
+                path.display(),
+                skybench::error_chain(&e)
+            );
+            println!("  {line}");
+            eprintln!("skybench: error: {line}");
+            false
+        }
+    }
 }
 
 /// Ends a `run` or `serve` whose loop could not start: every attempt still
@@ -249,7 +315,9 @@ pub fn write_json(path: &Path, o: &RunOutcome, full: bool) -> anyhow::Result<()>
         m.remove("shots");
     }
     let text = serde_json::to_string_pretty(&v)?;
-    std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
+    // Complete under its name or not there at all: a full disk leaves no half a JSON.
+    output::write_atomic(path, (text + "\n").as_bytes())?;
+    Ok(())
 }
 
 /// Prints the run's summary on stdout.

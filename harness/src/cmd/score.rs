@@ -1,5 +1,6 @@
 //! `skybench score FILE.mcap`: re-scores a run from its evidence file alone and says whether
-//! the verdict and the scene hash match the recording (exit 0 match, 1 mismatch, 2 unreadable).
+//! the verdict and the scene hash match the recording (exit 0 match, 1 mismatch, 2 unreadable,
+//! 3 `--json` not written). A killed run's `FILE.mcap.partial` is read as well (truncated).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,7 +10,8 @@ use skybench_harness::report;
 /// Arguments of `skybench score`.
 #[derive(clap::Args)]
 pub struct ScoreArgs {
-    /// Evidence file (MCAP) written by `run --record` or `suite --out`.
+    /// Evidence file (MCAP) written by `run --record` or `suite --out`, or the
+    /// `FILE.mcap.partial` a killed or failed run left.
     pub file: PathBuf,
     /// Also write the recomputed score and verdict as JSON.
     #[arg(long)]
@@ -84,7 +86,14 @@ pub fn run(a: ScoreArgs) -> anyhow::Result<ExitCode> {
             "recorded_verdict": r.recorded,
             "score": r.scored.score,
         });
-        std::fs::write(path, serde_json::to_string_pretty(&v)? + "\n")?;
+        if let Err(e) = skybench_harness::output::write_atomic(
+            path,
+            (serde_json::to_string_pretty(&v)? + "\n").as_bytes(),
+        ) {
+            println!("  json:       NOT written: {}", skybench::error_chain(&e));
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(skybench_harness::output::EXIT_OUTPUT));
+        }
     }
     println!(
         "  result:     {}",

@@ -153,19 +153,29 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     };
     let mut console = Console::default();
     // The evidence is written as the session goes: a power cut keeps all but the last chunk.
+    let _lock = match super::run::lock_record(a.record.as_deref()) {
+        Ok(l) => l,
+        Err(code) => return Ok(code),
+    };
     let mut recorder = match &a.record {
-        Some(path) => Some(
-            runner::record::StreamRecorder::create(
-                path,
-                &a.scene,
-                &scene,
-                cfg.clock,
-                Some(vec![EXTERNAL_FSW.to_string()]),
-                a.faults.metadata(),
-                Some(&mut console),
-            )
-            .with_context(|| format!("{}: cannot record", path.display()))?,
-        ),
+        Some(path) => match runner::record::StreamRecorder::create(
+            path,
+            &a.scene,
+            &scene,
+            cfg.clock,
+            Some(vec![EXTERNAL_FSW.to_string()]),
+            a.faults.metadata(),
+            Some(&mut console),
+        ) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!(
+                    "skybench: error: cannot record: {}",
+                    skybench::error_chain(&e)
+                );
+                return Ok(ExitCode::from(skybench_harness::output::EXIT_OUTPUT));
+            }
+        },
         None => None,
     };
     let result = match recorder.as_mut() {
@@ -189,22 +199,10 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     eprintln!();
     outcome.fsw_command = Some(vec![EXTERNAL_FSW.to_string()]);
     super::run::print_summary(&outcome);
+    let mut outputs_ok = true;
     if let (Some(path), Some(rec)) = (&a.record, recorder) {
         let judged = runner::record::judge(&scene, &outcome);
-        match &judged {
-            Ok(j) => super::run::print_verdict(&j.verdict),
-            Err(e) => println!("  verdict:    not computed: {}", skybench::error_chain(e)),
-        }
-        let summary = rec
-            .finish(&outcome, &judged)
-            .with_context(|| format!("{}: writing evidence", path.display()))?;
-        println!(
-            "  evidence:   {} ({} messages, {} chunks, {} bytes)",
-            path.display(),
-            summary.messages,
-            summary.chunks,
-            summary.bytes
-        );
+        outputs_ok = super::run::conclude(Some((path, rec)), &outcome, &judged, true);
     }
     if a.stats
         && let Some(t) = &outcome.line_timing
@@ -232,5 +230,9 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
             None => println!("  effective baud: n/a (nothing paced)"),
         }
     }
-    Ok(ExitCode::from(outcome.exit_code()))
+    Ok(ExitCode::from(match outcome.exit_code() {
+        130 => 130,
+        _ if !outputs_ok => skybench_harness::output::EXIT_OUTPUT,
+        c => c,
+    }))
 }
