@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 use skybench_harness::runner::ClockChoice;
-use skybench_harness::signals;
 use skybench_harness::suite::{self, Partition, SceneStatus, SuiteConfig};
+use skybench_harness::{output, signals};
 
 use super::clock::ClockArgs;
 use super::faults::FaultArgs;
@@ -127,6 +127,18 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
             }
         },
     };
+    // One writer per output directory for the whole suite: a second suite (or the same
+    // one started twice) on this --out is refused before it touches anything there.
+    let _lock = match &a.out {
+        Some(dir) => match output::lock_dir(dir) {
+            Ok(l) => Some(l),
+            Err(e) => {
+                eprintln!("skybench: error: {}", skybench::error_chain(&e));
+                return Ok(ExitCode::from(output::EXIT_OUTPUT));
+            }
+        },
+        None => None,
+    };
     signals::install().context("installing the Ctrl-C handler")?;
     let mut cfg = SuiteConfig {
         fsw_command,
@@ -161,23 +173,30 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
             tracing::info!("{}: {:?}: {}", r.path.display(), r.status, r.message);
         }
     };
-    let report = suite::run_suite(&scenes, &cfg, partition, all.len(), &on_done)?;
+    let mut report = match suite::run_suite(&scenes, &cfg, partition, all.len(), &on_done) {
+        Ok(r) => r,
+        Err(e @ (suite::SuiteError::OutDir { .. } | suite::SuiteError::Output(_))) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+        Err(e) => return Err(e.into()),
+    };
+    // Every output first (evidence per scene is already written), then the verdicts: the
+    // table says which outputs are NOT written.
+    let written = suite::finish_outputs(
+        &mut report,
+        a.out.as_deref(),
+        a.junit.as_deref(),
+        a.json.as_deref(),
+    );
     print!("{}", suite::summary_table(&report));
-    if let Some(path) = &a.junit {
-        let xml = suite::junit_xml(&report)?;
-        std::fs::write(path, xml).with_context(|| format!("{}: cannot write", path.display()))?;
+    for e in &report.output_errors {
+        eprintln!("skybench: error: {e}");
     }
-    if let Some(path) = &a.json {
-        let text = serde_json::to_string_pretty(&suite::json_summary(&report))?;
-        std::fs::write(path, text + "\n")
-            .with_context(|| format!("{}: cannot write", path.display()))?;
-    }
-    if let Some(dir) = &a.out {
-        let index = dir.join("index.html");
-        std::fs::write(&index, suite::html_index(&report, dir))
-            .with_context(|| format!("{}: cannot write", index.display()))?;
+    if let Some(index) = &written.index {
         println!("report: {}", index.display());
-        let sums = suite::write_checksums(dir)?;
+    }
+    if let Some(sums) = &written.checksums {
         println!("checksums: {}", sums.display());
     }
     Ok(ExitCode::from(report.exit_code()))

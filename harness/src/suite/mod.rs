@@ -16,7 +16,8 @@ use serde::Serialize;
 use skybench::scene::{self, Scene};
 
 pub use output::{
-    CHECKSUMS_NAME, html_index, json_summary, junit_xml, summary_table, write_checksums,
+    CHECKSUMS_NAME, INDEX_NAME, SuiteOutputs, finish_outputs, html_index, json_summary, junit_xml,
+    summary_table, write_checksums,
 };
 
 use crate::runner::record::{self, Judged};
@@ -41,6 +42,9 @@ pub enum SuiteError {
     /// The JUnit report could not be serialised.
     #[error("suite: writing JUnit XML: {0}")]
     Junit(String),
+    /// An output could not be written (names the file).
+    #[error(transparent)]
+    Output(Box<crate::output::OutputError>),
     /// The evidence directory could not be created.
     #[error("suite: --out {path}", path = .path.display())]
     OutDir {
@@ -241,6 +245,13 @@ pub struct SceneResult {
     pub active_faults: Vec<String>,
     /// Faults injected during the run.
     pub faults_injected: usize,
+    /// What of this scene's outputs (evidence, pictures) could not be written, naming the
+    /// file and the error; such a suite exits 3 and writes no `SHA256SUMS`.
+    pub output_error: Option<String>,
+    /// The files this scene wrote with the SHA-256 of each as written, for `SHA256SUMS`
+    /// and the check before it.
+    #[serde(skip)]
+    pub outputs: Vec<(PathBuf, String)>,
 }
 
 /// The results of a suite.
@@ -258,6 +269,9 @@ pub struct SuiteReport {
     pub wall_time_s: f64,
     /// Ctrl-C stopped the suite.
     pub interrupted: bool,
+    /// Suite-level outputs that could not be written or were found damaged (index, JUnit,
+    /// JSON, `SHA256SUMS`), each naming the file.
+    pub output_errors: Vec<String>,
 }
 
 impl SuiteReport {
@@ -266,10 +280,20 @@ impl SuiteReport {
         self.results.iter().filter(|r| r.status == status).count()
     }
 
-    /// 0 all passed (skips allowed), 1 some failed, 2 some could not run, 130 interrupted.
+    /// True when some output (evidence, picture, index, JUnit, JSON, checksums) could not
+    /// be written or was found damaged.
+    pub fn outputs_failed(&self) -> bool {
+        !self.output_errors.is_empty() || self.results.iter().any(|r| r.output_error.is_some())
+    }
+
+    /// 0 all passed (skips allowed), 1 some failed, 2 some could not run, 3 some output
+    /// could not be written (the verdicts are then not backed by complete evidence),
+    /// 130 interrupted.
     pub fn exit_code(&self) -> u8 {
         if self.interrupted {
             130
+        } else if self.outputs_failed() {
+            crate::output::EXIT_OUTPUT
         } else if self.count(SceneStatus::Error) > 0 {
             2
         } else if self.count(SceneStatus::Failed) > 0 {
@@ -325,6 +349,20 @@ pub fn run_suite(
             path: dir.clone(),
             source,
         })?;
+        // An earlier suite's checksums and index must not vouch for this one's files while
+        // it runs, nor after it dies: they are written anew, last.
+        for name in [CHECKSUMS_NAME, INDEX_NAME] {
+            let old = dir.join(name);
+            match std::fs::remove_file(&old) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(SuiteError::OutDir {
+                        path: old,
+                        source: e,
+                    });
+                }
+                _ => {}
+            }
+        }
     }
     let started = Instant::now();
     let names = evidence_names(scenes);
@@ -376,6 +414,7 @@ pub fn run_suite(
         results,
         wall_time_s: started.elapsed().as_secs_f64(),
         interrupted: signals::stop_requested(),
+        output_errors: Vec::new(),
     })
 }
 
@@ -420,6 +459,8 @@ fn base(path: &Path, status: SceneStatus, message: String) -> SceneResult {
         report_dir: None,
         active_faults: Vec::new(),
         faults_injected: 0,
+        output_error: None,
+        outputs: Vec::new(),
     }
 }
 
@@ -504,10 +545,8 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
                     run_cfg.clock,
                     &skybench::error_chain(&e),
                 ) {
-                    Ok(_) => r.evidence = Some(ev.to_path_buf()),
-                    Err(w) => r
-                        .message
-                        .push_str(&format!("; evidence: {}", skybench::error_chain(&w))),
+                    Ok(_) => keep_output(&mut r, ev, true),
+                    Err(w) => evidence_not_written(&mut r, ev, &w),
                 }
             }
             r.wall_time_s = t0.elapsed().as_secs_f64();
@@ -543,17 +582,12 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     if let (Some(ev), Some(rec)) = (evidence, recorder) {
         match rec.and_then(|rec| rec.finish(&outcome, &judged)) {
             Ok(_) => {
-                r.evidence = Some(ev.to_path_buf());
-                draw_pictures(&mut r, ev);
+                keep_output(&mut r, ev, true);
+                if r.output_error.is_none() {
+                    draw_pictures(&mut r, ev);
+                }
             }
-            Err(e) => {
-                r.status = SceneStatus::Error;
-                r.message = format!(
-                    "{}; evidence not written: {}",
-                    r.message,
-                    skybench::error_chain(&e)
-                );
-            }
+            Err(e) => evidence_not_written(&mut r, ev, &e),
         }
     }
     r.wall_time_s = t0.elapsed().as_secs_f64();
@@ -627,20 +661,65 @@ fn first_divergence(a: &runner::RunOutcome, b: &runner::RunOutcome) -> Option<f6
     })
 }
 
+/// The scene's evidence could not be written: the scene is an error whatever its verdict
+/// (the verdict has no evidence behind it), and the suite exits 3.
+fn evidence_not_written(r: &mut SceneResult, ev: &Path, e: &crate::evidence::EvidenceError) {
+    let partial = crate::output::partial_path(ev);
+    let kept = if partial.is_file() {
+        format!(" (what was written is in {})", partial.display())
+    } else {
+        String::new()
+    };
+    let why = format!(
+        "evidence NOT written: {}: {}{kept}",
+        ev.display(),
+        skybench::error_chain(e)
+    );
+    r.status = SceneStatus::Error;
+    r.message = format!("{}; {why}", r.message);
+    r.output_error.get_or_insert(why);
+}
+
+/// Records a file this scene wrote (hashing it as it is now, for `SHA256SUMS` and the
+/// check before it); `evidence` marks the scene's evidence file.
+fn keep_output(r: &mut SceneResult, path: &Path, evidence: bool) {
+    match std::fs::read(path) {
+        Ok(bytes) => {
+            r.outputs
+                .push((path.to_path_buf(), crate::evidence::sha256_hex(&bytes)));
+            if evidence {
+                r.evidence = Some(path.to_path_buf());
+            }
+        }
+        Err(e) => {
+            let why = format!("{}: cannot read back what was written: {e}", path.display());
+            r.message = format!("{}; {why}", r.message);
+            r.output_error.get_or_insert(why);
+        }
+    }
+}
+
 /// Draws the report pictures of a scene's evidence beside it (`DIR/<name>/`, as
 /// `skybench report` would), so a CI artifact shows flight path, clearance profile and
-/// faults beside the numbers. A picture that cannot be drawn is noted in the message;
-/// it never changes the verdict.
+/// faults beside the numbers. A picture that cannot be drawn is noted in the message; it
+/// never changes the verdict, but it is an incomplete output: the suite exits 3 and
+/// writes no `SHA256SUMS` (on a full disk the pictures are the first to fail).
 fn draw_pictures(r: &mut SceneResult, evidence: &Path) {
     let dir = evidence.with_extension("");
     let drawn =
         crate::report::load_run(evidence).and_then(|run| crate::report::draw_report(&run, &dir));
     match drawn {
-        Ok(_) => r.report_dir = Some(dir),
-        Err(e) => r.message.push_str(&format!(
-            "; pictures not drawn: {}",
-            skybench::error_chain(&e)
-        )),
+        Ok(files) => {
+            for f in &files.files {
+                keep_output(r, f, false);
+            }
+            r.report_dir = Some(dir);
+        }
+        Err(e) => {
+            let why = format!("pictures NOT written: {}", skybench::error_chain(&e));
+            r.message.push_str(&format!("; {why}"));
+            r.output_error.get_or_insert(why);
+        }
     }
 }
 
@@ -720,6 +799,7 @@ mod tests {
             ],
             wall_time_s: 0.0,
             interrupted: false,
+            output_errors: Vec::new(),
         };
         assert_eq!(rep.exit_code(), 0);
         rep.results.push(base(
@@ -731,5 +811,9 @@ mod tests {
         rep.results
             .push(base(Path::new("d.toml"), SceneStatus::Error, String::new()));
         assert_eq!(rep.exit_code(), 2);
+        rep.output_errors.push("x: disk full".into());
+        assert_eq!(rep.exit_code(), 3);
+        rep.interrupted = true;
+        assert_eq!(rep.exit_code(), 130);
     }
 }

@@ -91,7 +91,7 @@ pub fn summary_table(rep: &SuiteReport) -> String {
     let notes: Vec<&SceneResult> = rep
         .results
         .iter()
-        .filter(|r| r.status != SceneStatus::Passed)
+        .filter(|r| r.status != SceneStatus::Passed || r.output_error.is_some())
         .collect();
     if !notes.is_empty() {
         out.push('\n');
@@ -114,6 +114,12 @@ pub fn summary_table(rep: &SuiteReport) -> String {
             )
         })
         .unwrap_or_default();
+    if !rep.output_errors.is_empty() {
+        out.push('\n');
+        for e in &rep.output_errors {
+            let _ = writeln!(out, "OUTPUT {e}");
+        }
+    }
     let _ = writeln!(
         out,
         "\n{} scenes{part}: {}",
@@ -188,6 +194,9 @@ pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
                 r.faults_injected.to_string(),
             ));
         }
+        if let Some(e) = &r.output_error {
+            tc.add_property(Property::new("output_error", e.as_str()));
+        }
         if !r.fsw_output_tail.is_empty() {
             tc.set_system_out(r.fsw_output_tail.join("\n"));
         }
@@ -212,6 +221,7 @@ pub fn json_summary(rep: &SuiteReport) -> serde_json::Value {
         "skipped": rep.count(SceneStatus::Skipped),
         "errors": rep.count(SceneStatus::Error),
         "interrupted": rep.interrupted,
+        "output_errors": rep.output_errors,
         "exit_code": rep.exit_code(),
         "wall_time_s": rep.wall_time_s,
         "scenes": rep.results,
@@ -326,39 +336,182 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
 /// Name of the checksum file a suite writes into its output directory.
 pub const CHECKSUMS_NAME: &str = "SHA256SUMS";
 
-/// Writes `dir/SHA256SUMS`: the SHA-256 of every file under `dir` (evidence, pictures,
-/// index, and JUnit/JSON when written there), sorted by path, in the format
-/// `sha256sum -c` checks — so what lands in a certification file can be shown to be
-/// what the suite produced.
-pub fn write_checksums(dir: &Path) -> Result<PathBuf, SuiteError> {
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| SuiteError::Path { path, source }
+/// Name of the suite's HTML index in its output directory.
+pub const INDEX_NAME: &str = "index.html";
+
+/// Writes `dir/SHA256SUMS` (atomically): the SHA-256 of each of `files` (the files this
+/// suite wrote, as hashed when written), sorted by path relative to `dir`, in the format
+/// `sha256sum -c` checks — so what lands in a certification file can be shown to be what
+/// the suite produced. Files outside `dir` are left out.
+pub fn write_checksums(dir: &Path, files: &[(PathBuf, String)]) -> Result<PathBuf, SuiteError> {
+    let mut lines: Vec<(String, &str)> = files
+        .iter()
+        .filter_map(|(f, sha)| rel_in(f, dir).map(|rel| (rel, sha.as_str())))
+        .map(|(rel, sha)| (rel.to_string_lossy().into_owned(), sha))
+        .collect();
+    lines.sort();
+    lines.dedup();
+    let mut out = String::new();
+    for (rel, sha) in lines {
+        let _ = writeln!(out, "{sha}  {rel}");
+    }
+    let sums = dir.join(CHECKSUMS_NAME);
+    crate::output::write_atomic(&sums, out.as_bytes()).map_err(|e| SuiteError::Output(e.into()))?;
+    Ok(sums)
+}
+
+/// Where [`finish_outputs`] put the suite-level files.
+#[derive(Debug, Clone, Default)]
+pub struct SuiteOutputs {
+    /// `DIR/index.html`, when written.
+    pub index: Option<PathBuf>,
+    /// `DIR/SHA256SUMS`, when written (only if every output is complete and unchanged).
+    pub checksums: Option<PathBuf>,
+}
+
+/// `path` relative to `dir`, if it lies there: as named (`DIR/x.mcap`), or else with both
+/// resolved (a `--json` given as another spelling of a path inside `DIR`).
+fn rel_in(path: &Path, dir: &Path) -> Option<PathBuf> {
+    if let Ok(rel) = path.strip_prefix(dir) {
+        return Some(rel.to_path_buf());
+    }
+    let parent = path.parent().filter(|d| !d.as_os_str().is_empty());
+    let parent = parent.unwrap_or(Path::new(".")).canonicalize().ok()?;
+    let rel = parent.strip_prefix(dir.canonicalize().ok()?).ok()?;
+    Some(rel.join(path.file_name()?))
+}
+
+/// Writes what a suite hands over after its scenes ran — `DIR/index.html`, the JUnit XML
+/// and the JSON summary (each atomically: complete under its final name or absent) — then
+/// checks every file the suite wrote into `DIR` (still there, the same bytes as written,
+/// evidence readable to its end) and only then writes `DIR/SHA256SUMS`, last. A failure is
+/// recorded in `rep.output_errors` (the suite then exits 3); a suite with any failed or
+/// changed output writes no `SHA256SUMS`, so none can vouch for incomplete evidence.
+pub fn finish_outputs(
+    rep: &mut SuiteReport,
+    out_dir: Option<&Path>,
+    junit: Option<&Path>,
+    json: Option<&Path>,
+) -> SuiteOutputs {
+    let mut done = SuiteOutputs::default();
+    let mut written: Vec<(PathBuf, String)> = Vec::new();
+    let mut put =
+        |rep: &mut SuiteReport, path: &Path, bytes: &[u8]| match crate::output::write_atomic(
+            path, bytes,
+        ) {
+            Ok(()) => {
+                written.push((path.to_path_buf(), crate::evidence::sha256_hex(bytes)));
+                true
+            }
+            Err(e) => {
+                rep.output_errors
+                    .push(format!("NOT written: {}", skybench::error_chain(&e)));
+                false
+            }
+        };
+    if let Some(dir) = out_dir {
+        let index = dir.join(INDEX_NAME);
+        if put(rep, &index, html_index(rep, dir).as_bytes()) {
+            done.index = Some(index);
+        }
+    }
+    if let Some(path) = junit {
+        match junit_xml(rep) {
+            Ok(xml) => {
+                put(rep, path, xml.as_bytes());
+            }
+            Err(e) => rep.output_errors.push(format!(
+                "{}: NOT written: {}",
+                path.display(),
+                skybench::error_chain(&e)
+            )),
+        }
+    }
+    if let Some(path) = json {
+        // The exit code in the summary counts every failure up to here.
+        match serde_json::to_string_pretty(&json_summary(rep)) {
+            Ok(text) => {
+                put(rep, path, (text + "\n").as_bytes());
+            }
+            Err(e) => rep
+                .output_errors
+                .push(format!("{}: NOT written: {e}", path.display())),
+        }
+    }
+    let Some(dir) = out_dir else {
+        return done;
     };
-    let mut files = Vec::new();
-    let mut pending = vec![dir.to_path_buf()];
-    while let Some(d) = pending.pop() {
-        for entry in std::fs::read_dir(&d).map_err(io(&d))? {
-            let path = entry.map_err(io(&d))?.path();
-            if path.is_dir() {
-                pending.push(path);
-            } else if path.is_file() && path != dir.join(CHECKSUMS_NAME) {
-                files.push(path);
+    // Everything the suite wrote into DIR, as it was when written.
+    let mut files: Vec<(PathBuf, String)> = rep
+        .results
+        .iter()
+        .flat_map(|r| r.outputs.iter().cloned())
+        .collect();
+    files.extend(
+        written
+            .into_iter()
+            .filter(|(p, _)| rel_in(p, dir).is_some()),
+    );
+    for (path, sha) in &files {
+        if let Some(why) = changed(path, sha) {
+            rep.output_errors.push(why);
+        }
+    }
+    if rep.outputs_failed() {
+        rep.output_errors.push(format!(
+            "{}: NOT written: the suite's outputs are incomplete or damaged (above)",
+            dir.join(CHECKSUMS_NAME).display()
+        ));
+        return done;
+    }
+    match write_checksums(dir, &files) {
+        Ok(p) => done.checksums = Some(p),
+        Err(e) => rep
+            .output_errors
+            .push(format!("NOT written: {}", skybench::error_chain(&e))),
+    }
+    done
+}
+
+/// Why the file the suite wrote at `path` with SHA-256 `sha` is no longer that file, if so:
+/// gone, different bytes (another process wrote into the directory), or evidence that no
+/// longer reads to its end.
+fn changed(path: &Path, sha: &str) -> Option<String> {
+    let bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) => {
+            return Some(format!(
+                "{}: damaged: cannot read it back: {e}",
+                path.display()
+            ));
+        }
+    };
+    let now = crate::evidence::sha256_hex(&bytes);
+    if now != sha {
+        return Some(format!(
+            "{}: damaged: changed after it was written (SHA-256 {sha} when written, {now} now): \
+             did another process write into the directory?",
+            path.display()
+        ));
+    }
+    if path.extension().is_some_and(|e| e == "mcap") {
+        match crate::evidence::read_evidence(path) {
+            Ok(ev) if ev.truncated => {
+                return Some(format!(
+                    "{}: damaged: evidence truncated ({})",
+                    path.display(),
+                    ev.stop_reason.as_deref().unwrap_or("no summary")
+                ));
+            }
+            Ok(_) => {}
+            Err(e) => {
+                return Some(format!(
+                    "{}: damaged: {}",
+                    path.display(),
+                    skybench::error_chain(&e)
+                ));
             }
         }
     }
-    files.sort();
-    let mut out = String::new();
-    for f in &files {
-        let bytes = std::fs::read(f).map_err(io(f))?;
-        let _ = writeln!(
-            out,
-            "{}  {}",
-            crate::evidence::sha256_hex(&bytes),
-            relative(f, dir)
-        );
-    }
-    let sums = dir.join(CHECKSUMS_NAME);
-    std::fs::write(&sums, out).map_err(io(&sums))?;
-    Ok(sums)
+    None
 }
