@@ -1,7 +1,9 @@
-//! Evidence streamed during the run: `skybench run --record` killed with SIGKILL (no
-//! finalisation at all, as a power cut) leaves a file that reads as truncated with the
-//! poses of the chunks already on disk; the metadata and the scene attachment, written
-//! before the first tick, are there too.
+//! Evidence streamed during the run: `skybench run --record FILE` killed with SIGKILL (no
+//! finalisation at all, as a power cut) leaves `FILE.partial` (the evidence is streamed
+//! there and renamed to `FILE` only when finished, so `FILE` itself is never a cut-off
+//! run), which reads as truncated with the poses of the chunks already on disk; the
+//! metadata and the scene attachment, written before the first tick, are there too, and
+//! `skybench score` reads it. A second run recording to the same file meanwhile is refused.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -35,6 +37,8 @@ position_m = [2000, 0, -50]
     )
     .expect("write scene");
     let rec = dir.join("killed.mcap");
+    // Where a run streams its evidence until it is finished.
+    let partial = dir.join("killed.mcap.partial");
     let mut child = Command::new(SKYBENCH)
         .arg("run")
         .arg(&scene)
@@ -46,16 +50,34 @@ position_m = [2000, 0, -50]
         .expect("spawn skybench run");
     // Wait for the header (written when the FSW is up), then ~1.5 s of flight.
     let t0 = Instant::now();
-    while std::fs::metadata(&rec).map_or(0, |m| m.len()) < 1000 {
+    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < 1000 {
         assert!(t0.elapsed() < Duration::from_secs(20), "no header written");
         std::thread::sleep(Duration::from_millis(20));
     }
+    // A second run recording to the same file is refused at once, naming the holder.
+    let second = Command::new(SKYBENCH)
+        .arg("run")
+        .arg(&scene)
+        .args(["--clock", "realtime", "--fsw", &fsw, "--record"])
+        .arg(&rec)
+        .output()
+        .expect("second skybench run");
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("in use by another skybench") && err.contains(&format!("pid {}", child.id())),
+        "{err}"
+    );
     std::thread::sleep(Duration::from_millis(1700));
     child.kill().expect("SIGKILL");
     let status = child.wait().expect("wait");
     assert_eq!(status.code(), None, "killed by a signal");
 
-    let ev = read_evidence(&rec).expect("read_evidence of a killed run");
+    assert!(
+        !rec.exists(),
+        "a killed run's evidence must not take the final name"
+    );
+    let ev = read_evidence(&partial).expect("read_evidence of a killed run");
     assert!(ev.truncated, "a killed run cannot be finalised");
     assert!(ev.verdict.is_none());
     let run = ev.run.as_ref().expect("run metadata");
@@ -69,5 +91,14 @@ position_m = [2000, 0, -50]
     // One pose per tick (20 ms): a second of them at least.
     assert!(ev.poses.len() >= 50, "{} poses", ev.poses.len());
     assert!(!ev.truth.is_empty(), "no shot truth");
+    // `skybench score` takes the partial file: it re-scores what is there, says it is cut off.
+    let score = Command::new(SKYBENCH)
+        .arg("score")
+        .arg(&partial)
+        .output()
+        .expect("skybench score");
+    let out = String::from_utf8_lossy(&score.stdout);
+    assert_ne!(score.status.code(), Some(2), "unreadable: {out}");
+    assert!(out.contains("truncated"), "{out}");
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -24,6 +24,7 @@ mod evidence_stream_rs400;
 mod evidence_stream_serve;
 mod fuzz_corpus;
 mod fuzz_smoke;
+mod output_integrity;
 mod paper_cli;
 mod score_clearance;
 mod score_verdict;
