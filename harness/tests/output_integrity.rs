@@ -106,10 +106,17 @@ fn a_second_suite_on_a_busy_out_dir_is_refused_and_the_first_verifies() {
     // The first suite paces three scenes of 1.5 s each: it holds the directory for ≥ 4 s.
     let first = suite(&out).spawn().expect("spawn the first suite");
     let first_pid = first.id();
+    // Wait until the first suite is writing (its lock taken, or — without locking — its
+    // first evidence file begun), then start the second on the same directory.
     let lock = out.join(".skybench.lock");
     let t0 = Instant::now();
-    while !std::fs::read_to_string(&lock).is_ok_and(|s| s.contains("pid")) {
-        assert!(t0.elapsed() < Duration::from_secs(20), "no lock taken");
+    while !std::fs::read_to_string(&lock).is_ok_and(|s| s.contains("pid"))
+        && !names(&out).iter().any(|n| n.contains(".mcap"))
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the first suite never started"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     let second = suite(&out).output().expect("run the second suite");
@@ -176,13 +183,18 @@ fn json_full_that_cannot_be_written_leaves_no_invalid_json_and_exits_3() {
     limit_file_size(&mut cmd, 16 * 1024);
     let out = cmd.output().expect("skybench run");
     let (o, e) = text(&out);
+    match std::fs::read_to_string(&json) {
+        Err(_) => {}
+        Ok(t) => panic!(
+            "{} left behind ({} bytes, valid JSON: {})",
+            json.display(),
+            t.len(),
+            serde_json::from_str::<serde_json::Value>(&t).is_ok()
+        ),
+    }
     assert_eq!(out.status.code(), Some(3), "{o}\n{e}");
     assert!(e.contains("out.json"), "the error names the file: {e}");
     assert!(o.contains("json:       NOT written"), "{o}");
-    match std::fs::read_to_string(&json) {
-        Err(_) => {}
-        Ok(t) => panic!("{} left behind ({} bytes)", json.display(), t.len()),
-    }
     // No temporary file either.
     assert_eq!(names(&dir), BTreeSet::from(["pass.toml".to_string()]));
 
@@ -214,7 +226,6 @@ fn evidence_that_cannot_be_written_is_never_a_bare_pass() {
     limit_file_size(&mut cmd, 48 * 1024);
     let out = cmd.output().expect("skybench run");
     let (o, e) = text(&out);
-    assert_eq!(out.status.code(), Some(3), "{o}\n{e}");
     // The verdict comes with the news that its evidence is missing, never alone.
     let verdict = o
         .lines()
@@ -226,6 +237,7 @@ fn evidence_that_cannot_be_written_is_never_a_bare_pass() {
         .unwrap_or_else(|| panic!("no `evidence NOT written` line:\n{o}"));
     assert!(not_written > verdict, "{o}");
     assert!(e.contains("evidence NOT written"), "{e}");
+    assert_eq!(out.status.code(), Some(3), "{o}\n{e}");
     // No file under the final name; what was streamed stays readable in the partial.
     assert!(!rec.exists(), "a failed recording took the final name");
     let partial = dir.join("run.mcap.partial");
