@@ -246,3 +246,35 @@ fn evidence_that_cannot_be_written_is_never_a_bare_pass() {
     assert!(ev.attachments.contains_key("pass.toml"));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_suite_whose_outputs_cannot_be_written_writes_no_checksums_and_exits_3() {
+    let dir = temp_dir("suite-full");
+    let scenes = dir.join("scenes");
+    std::fs::create_dir_all(&scenes).expect("scenes dir");
+    std::fs::write(scenes.join("a.toml"), PASSING).expect("scene");
+    let out = dir.join("out");
+    let mut cmd = Command::new(SKYBENCH);
+    cmd.arg("suite")
+        .arg(&scenes)
+        .args(["--fsw", &fsw_cmd(), "-j", "1", "--out"])
+        .arg(&out);
+    // Every file the suite writes stops at 48 KiB: the evidence fails mid-run.
+    limit_file_size(&mut cmd, 48 * 1024);
+    let res = cmd.output().expect("skybench suite");
+    let (o, e) = text(&res);
+    // No checksums that would vouch for what is there.
+    assert!(
+        !out.join("SHA256SUMS").exists(),
+        "SHA256SUMS written over incomplete outputs:\n{o}\n{e}"
+    );
+    // Nothing under a final evidence name that does not read to its end.
+    for n in names(&out).iter().filter(|n| n.ends_with(".mcap")) {
+        let ev = read_evidence(out.join(n)).unwrap_or_else(|e| panic!("{n}: {e}"));
+        assert!(!ev.truncated, "{n} is truncated under its final name");
+    }
+    assert_eq!(res.status.code(), Some(3), "{o}\n{e}");
+    assert!(o.contains("evidence NOT written"), "{o}");
+    assert!(o.contains("SHA256SUMS: NOT written"), "{o}");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -241,11 +241,8 @@ pub fn conclude(
             } else {
                 String::new()
             };
-            let line = format!(
-                "evidence NOT written: {}: {}{kept}",
-                path.display(),
-                skybench::error_chain(&e)
-            );
+            // The error names the file first (every evidence error does): `PATH: …`.
+            let line = format!("evidence NOT written: {}{kept}", skybench::error_chain(&e));
             println!("  {line}");
             eprintln!("skybench: error: {line}");
             false
@@ -264,6 +261,7 @@ pub fn run_failed(
     clock: ClockChoice,
     verb: &str,
 ) -> anyhow::Result<ExitCode> {
+    let mut evidence_ok = true;
     if let Some(path) = record
         && let Err(w) = runner::record::write_error_evidence(
             path,
@@ -273,11 +271,23 @@ pub fn run_failed(
             &skybench::error_chain(&e),
         )
     {
-        eprintln!("{w}");
+        eprintln!(
+            "skybench: error: evidence NOT written: {}",
+            skybench::error_chain(&w)
+        );
+        evidence_ok = false;
     }
     if e.is_bad_scene() {
         eprintln!("{}: {}", scene_path.display(), skybench::error_chain(&e));
         return Ok(ExitCode::from(2));
+    }
+    if !evidence_ok {
+        eprintln!(
+            "skybench: error: {}: cannot {verb}: {}",
+            scene_path.display(),
+            skybench::error_chain(&e)
+        );
+        return Ok(ExitCode::from(output::EXIT_OUTPUT));
     }
     Err(e).context(format!("{}: cannot {verb}", scene_path.display()))
 }

@@ -670,11 +670,8 @@ fn evidence_not_written(r: &mut SceneResult, ev: &Path, e: &crate::evidence::Evi
     } else {
         String::new()
     };
-    let why = format!(
-        "evidence NOT written: {}: {}{kept}",
-        ev.display(),
-        skybench::error_chain(e)
-    );
+    // The error names the file first (every evidence error does): `PATH: what failed`.
+    let why = format!("evidence NOT written: {}{kept}", skybench::error_chain(e));
     r.status = SceneStatus::Error;
     r.message = format!("{}; {why}", r.message);
     r.output_error.get_or_insert(why);
@@ -785,6 +782,51 @@ mod tests {
             PathBuf::from("scenes/b/y.toml"),
         ]);
         assert_eq!(names, vec!["scenes-a-x", "scenes-b-x", "y"]);
+    }
+
+    /// A file changed after the suite wrote it (another writer in the directory): no
+    /// `SHA256SUMS`, exit 3, the file named.
+    #[test]
+    fn checksums_are_refused_when_an_output_changed_after_it_was_written() {
+        let dir = std::env::temp_dir().join(format!("skybench-suite-sums-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("dir");
+        let file = dir.join("a.svg");
+        std::fs::write(&file, "<svg/>").expect("write");
+        let mut r = base(Path::new("a.toml"), SceneStatus::Passed, String::new());
+        r.outputs
+            .push((file.clone(), crate::evidence::sha256_hex(b"<svg/>")));
+        let mut rep = SuiteReport {
+            name: "t".into(),
+            partition: None,
+            discovered: 1,
+            results: vec![r],
+            wall_time_s: 0.0,
+            interrupted: false,
+            output_errors: Vec::new(),
+        };
+        let clean = finish_outputs(&mut rep.clone(), Some(&dir), None, None);
+        assert!(clean.checksums.is_some());
+        let sums = std::fs::read_to_string(dir.join(CHECKSUMS_NAME)).expect("sums");
+        assert!(
+            sums.contains("  a.svg\n") && sums.contains("  index.html\n"),
+            "{sums}"
+        );
+
+        std::fs::write(&file, "<svg>other</svg>").expect("tamper");
+        let _ = std::fs::remove_file(dir.join(CHECKSUMS_NAME));
+        let done = finish_outputs(&mut rep, Some(&dir), None, None);
+        assert!(done.checksums.is_none());
+        assert!(!dir.join(CHECKSUMS_NAME).exists());
+        assert_eq!(rep.exit_code(), 3);
+        assert!(
+            rep.output_errors
+                .iter()
+                .any(|e| e.contains("a.svg") && e.contains("changed after it was written")),
+            "{:?}",
+            rep.output_errors
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
