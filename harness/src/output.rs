@@ -322,6 +322,22 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
     }
 
+    /// A lock file left by a holder that died (SIGKILL: no unlink) holds no lock: the
+    /// next writer takes it over and writes its own pid.
+    #[test]
+    fn a_stale_lock_file_does_not_block() {
+        let d = dir("stale");
+        std::fs::write(d.join(DIR_LOCK_NAME), "pid 999999\ncommand dead\n").expect("stale");
+        let l = lock_dir(&d).expect("stale lock taken over");
+        let text = std::fs::read_to_string(l.path()).expect("lock file");
+        assert!(
+            text.starts_with(&format!("pid {}\n", std::process::id())),
+            "{text}"
+        );
+        drop(l);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
     #[test]
     fn atomic_writes_leave_only_the_final_file() {
         let d = dir("atomic");

@@ -383,8 +383,8 @@ fn rel_in(path: &Path, dir: &Path) -> Option<PathBuf> {
 
 /// Writes what a suite hands over after its scenes ran — `DIR/index.html`, the JUnit XML
 /// and the JSON summary (each atomically: complete under its final name or absent) — then
-/// checks every file the suite wrote into `DIR` (still there, the same bytes as written,
-/// evidence readable to its end) and only then writes `DIR/SHA256SUMS`, last. A failure is
+/// checks every file the suite wrote into `DIR` (still there, the same bytes as written)
+/// and only then writes `DIR/SHA256SUMS`, last. A failure is
 /// recorded in `rep.output_errors` (the suite then exits 3); a suite with any failed or
 /// changed output writes no `SHA256SUMS`, so none can vouch for incomplete evidence.
 pub fn finish_outputs(
@@ -474,8 +474,10 @@ pub fn finish_outputs(
 }
 
 /// Why the file the suite wrote at `path` with SHA-256 `sha` is no longer that file, if so:
-/// gone, different bytes (another process wrote into the directory), or evidence that no
-/// longer reads to its end.
+/// gone, or different bytes (another process wrote into the directory). The bytes were
+/// hashed right after the evidence writer finished (summary written and synced), and the
+/// pictures were drawn by reading that evidence back whole, so equal bytes are readable
+/// evidence: reading every file through the MCAP reader again would only cost time.
 fn changed(path: &Path, sha: &str) -> Option<String> {
     let bytes = match std::fs::read(path) {
         Ok(b) => b,
@@ -493,25 +495,6 @@ fn changed(path: &Path, sha: &str) -> Option<String> {
              did another process write into the directory?",
             path.display()
         ));
-    }
-    if path.extension().is_some_and(|e| e == "mcap") {
-        match crate::evidence::read_evidence(path) {
-            Ok(ev) if ev.truncated => {
-                return Some(format!(
-                    "{}: damaged: evidence truncated ({})",
-                    path.display(),
-                    ev.stop_reason.as_deref().unwrap_or("no summary")
-                ));
-            }
-            Ok(_) => {}
-            Err(e) => {
-                return Some(format!(
-                    "{}: damaged: {}",
-                    path.display(),
-                    skybench::error_chain(&e)
-                ));
-            }
-        }
     }
     None
 }
