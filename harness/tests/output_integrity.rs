@@ -236,6 +236,11 @@ fn evidence_that_cannot_be_written_is_never_a_bare_pass() {
         .position(|l| l.contains("evidence NOT written") && l.contains("run.mcap"))
         .unwrap_or_else(|| panic!("no `evidence NOT written` line:\n{o}"));
     assert!(not_written > verdict, "{o}");
+    let line = o.lines().nth(verdict).unwrap_or_default();
+    assert!(
+        line.contains("evidence NOT written"),
+        "a bare verdict: {line}"
+    );
     assert!(e.contains("evidence NOT written"), "{e}");
     assert_eq!(out.status.code(), Some(3), "{o}\n{e}");
     // No file under the final name; what was streamed stays readable in the partial.

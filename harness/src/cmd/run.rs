@@ -215,10 +215,18 @@ pub fn conclude(
     verdict: bool,
 ) -> bool {
     let finished = record.map(|(path, rec)| (path, rec.finish(outcome, judged)));
+    // Even a grep for the verdict line sees that it stands without evidence.
+    let note = match &finished {
+        Some((_, Err(_))) => " (evidence NOT written, see below)",
+        _ => "",
+    };
     if verdict {
         match judged {
-            Ok(j) => print_verdict(&j.verdict),
-            Err(e) => println!("  verdict:    not computed: {}", skybench::error_chain(e)),
+            Ok(j) => print_verdict_noted(&j.verdict, note),
+            Err(e) => println!(
+                "  verdict:    not computed: {}{note}",
+                skybench::error_chain(e)
+            ),
         }
     }
     match finished {
@@ -302,10 +310,11 @@ impl Observer for ClockConsole {
     }
 }
 
-/// Prints the verdict: pass/fail and every failed criterion with value and threshold.
-pub fn print_verdict(v: &skybench_harness::score::Verdict) {
+/// Prints the verdict: pass/fail (with `note` on that line) and every failed criterion
+/// with value and threshold.
+fn print_verdict_noted(v: &skybench_harness::score::Verdict, note: &str) {
     println!(
-        "  verdict:    {}",
+        "  verdict:    {}{note}",
         match v.outcome {
             skybench_harness::score::Outcome::Passed => "PASS",
             skybench_harness::score::Outcome::Failed => "FAIL",
