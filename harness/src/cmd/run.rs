@@ -195,6 +195,11 @@ pub fn lock_record(record: Option<&Path>) -> Result<Option<output::OutputLock>, 
     let Some(path) = record else {
         return Ok(None);
     };
+    // A device (`--record /dev/null`) is written in place and needs no lock beside it
+    // (that would be a file in /dev).
+    if output::is_special(path) {
+        return Ok(None);
+    }
     match output::lock_file(path) {
         Ok(l) => Ok(Some(l)),
         Err(e) => {

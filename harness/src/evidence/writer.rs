@@ -170,7 +170,8 @@ impl EvidenceWriter {
         let sink = DurableFile {
             inner: BufWriter::with_capacity(64 * 1024, file),
             pos: 0,
-            sync: options.sync_each_chunk,
+            // A device (`/dev/null`) cannot be synced (EINVAL) and needs no syncing.
+            sync: options.sync_each_chunk && partial != path,
         };
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
@@ -596,7 +597,9 @@ impl EvidenceWriter {
         };
         file.inner.flush().map_err(io_err)?;
         // The summary is what makes the file indexed; sync it whatever the chunk setting.
-        file.inner.get_ref().sync_all().map_err(io_err)?;
+        if self.partial != self.path {
+            file.inner.get_ref().sync_all().map_err(io_err)?;
+        }
         let stats = summary.stats.unwrap_or_default();
         Ok(EvidenceSummary {
             messages: self.messages,
