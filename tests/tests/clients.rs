@@ -108,7 +108,11 @@ impl ClientRun {
     /// The text of the first `check NAME: TEXT` line.
     fn check(&self, name: &str) -> Option<&str> {
         let prefix = format!("check {name}: ");
-        self.lines.iter().find_map(|l| l.strip_prefix(&prefix))
+        // Anywhere in the line: a client's own echo without a newline (MAVProxy's
+        // "Arming checks disabled") can run into the check line that follows it.
+        self.lines
+            .iter()
+            .find_map(|l| l.find(&prefix).map(|i| &l[i + prefix.len()..]))
     }
 
     /// `check(name)`, or a failure that shows the run.
