@@ -78,6 +78,22 @@ pub fn pair(cfg: LinkConfig) -> (VehicleLink, Peer) {
 }
 
 impl Peer {
+    /// Another socket talking to the same link (a second local process).
+    pub fn another(&self) -> Peer {
+        let sock = UdpSocket::bind("127.0.0.1:0").expect("bind another");
+        sock.set_nonblocking(true).expect("nonblocking");
+        Peer {
+            sock,
+            link_addr: self.link_addr,
+            seq: 0,
+        }
+    }
+
+    /// The socket's own address.
+    pub fn addr(&self) -> SocketAddr {
+        self.sock.local_addr().expect("local addr")
+    }
+
     /// Encodes and sends one message to the link.
     pub fn send(&mut self, msg: &MavMessage) {
         let mut buf = Vec::new();

@@ -100,3 +100,70 @@ fn tcp_peer_gets_heartbeat_and_its_command_is_acknowledged() {
             .is_some_and(|n| *n >= 1)
     );
 }
+
+/// tcpin: the first client is the flight software's; a second connection while it is
+/// connected is closed at once, never read, never answered, and counted by address.
+#[test]
+fn a_second_tcp_client_is_refused_and_counted() {
+    use std::io::{Read, Write};
+    use std::net::TcpStream;
+    let mut link = VehicleLink::open(LinkConfig {
+        address: "tcpin:127.0.0.1:0".into(),
+        ..LinkConfig::default()
+    })
+    .expect("open");
+    let LinkAddress::TcpIn { port, .. } = link.address().clone() else {
+        panic!("not tcpin")
+    };
+    let encode = |m: &MavMessage| {
+        let mut out = Vec::new();
+        let h = mavlink::MavHeader {
+            system_id: 1,
+            component_id: 196,
+            sequence: 0,
+        };
+        mavlink::write_v2_msg(&mut out, h, m).expect("encode");
+        out
+    };
+    let mut fsw = TcpStream::connect(("127.0.0.1", port)).expect("connect");
+    fsw.write_all(&encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())))
+        .expect("send");
+    let deadline = Instant::now() + Duration::from_secs(2);
+    while link.stats().messages_in.is_empty() && Instant::now() < deadline {
+        link.poll_timeout(Duration::from_millis(10));
+    }
+    let mut stranger = TcpStream::connect(("127.0.0.1", port)).expect("connect 2");
+    let _ = stranger.write_all(&encode(&common::command_long(
+        MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+        [0.0, 30.0, -1.0, 0.0, 0.0, 0.0, 0.0],
+    )));
+    let mut events = Vec::new();
+    while link.peer_report().stranger_connections == 0 && Instant::now() < deadline {
+        events.extend(link.poll_timeout(Duration::from_millis(10)));
+    }
+    link.tick(&common::tel(0, 0.0));
+    events.extend(link.poll());
+    assert!(events.is_empty(), "{events:?}");
+    assert!(link.stats().command_results.is_empty());
+    // The stranger's connection was closed without a byte.
+    stranger
+        .set_read_timeout(Some(Duration::from_millis(500)))
+        .expect("timeout");
+    let mut buf = [0u8; 256];
+    assert!(matches!(stranger.read(&mut buf), Ok(0) | Err(_)));
+    let p = link.peer_report();
+    assert_eq!(p.stranger_connections, 1, "{p:?}");
+    assert_eq!(
+        p.strangers[0].address,
+        stranger.local_addr().expect("addr").to_string()
+    );
+    assert!(
+        p.peer
+            .as_deref()
+            .is_some_and(|a| a.starts_with("tcp 127.0.0.1:"))
+    );
+    // The flight software still gets the state.
+    fsw.set_read_timeout(Some(Duration::from_millis(500)))
+        .expect("timeout");
+    assert!(fsw.read(&mut buf).is_ok_and(|n| n > 0));
+}

@@ -789,3 +789,220 @@ fn default_udpout_form_streams_to_the_listening_fsw_and_hears_back() {
         "OFFBOARD"
     );
 }
+
+/// What a hostile local process sends: setpoints, mode, speed and reposition commands,
+/// forged lockstep stamps, a mission request and a ping.
+fn intrusion(t: u32) -> Vec<MavMessage> {
+    vec![
+        local_sp(
+            1479,
+            MavFrame::MAV_FRAME_LOCAL_NED,
+            [0.0, 20.0, 0.0],
+            0.0,
+            t,
+        ),
+        cmd_long(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [157.0, 4.0, 5.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+        cmd_long(
+            MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+            [0.0, 30.0, -1.0, 0.0, 0.0, 0.0, 0.0],
+        ),
+        cmd_long(
+            MavCmd::MAV_CMD_DO_REPOSITION,
+            [-1.0, 1.0, 0.0, f32::NAN, 52.28, 10.54, 150.0],
+        ),
+        MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+            time_unix_usec: 0,
+            time_boot_ms: u32::MAX,
+        }),
+        MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+            time_unix_usec: 0,
+            time_boot_ms: t,
+        }),
+        MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        }),
+    ]
+}
+
+/// udpin: the first source of a valid frame is the flight software's peer. A second
+/// socket's setpoints and commands are never events, never answered, never acknowledge
+/// a state; telemetry never goes to it; it is counted and recorded by address.
+#[test]
+fn a_second_socket_on_udpin_is_ignored_unanswered_and_counted() {
+    let (mut link, mut fsw) = pair(LinkConfig {
+        raw_log: true,
+        ..LinkConfig::default()
+    });
+    let mut stranger = fsw.another();
+    fsw.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+    assert!(poll(&mut link).is_empty());
+    link.tick(&tel(0, 0.0));
+    assert!(!fsw.settle().is_empty(), "the peer gets the state");
+    let mut sent = 0u64;
+    for t in [20, 40, 60] {
+        link.tick(&tel(t, 0.0));
+        for m in intrusion(t) {
+            stranger.send(&m);
+            sent += 1;
+        }
+        let ev = poll(&mut link);
+        assert!(ev.is_empty(), "a stranger's input became events: {ev:?}");
+        assert!(
+            !link.fsw_acknowledged(t),
+            "a stranger acknowledged state {t}"
+        );
+    }
+    // Telemetry and any answer go to the peer only.
+    link.tick(&tel(80, 0.0));
+    link.send_heartbeat_now();
+    assert!(stranger.settle().is_empty(), "the stranger got traffic");
+    let to_fsw = fsw.settle();
+    assert!(to_fsw.iter().any(|m| matches!(m, MavMessage::ATTITUDE(_))));
+    assert!(
+        !to_fsw
+            .iter()
+            .any(|m| matches!(m, MavMessage::COMMAND_ACK(_) | MavMessage::MISSION_COUNT(_))),
+        "answers to the stranger's requests: {to_fsw:?}"
+    );
+    let s = link.stats();
+    assert!(s.command_results.is_empty(), "{:?}", s.command_results);
+    assert_eq!(s.setpoints_accepted, 0);
+    assert_eq!(
+        s.acks_untrusted, 0,
+        "a stranger's stamps are not even looked at"
+    );
+    assert_eq!(s.messages_in.keys().collect::<Vec<_>>(), vec!["HEARTBEAT"]);
+    let p = link.peer_report();
+    assert_eq!(p.peer, Some(format!("udp {}", fsw.addr())));
+    assert_eq!(p.stranger_datagrams, sent);
+    assert_eq!(p.strangers.len(), 1);
+    assert_eq!(p.strangers[0].address, stranger.addr().to_string());
+    assert_eq!(p.strangers[0].datagrams, sent);
+    assert_eq!(p.strangers[0].first_sim_ms, Some(20));
+    assert_eq!(p.strangers[0].last_sim_ms, Some(60));
+    let line = p.describe_strangers().expect("strangers named");
+    assert!(line.contains(&stranger.addr().to_string()), "{line}");
+    let raw = link.drain_raw_log();
+    let named = raw
+        .iter()
+        .filter(|r| r.name == "STRANGER" && r.decoded.contains(&stranger.addr().to_string()))
+        .count() as u64;
+    assert_eq!(
+        named, sent,
+        "every stranger datagram is in the raw log with its source"
+    );
+    assert!(
+        raw.iter().any(|r| r.name == "PEER"),
+        "the lock is in the raw log"
+    );
+}
+
+/// udpin: garbage and port scans do not make a peer; the first valid frame does.
+#[test]
+fn garbage_does_not_lock_the_udpin_peer() {
+    let (mut link, mut fsw) = pair(LinkConfig::default());
+    let scanner = fsw.another();
+    scanner.send_raw(b"\x00\x01garbage, not MAVLink");
+    poll(&mut link);
+    assert_eq!(link.peer_report().peer, None);
+    assert!(link.stats().garbage_bytes > 0);
+    fsw.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+    poll(&mut link);
+    assert_eq!(link.peer_report().peer, Some(format!("udp {}", fsw.addr())));
+    link.tick(&tel(0, 0.0));
+    assert!(!fsw.settle().is_empty());
+    assert!(scanner.settle().is_empty());
+}
+
+/// A flight software that reopens its socket (a new source port) is adopted again only
+/// if the socket is the flight software's process's: without a known process the first
+/// peer stays; with this test's own pid as the owner the new socket is adopted; with
+/// another process as the owner it is not.
+#[test]
+fn a_new_source_port_is_adopted_only_when_the_flight_software_owns_it() {
+    // A process that is not this one nor a descendant of it.
+    let mut other = std::process::Command::new("sleep")
+        .arg("10")
+        .spawn()
+        .expect("spawn sleep");
+    for owner in [None, Some(other.id()), Some(std::process::id())] {
+        let (mut link, mut fsw) = pair(LinkConfig::default());
+        if let Some(pid) = owner {
+            link.set_peer_owner(pid);
+        }
+        fsw.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+        poll(&mut link);
+        link.tick(&tel(0, 0.0));
+        let mut reopened = fsw.another();
+        reopened.send(&local_sp(
+            1479,
+            MavFrame::MAV_FRAME_LOCAL_NED,
+            [0.0, 8.0, 0.0],
+            0.0,
+            0,
+        ));
+        let ev = poll(&mut link);
+        let adopted = owner == Some(std::process::id());
+        assert_eq!(
+            setpoints(&ev).len(),
+            usize::from(adopted),
+            "owner {owner:?}"
+        );
+        let p = link.peer_report();
+        assert_eq!(
+            p.changes.len(),
+            usize::from(adopted),
+            "owner {owner:?}: {p:?}"
+        );
+        assert_eq!(p.stranger_datagrams, u64::from(!adopted), "owner {owner:?}");
+        link.tick(&tel(20, 0.0));
+        assert_eq!(!reopened.settle().is_empty(), adopted, "owner {owner:?}");
+    }
+    let _ = other.kill();
+    let _ = other.wait();
+}
+
+/// udpout: only the configured destination is heard.
+#[test]
+fn udpout_hears_only_its_destination() {
+    let fsw = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+    let port = fsw.local_addr().expect("addr").port();
+    let mut link = VehicleLink::open(LinkConfig {
+        address: format!("udpout:127.0.0.1:{port}"),
+        ..LinkConfig::default()
+    })
+    .expect("open");
+    link.tick(&tel(0, 0.0));
+    fsw.set_read_timeout(Some(std::time::Duration::from_millis(500)))
+        .expect("timeout");
+    let mut buf = [0u8; 4096];
+    let (_, bench) = fsw.recv_from(&mut buf).expect("state");
+    let stranger = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+    let encode = |m: &MavMessage| {
+        let mut out = Vec::new();
+        let h = mavlink::MavHeader {
+            system_id: 1,
+            component_id: 196,
+            sequence: 0,
+        };
+        mavlink::write_v2_msg(&mut out, h, m).expect("encode");
+        out
+    };
+    for m in intrusion(0) {
+        stranger.send_to(&encode(&m), bench).expect("send");
+    }
+    assert!(poll(&mut link).is_empty());
+    assert_eq!(link.peer_report().stranger_datagrams, 7);
+    let sp = local_sp(1479, MavFrame::MAV_FRAME_LOCAL_NED, [0.0, 8.0, 0.0], 0.0, 0);
+    fsw.send_to(&encode(&sp), bench).expect("send");
+    assert_eq!(setpoints(&poll(&mut link)).len(), 1);
+    assert_eq!(
+        link.peer_report().peer,
+        Some(format!("udp 127.0.0.1:{port}"))
+    );
+}

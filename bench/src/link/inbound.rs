@@ -6,17 +6,136 @@ use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, Message};
 
 use super::codec::{self, Scanned};
+use super::peer::Verdict;
 use super::setpoint::{self, Reject};
 use super::transport::Chunk;
 use super::{VehicleLink, mission};
 use crate::wire::Direction;
 
 impl VehicleLink {
-    /// Handles one received chunk: a whole datagram, or the next piece of a byte stream.
+    /// Handles one received chunk: a whole datagram, the next piece of a byte stream, or
+    /// a TCP connection. Only the peer's input is parsed (`link/peer.rs`).
     pub(super) fn receive(&mut self, chunk: Chunk) {
         match chunk {
-            Chunk::Datagram(bytes) => self.receive_bytes(&bytes, true),
-            Chunk::Stream(bytes) => self.receive_bytes(&bytes, false),
+            Chunk::Datagram { bytes, from } => self.receive_datagram(&bytes, from),
+            Chunk::Stream(bytes) => match self.tcp_refusing {
+                Some(from) => self.stranger_input(from, &bytes),
+                None => self.receive_bytes(&bytes, false),
+            },
+            Chunk::Connected(from) => self.tcp_connected(from),
+            Chunk::Refused(from) => {
+                self.peers.stranger_connection(from, self.sim_ms());
+                let peer = self.peers.report.peer.clone().unwrap_or_default();
+                self.log_in(
+                    &[],
+                    "STRANGER",
+                    format!(
+                        "connection from {from} closed at once: the flight software's peer \
+                         {peer} is connected"
+                    ),
+                );
+            }
+        }
+    }
+
+    /// Sim time of the latest state, ms (`None` before the first).
+    pub(super) fn sim_ms(&self) -> Option<u32> {
+        self.telemetry.as_ref().map(|t| t.time_boot_ms)
+    }
+
+    /// One UDP datagram: the peer's is parsed; before there is a peer, the first source
+    /// with a valid frame becomes it; anyone else's is counted and recorded, not parsed.
+    fn receive_datagram(&mut self, bytes: &[u8], from: std::net::SocketAddr) {
+        match self.peers.classify(from) {
+            Verdict::Peer => {}
+            Verdict::Unlocked => {
+                if codec::holds_message(bytes) {
+                    self.peers.lock(from, "udp", self.sim_ms());
+                    self.transport.set_udp_peer(from);
+                    tracing::info!("vehicle link: peer udp {from} (its first valid frame)");
+                    self.log_in(
+                        &[],
+                        "PEER",
+                        format!("locked to udp {from}: the first source of a valid frame"),
+                    );
+                }
+            }
+            Verdict::Stranger => {
+                if self.peers.owned(from, "udp") == Some(true) && codec::holds_message(bytes) {
+                    let why = "its socket is the spawned flight software's (or a \
+                               descendant's): the flight software reopened its socket"
+                        .to_string();
+                    self.peers.change(from, "udp", self.sim_ms(), why.clone());
+                    self.transport.set_udp_peer(from);
+                    tracing::warn!("vehicle link: new peer udp {from}: {why}");
+                    self.log_in(&[], "PEER", format!("changed to udp {from}: {why}"));
+                } else {
+                    self.stranger_input(from, bytes);
+                    return;
+                }
+            }
+        }
+        self.receive_bytes(bytes, true);
+    }
+
+    /// tcpin: a client was accepted. The first is the peer; a later one (the old one
+    /// closed) only if its socket is the flight software's, or when there is no process
+    /// to check against.
+    fn tcp_connected(&mut self, from: std::net::SocketAddr) {
+        self.tcp_refusing = None;
+        self.rx_stream.clear();
+        let sim = self.sim_ms();
+        match self.peers.peer() {
+            None => {
+                self.peers.lock(from, "tcp", sim);
+                self.log_in(
+                    &[],
+                    "PEER",
+                    format!("locked to tcp {from}: the first client"),
+                );
+            }
+            Some(p) if p == from => {}
+            Some(_) => {
+                let why = match self.peers.owned(from, "tcp") {
+                    Some(true) => "its socket is the spawned flight software's (or a \
+                                   descendant's)"
+                        .to_string(),
+                    None => "the previous client closed its connection (no flight software \
+                             process to check the new one against)"
+                        .to_string(),
+                    Some(false) => {
+                        self.transport.drop_client();
+                        self.tcp_refusing = Some(from);
+                        self.peers.stranger_connection(from, sim);
+                        self.log_in(
+                            &[],
+                            "STRANGER",
+                            format!(
+                                "connection from {from} closed: its socket is not the \
+                                 flight software's"
+                            ),
+                        );
+                        return;
+                    }
+                };
+                self.peers.change(from, "tcp", sim, why.clone());
+                tracing::warn!("vehicle link: new peer tcp {from}: {why}");
+                self.log_in(&[], "PEER", format!("changed to tcp {from}: {why}"));
+            }
+        }
+    }
+
+    /// Input from a stranger: counted, recorded with its source, never parsed.
+    fn stranger_input(&mut self, from: std::net::SocketAddr, bytes: &[u8]) {
+        self.peers
+            .stranger_datagram(from, bytes.len(), self.sim_ms());
+        if self.cfg.raw_log {
+            let peer = self.peers.report.peer.clone().unwrap_or_default();
+            self.log_in(
+                bytes,
+                "STRANGER",
+                format!("from {from}: not the flight software's peer {peer}; ignored"),
+            );
         }
     }
 

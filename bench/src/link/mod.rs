@@ -45,6 +45,7 @@ mod mission_server;
 mod mode;
 mod outbox;
 mod params;
+mod peer;
 mod personality;
 mod setpoint;
 mod stats;
@@ -72,9 +73,12 @@ pub use mode::{FlightMode, mode_name};
 pub use params::{
     PARAM_SLICE, ParamChange, VehicleParam, VehicleParams, decode_value, encode_value, param_name,
 };
+pub use peer::{PeerChange, PeerReport, Stranger};
 pub use personality::Autopilot;
 pub use setpoint::{AttitudeTarget, Setpoint, SetpointFrame, SetpointLimits};
-pub use stats::{LinkStats, RawRecord};
+pub use stats::{
+    LinkStats, RAW_BEFORE_START_CAP_BYTES, RAW_HELD_CAP_BYTES, RAW_REJECTED_CAP_BYTES, RawRecord,
+};
 pub use statustext::STATUSTEXT_INTERVAL_MS;
 pub use telemetry::VehicleTelemetry;
 
@@ -83,6 +87,7 @@ use health::Home;
 use mission_server::Upload;
 use outbox::Batch;
 use params::ParamState;
+use peer::PeerLock;
 use streams::Scheduler;
 use timesync::Timesync;
 use transport::Transport;
@@ -125,6 +130,11 @@ pub struct VehicleLink {
     rx_buf: Box<[u8]>,
     events: Vec<LinkEvent>,
     last_peer: (u8, u8),
+    // peer
+    /// Whose input is parsed and where replies go (`peer`).
+    peers: PeerLock,
+    /// tcpin: the client just refused; its bytes already read are a stranger's.
+    tcp_refusing: Option<std::net::SocketAddr>,
     // mission_server
     mission: Vec<MissionItem>,
     mission_current: u16,
@@ -143,6 +153,8 @@ pub struct VehicleLink {
     // evidence
     stats: LinkStats,
     raw: Vec<RawRecord>,
+    /// What the raw log may still hold (`stats`: caps against floods).
+    raw_budget: stats::RawBudget,
     // statustext
     texts: statustext::TextLimiter,
     // setpoint / command: when the last setpoint was accepted, and how long a stream lives
@@ -157,7 +169,12 @@ impl VehicleLink {
     pub fn open(cfg: LinkConfig) -> Result<Self, LinkError> {
         let addr = LinkAddress::parse(&cfg.address)?;
         let (transport, address) = Transport::open(&addr)?;
+        let peers = transport
+            .fixed_peer()
+            .map_or_else(PeerLock::default, |d| PeerLock::fixed(d, "udp"));
         Ok(VehicleLink {
+            peers,
+            tcp_refusing: None,
             transport,
             address,
             scheduler: Scheduler::new(&cfg.rates),
@@ -186,7 +203,14 @@ impl VehicleLink {
             last_setpoint_ms: None,
             offboard_timeout_ms: 1000,
             mission_home: None,
-        })
+            raw_budget: stats::RawBudget::default(),
+        }
+        .with_peer_report_synced())
+    }
+
+    fn with_peer_report_synced(mut self) -> Self {
+        self.sync_peer_report();
+        self
     }
 
     /// The address as opened (ephemeral ports resolved).
@@ -202,6 +226,19 @@ impl VehicleLink {
     /// Counters so far.
     pub fn stats(&self) -> &LinkStats {
         &self.stats
+    }
+
+    /// Who talked to the link: the flight software's peer and the strangers (also in
+    /// [`LinkStats::peer`]).
+    pub fn peer_report(&self) -> &PeerReport {
+        &self.stats.peer
+    }
+
+    /// The flight software's process: a socket of it (or of a descendant) may become
+    /// the peer again when the flight software reopens its socket (`link/peer.rs`).
+    /// Without it, a UDP peer is kept for the whole run.
+    pub fn set_peer_owner(&mut self, pid: u32) {
+        self.peers.set_owner(pid);
     }
 
     /// The mode reported in HEARTBEAT.
@@ -261,7 +298,15 @@ impl VehicleLink {
 
     /// Takes the raw log recorded since the last call (empty unless `raw_log`).
     pub fn drain_raw_log(&mut self) -> Vec<RawRecord> {
+        self.raw_drained();
         std::mem::take(&mut self.raw)
+    }
+
+    /// Copies the peer lock's report into the stats when it changed.
+    fn sync_peer_report(&mut self) {
+        if self.peers.take_dirty() {
+            self.stats.peer.clone_from(&self.peers.report);
+        }
     }
 
     /// Lockstep rule: the flight software has answered the state stamped
@@ -321,6 +366,7 @@ impl VehicleLink {
         for chunk in chunks {
             self.receive(chunk);
         }
+        self.sync_peer_report();
         self.send_param_slice();
         self.transport.flush();
         std::mem::take(&mut self.events)

@@ -89,6 +89,44 @@ pub struct LinkStats {
     pub param_unknown: u64,
     /// MAVLink FTP requests refused with a NAK.
     pub ftp_refused: u64,
+    /// Who talked to the link: the flight software's peer, changes of peer, strangers.
+    pub peer: super::PeerReport,
+    /// Raw-log records not kept (a cap of [`RawBudget`] was reached), and their bytes.
+    pub raw_log_dropped: u64,
+    /// Bytes of the records not kept.
+    pub raw_log_dropped_bytes: u64,
+}
+
+/// Raw-log records of rejected input (garbage, bad CRC, unknown ids, malformed frames,
+/// strangers) kept over the whole run, in bytes (record overhead included). A flood of
+/// junk is evidence, but not evidence worth unbounded memory: past this it is counted.
+pub const RAW_REJECTED_CAP_BYTES: usize = 8 << 20;
+/// Raw-log records kept before the first state (the connect phase, when a flight
+/// software that has not connected yet can only be flooding), in bytes.
+pub const RAW_BEFORE_START_CAP_BYTES: usize = 8 << 20;
+/// Raw-log records held between two drains, in bytes: the backstop for a caller that
+/// drains rarely.
+pub const RAW_HELD_CAP_BYTES: usize = 32 << 20;
+
+/// What the raw log has used of its caps.
+#[derive(Debug, Default)]
+pub(super) struct RawBudget {
+    /// Bytes held since the last drain.
+    held: usize,
+    /// Bytes of rejected-input records kept in the run.
+    rejected: usize,
+    /// Bytes kept before the first state.
+    before_start: usize,
+    /// Records (and bytes) dropped since the last drain, announced at the drain.
+    dropped_since_drain: (u64, u64),
+}
+
+/// Names of the records of rejected input.
+fn is_rejected(name: &str) -> bool {
+    matches!(
+        name,
+        "GARBAGE" | "BAD_CRC" | "UNKNOWN_ID" | "MALFORMED" | "STRANGER"
+    )
 }
 
 impl VehicleLink {
@@ -100,14 +138,64 @@ impl VehicleLink {
         name: &str,
         decoded: String,
     ) {
-        if self.cfg.raw_log {
+        if !self.cfg.raw_log {
+            return;
+        }
+        let size = std::mem::size_of::<RawRecord>() + bytes.len() + name.len() + decoded.len();
+        let b = &mut self.raw_budget;
+        let rejected = is_rejected(name);
+        let started = self.telemetry.is_some();
+        if b.held + size > RAW_HELD_CAP_BYTES
+            || (rejected && b.rejected + size > RAW_REJECTED_CAP_BYTES)
+            || (!started && b.before_start + size > RAW_BEFORE_START_CAP_BYTES)
+        {
+            if self.stats.raw_log_dropped == 0 {
+                tracing::warn!(
+                    "vehicle link: raw log cap reached ({name} record at {} ms): further \
+                     records of its kind are counted, not kept",
+                    self.now_ms
+                );
+            }
+            self.stats.raw_log_dropped += 1;
+            self.stats.raw_log_dropped_bytes += bytes.len() as u64;
+            b.dropped_since_drain.0 += 1;
+            b.dropped_since_drain.1 += bytes.len() as u64;
+            return;
+        }
+        b.held += size;
+        if rejected {
+            b.rejected += size;
+        }
+        if !started {
+            b.before_start += size;
+        }
+        self.raw.push(RawRecord {
+            direction,
+            time_boot_ms: self.now_ms,
+            bytes: bytes.to_vec(),
+            name: name.to_string(),
+            decoded,
+        });
+    }
+
+    /// The raw log is being drained: says in it what was dropped since the last drain
+    /// (so the evidence shows the gap), and frees the held budget.
+    pub(super) fn raw_drained(&mut self) {
+        let (n, bytes) = std::mem::take(&mut self.raw_budget.dropped_since_drain);
+        if n > 0 {
             self.raw.push(RawRecord {
-                direction,
+                direction: Direction::FromFsw,
                 time_boot_ms: self.now_ms,
-                bytes: bytes.to_vec(),
-                name: name.to_string(),
-                decoded,
+                bytes: Vec::new(),
+                name: "RAW_LOG_DROPPED".into(),
+                decoded: format!(
+                    "{n} records ({bytes} bytes on the wire) not kept: raw-log caps \
+                     {RAW_REJECTED_CAP_BYTES} B of rejected input per run, \
+                     {RAW_BEFORE_START_CAP_BYTES} B before the first state, \
+                     {RAW_HELD_CAP_BYTES} B between drains (counted in raw_log_dropped)"
+                ),
             });
         }
+        self.raw_budget.held = 0;
     }
 }

@@ -16,12 +16,17 @@ use super::address::{LinkAddress, host_port};
 use super::error::LinkError;
 
 /// Bytes received in one read. Datagrams are framed on their own; stream
-/// bytes continue the previous read.
+/// bytes continue the previous read. Who sent them is the link's to judge
+/// (`link/peer.rs`): the transport only reports the source.
 pub(crate) enum Chunk {
-    /// One UDP datagram.
-    Datagram(Vec<u8>),
+    /// One UDP datagram and its source.
+    Datagram { bytes: Vec<u8>, from: SocketAddr },
     /// A piece of a byte stream.
     Stream(Vec<u8>),
+    /// tcpin: a client was accepted (none was connected); its bytes follow.
+    Connected(SocketAddr),
+    /// tcpin: a client connected while another was: closed at once, never read.
+    Refused(SocketAddr),
 }
 
 /// Cap on queued outgoing stream bytes: past it a stalled peer loses data
@@ -30,9 +35,9 @@ const MAX_PENDING_OUT: usize = 1 << 20;
 
 /// An open transport.
 pub(crate) enum Transport {
-    /// Sends to a fixed destination, receives from anyone.
+    /// Sends to a fixed destination; reports every datagram with its source.
     UdpOut { sock: UdpSocket, dest: SocketAddr },
-    /// Bound socket; replies go to the last sender.
+    /// Bound socket; sends to the peer the link locked ([`Transport::set_udp_peer`]).
     UdpIn {
         sock: UdpSocket,
         peer: Option<SocketAddr>,
@@ -43,7 +48,8 @@ pub(crate) enum Transport {
         stream: Option<TcpStream>,
         pending: Vec<u8>,
     },
-    /// TCP server with at most one client; a new client replaces the old one.
+    /// TCP server with at most one client; a connection while it is connected is
+    /// closed at once (reported as [`Chunk::Refused`]).
     TcpIn {
         listener: TcpListener,
         client: Option<TcpStream>,
@@ -177,21 +183,54 @@ impl Transport {
         true
     }
 
-    /// tcpin: accepts a waiting client (the newest replaces the old one).
-    fn accept(&mut self) {
+    /// tcpin: accepts waiting clients. The first while none is connected becomes the
+    /// client; any other is closed at once (dropping the stream closes it) and reported,
+    /// so a second process can never take over or share the flight software's link.
+    fn accept(&mut self, out: &mut Vec<Chunk>) {
         if let Transport::TcpIn {
             listener,
             client,
             pending,
         } = self
         {
-            while let Ok((s, _)) = listener.accept() {
+            while let Ok((s, from)) = listener.accept() {
+                if client.is_some() {
+                    out.push(Chunk::Refused(from));
+                    continue;
+                }
                 let _ = s.set_nodelay(true);
                 if s.set_nonblocking(true).is_ok() {
                     *client = Some(s);
                     pending.clear();
+                    out.push(Chunk::Connected(from));
                 }
             }
+        }
+    }
+
+    /// udpout: the configured destination (the peer from the start).
+    pub(crate) fn fixed_peer(&self) -> Option<SocketAddr> {
+        match self {
+            Transport::UdpOut { dest, .. } => Some(*dest),
+            _ => None,
+        }
+    }
+
+    /// udpin: where replies and telemetry go from now on (the locked peer).
+    pub(crate) fn set_udp_peer(&mut self, to: SocketAddr) {
+        if let Transport::UdpIn { peer, .. } = self {
+            *peer = Some(to);
+        }
+    }
+
+    /// tcpin: closes the client (the link refused it as its peer).
+    pub(crate) fn drop_client(&mut self) {
+        if let Transport::TcpIn {
+            client, pending, ..
+        } = self
+        {
+            *client = None;
+            pending.clear();
         }
     }
 
@@ -243,17 +282,14 @@ impl Transport {
     /// single cost of a lockstep tick.
     pub(crate) fn read_available(&mut self, buf: &mut [u8], out: &mut Vec<Chunk>) {
         self.try_connect();
-        self.accept();
+        self.accept(out);
         match self {
-            Transport::UdpOut { sock, .. } => {
-                while let Ok((n, _from)) = sock.recv_from(buf) {
-                    out.push(Chunk::Datagram(buf[..n].to_vec()));
-                }
-            }
-            Transport::UdpIn { sock, peer } => {
+            Transport::UdpOut { sock, .. } | Transport::UdpIn { sock, .. } => {
                 while let Ok((n, from)) = sock.recv_from(buf) {
-                    *peer = Some(from);
-                    out.push(Chunk::Datagram(buf[..n].to_vec()));
+                    out.push(Chunk::Datagram {
+                        bytes: buf[..n].to_vec(),
+                        from,
+                    });
                 }
             }
             Transport::TcpOut { stream, .. } | Transport::TcpIn { client: stream, .. } => {

@@ -433,12 +433,27 @@ impl Rig {
             std::thread::sleep(timeout);
             return;
         };
-        for ev in l.poll_timeout(timeout) {
+        let events = l.poll_timeout(timeout);
+        // What arrives before sim time starts is evidence too (a flood of it is capped
+        // in the link's raw log): handed out now, not held until the first tick.
+        if self.record {
+            self.out.mavlink.extend(l.drain_raw_log());
+        }
+        for ev in events {
             match ev {
                 crate::link::LinkEvent::Command(c) => self.apply_command(c),
                 crate::link::LinkEvent::ParamChanged(c) => self.apply_param(c),
                 _ => {}
             }
+        }
+    }
+
+    /// The flight software's process id: a socket of it (or of a descendant) may become
+    /// the link's peer again when the flight software reopens its socket; without it the
+    /// first peer is kept (see `docs/vehicle-link.md`, "Who may talk to the link").
+    pub fn set_fsw_pid(&mut self, pid: u32) {
+        if let Some(l) = self.link.as_mut() {
+            l.set_peer_owner(pid);
         }
     }
 
@@ -553,6 +568,11 @@ impl Rig {
     /// last contents are in `drained`.
     pub fn finish(mut self) -> (RigReport, Drained) {
         self.line.drain(&mut self.out.wire, &mut self.out.faults);
+        if self.record
+            && let Some(l) = self.link.as_mut()
+        {
+            self.out.mavlink.extend(l.drain_raw_log());
+        }
         let drained = std::mem::take(&mut self.out);
         let (device, line_thread) = self.line.finish();
         let report = RigReport {

@@ -307,6 +307,28 @@ pub fn print_summary(o: &RunOutcome) {
             l.unknown_ids
         );
     }
+    if let Some(peer) = &o.link_peer {
+        let who = peer
+            .peer
+            .as_deref()
+            .unwrap_or("none (nobody sent a valid frame)");
+        let changes = match peer.changes.len() {
+            0 => String::new(),
+            n => format!(", changed {n}× (the flight software reopened its socket)"),
+        };
+        println!("  peer:       {who}{changes}");
+        if let Some(line) = peer.describe_strangers() {
+            println!("  strangers:  {line}");
+        }
+    }
+    if let Some(l) = &o.link_stats
+        && l.raw_log_dropped > 0
+    {
+        println!(
+            "  raw log:    {} MAVLink records ({} bytes) not kept: the raw log's caps were reached",
+            l.raw_log_dropped, l.raw_log_dropped_bytes
+        );
+    }
     if !o.active_faults.is_empty() {
         println!(
             "  faults:     {} ({} injected)",

@@ -53,6 +53,11 @@ pub fn run_observed(
     let end_us = end_of_run(scene, cfg)?;
     let mut rig = Rig::new(scene, &rig_config(cfg))?;
     let mut fsw = start_fsw(cfg, &rig)?;
+    if let Some(f) = &fsw {
+        // Its sockets (and its children's) may become the link's peer again if it
+        // reopens them; nobody else's.
+        rig.set_fsw_pid(f.pid().unsigned_abs());
+    }
     obs.ready(&Ready {
         rs400_path: rig.rs400_path().to_path_buf(),
         baud: rig.baud(),
@@ -64,7 +69,7 @@ pub fn run_observed(
     if let Some(f) = fsw.as_mut()
         && rig.mavlink_peer().is_some()
     {
-        p.reason = connect(&mut rig, f, cfg);
+        p.reason = connect(&mut rig, f, cfg, &mut p, obs);
     }
     let started = Instant::now();
     if p.reason.is_none() {
@@ -172,6 +177,7 @@ pub fn run_observed(
         fsw_exit: fsw_status.as_ref().map(describe_exit),
         fsw_command: fsw.as_ref().map(|f| f.argv().to_vec()),
         fsw_output_tail: fsw.as_ref().map(|f| f.tail(20)).unwrap_or_default(),
+        link_peer: report.link.as_ref().map(|l| l.peer.clone()),
         link_stats: report.link,
         line_timing,
         device_stats: report.device,
@@ -246,7 +252,13 @@ fn start_fsw(cfg: &RunConfig, rig: &Rig) -> Result<Option<FswProcess>, RunError>
 /// before sim time starts (both clocks: a realtime run must not fly half its mission
 /// while the FSW boots; a sense-and-avoid FSW that never reads its sensor is named as
 /// such instead of flying blind into the first obstacle). `None` when both happened.
-fn connect(rig: &mut Rig, fsw: &mut FswProcess, cfg: &RunConfig) -> Option<EndReason> {
+fn connect(
+    rig: &mut Rig,
+    fsw: &mut FswProcess,
+    cfg: &RunConfig,
+    p: &mut Progress,
+    obs: &mut dyn Observer,
+) -> Option<EndReason> {
     let t0 = Instant::now();
     // HEARTBEAT from the start: a client that only listens (`udpout:` to a MAVSDK app
     // on 14540) finds the vehicle, as it finds a booting PX4.
@@ -254,6 +266,9 @@ fn connect(rig: &mut Rig, fsw: &mut FswProcess, cfg: &RunConfig) -> Option<EndRe
     let mut keep = Keepalive::new();
     while !rig.mavlink_connected() || rig.line_state() != LinkState::Connected {
         rig.connect_poll(Duration::from_millis(10));
+        // The connect phase's traffic (a flood, capped in the link) reaches the evidence.
+        p.absorb(rig.drain());
+        p.hand(obs);
         keep.tick(rig);
         if let Some(r) = fsw_end(fsw) {
             return Some(r);

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 use skybench::faults::FaultEvent;
-use skybench::link::{LinkStats, RawRecord};
+use skybench::link::{LinkStats, PeerReport, RawRecord};
 use skybench::rig::RigError;
 use skybench::rs400::DeviceStats;
 use skybench::rs400::LinkState;
@@ -172,6 +172,9 @@ pub struct RunOutcome {
     pub fsw_output_tail: Vec<String>,
     /// Vehicle-link counters.
     pub link_stats: Option<LinkStats>,
+    /// Who talked on the vehicle link: the flight software's peer, any change of it,
+    /// and every stranger (ignored) with its datagram count and first sim time.
+    pub link_peer: Option<PeerReport>,
     /// RS400 device and line counters.
     pub device_stats: DeviceStats,
     /// Realtime line timing.

@@ -332,6 +332,47 @@ fn write_streams(
     Ok(())
 }
 
+/// Evidence metadata record naming who talked on the vehicle link (the flight software's
+/// peer, changes of peer, strangers): written at the end, when the counts are known.
+pub const LINK_PEER_METADATA_NAME: &str = "skybench.link_peer";
+
+/// The link-peer metadata keys: `peer`, `peer_changes`, `stranger_datagrams`,
+/// `stranger_connections`, `strangers` (JSON list), `summary`, `raw_log_dropped`.
+pub fn link_peer_metadata(o: &RunOutcome) -> Option<BTreeMap<String, String>> {
+    let p = o.link_peer.as_ref()?;
+    let mut m = BTreeMap::new();
+    m.insert("peer".into(), p.peer.clone().unwrap_or_default());
+    m.insert(
+        "peer_changes".into(),
+        serde_json::to_string(&p.changes).unwrap_or_default(),
+    );
+    m.insert(
+        "stranger_datagrams".into(),
+        p.stranger_datagrams.to_string(),
+    );
+    m.insert(
+        "stranger_connections".into(),
+        p.stranger_connections.to_string(),
+    );
+    m.insert(
+        "strangers".into(),
+        serde_json::to_string(&p.strangers).unwrap_or_default(),
+    );
+    m.insert(
+        "strangers_untracked".into(),
+        p.strangers_untracked.to_string(),
+    );
+    m.insert("summary".into(), p.describe_strangers().unwrap_or_default());
+    if let Some(l) = &o.link_stats {
+        m.insert("raw_log_dropped".into(), l.raw_log_dropped.to_string());
+        m.insert(
+            "raw_log_dropped_bytes".into(),
+            l.raw_log_dropped_bytes.to_string(),
+        );
+    }
+    Some(m)
+}
+
 /// What only the end knows: the FSW's output, the end of the run, clearance per tick and
 /// the verdict (the scorer needs the whole run).
 fn write_tail(
@@ -340,6 +381,22 @@ fn write_tail(
     judged: &Result<Judged, ScoreError>,
 ) -> Result<(), EvidenceError> {
     let sim_end_us = (o.sim_time_s * 1e6) as u64;
+    if let Some(m) = link_peer_metadata(o) {
+        w.write_metadata_map(LINK_PEER_METADATA_NAME, m)?;
+    }
+    for s in o.link_peer.iter().flat_map(|p| &p.strangers) {
+        let t_us = u64::from(s.first_sim_ms.unwrap_or(0)) * 1000;
+        let text = format!(
+            "vehicle link: stranger {} sent {} datagrams ({} bytes) and {} connections, \
+             first at sim {:.3} s: ignored (not the flight software's peer)",
+            s.address,
+            s.datagrams,
+            s.bytes,
+            s.connections_refused,
+            t_us as f64 * 1e-6
+        );
+        w.log(t_us, LogLevel::Warning, &text)?;
+    }
     for l in &o.fsw_output {
         let t_us = ((l.wall_s * o.real_time_factor * 1e6) as u64).min(sim_end_us);
         let (level, source) = match l.stream {
