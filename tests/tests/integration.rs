@@ -15,5 +15,7 @@ mod clients;
 mod clock;
 mod closed_loop;
 mod faults_e2e;
+/// A second socket on the vehicle link, forged stamps, a garbage flood before connect.
+mod hostile_peer;
 mod saa_closed_loop;
 mod saa_faults;

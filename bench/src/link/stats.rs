@@ -117,8 +117,11 @@ pub(super) struct RawBudget {
     rejected: usize,
     /// Bytes kept before the first state.
     before_start: usize,
-    /// Records (and bytes) dropped since the last drain, announced at the drain.
+    /// Records (and bytes) dropped since the last announcement.
     dropped_since_drain: (u64, u64),
+    /// Sim time of the last announcement (at most one a second: a flood that lasts the
+    /// whole run must not fill the log with announcements either).
+    announced_ms: Option<u32>,
 }
 
 /// Names of the records of rejected input.
@@ -178,11 +181,17 @@ impl VehicleLink {
         });
     }
 
-    /// The raw log is being drained: says in it what was dropped since the last drain
+    /// The raw log is being drained: says in it what was dropped since the last note
     /// (so the evidence shows the gap), and frees the held budget.
     pub(super) fn raw_drained(&mut self) {
-        let (n, bytes) = std::mem::take(&mut self.raw_budget.dropped_since_drain);
-        if n > 0 {
+        let b = &mut self.raw_budget;
+        b.held = 0;
+        let due = b
+            .announced_ms
+            .is_none_or(|t| self.now_ms >= t.saturating_add(1000));
+        if b.dropped_since_drain.0 > 0 && due {
+            b.announced_ms = Some(self.now_ms);
+            let (n, bytes) = std::mem::take(&mut b.dropped_since_drain);
             self.raw.push(RawRecord {
                 direction: Direction::FromFsw,
                 time_boot_ms: self.now_ms,
@@ -192,10 +201,10 @@ impl VehicleLink {
                     "{n} records ({bytes} bytes on the wire) not kept: raw-log caps \
                      {RAW_REJECTED_CAP_BYTES} B of rejected input per run, \
                      {RAW_BEFORE_START_CAP_BYTES} B before the first state, \
-                     {RAW_HELD_CAP_BYTES} B between drains (counted in raw_log_dropped)"
+                     {RAW_HELD_CAP_BYTES} B between drains (all drops are counted in \
+                     raw_log_dropped; this note comes at most once a second of sim time)"
                 ),
             });
         }
-        self.raw_budget.held = 0;
     }
 }

@@ -57,6 +57,9 @@ enum Mode {
     /// Follow the mission and never stamp anything (a MAVSDK app before
     /// `Offboard.start()`): only HEARTBEATs and the mission download.
     Silent,
+    /// Never a valid frame: garbage datagrams as fast as it can, from the start (a
+    /// broken serial bridge before connect).
+    Flood,
 }
 
 #[derive(Parser, Debug)]
@@ -90,6 +93,14 @@ struct Args {
     /// behaviour), instead of only when a state arrives.
     #[arg(long)]
     eager_serial: bool,
+    /// Once, at this sim time (seconds): also send SYSTEM_TIME stamped 4294967295 (a
+    /// buggy flight software's wall-clock stamp) from its own socket.
+    #[arg(long)]
+    forge_stamp_at: Option<f64>,
+    /// Once, at this sim time (seconds): close the MAVLink socket and open a new one (a
+    /// new source port; udpout only), as a flight software restarting its link does.
+    #[arg(long)]
+    reopen_mavlink_at: Option<f64>,
 }
 
 /// Our MAVLink ids: same system as the autopilot, the obstacle-avoidance component.
@@ -258,6 +269,15 @@ impl Serial {
     }
 }
 
+/// Random bytes from a process-wide generator (the flood mode).
+fn noise_bytes(n: usize) -> Vec<u8> {
+    static STATE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0x2545_F491);
+    let mut noise = Noise(STATE.load(std::sync::atomic::Ordering::Relaxed));
+    let out = noise.bytes(n);
+    STATE.store(noise.0, std::sync::atomic::Ordering::Relaxed);
+    out
+}
+
 /// xorshift64: random bytes for the garbage mode without a dependency.
 struct Noise(u64);
 impl Noise {
@@ -338,6 +358,19 @@ fn main() {
             std::process::exit(2);
         }
     };
+    if a.mode == Mode::Flood {
+        // No 0xFE (a MAVLink 1 start byte: its 1-byte ids and CRC let random bytes
+        // form a valid frame now and then), so the flood never connects.
+        loop {
+            let mut junk = noise_bytes(1400);
+            for b in &mut junk {
+                if *b == 0xFE {
+                    *b = 0xFD;
+                }
+            }
+            mav.send_raw(&junk);
+        }
+    }
     let rs400 = a.rs400.as_deref().filter(|_| a.mode != Mode::NoSensor);
     let mut serial = match rs400.map(Serial::open) {
         Some(Ok(s)) => Some(s),
@@ -357,6 +390,8 @@ fn main() {
     let mut heading: Option<f32> = None;
     let mut last_log_s = -1.0;
     let mut hung = false;
+    let mut forge_at_ms = a.forge_stamp_at.map(|s| (s * 1000.0) as u32);
+    let mut reopen_at_ms = a.reopen_mavlink_at.map(|s| (s * 1000.0) as u32);
     let t1_ms = (a.t1 * 1000.0) as u32;
     let t2_ms = ((a.t1 + a.t2) * 1000.0) as u32;
     let started = Instant::now();
@@ -455,6 +490,31 @@ fn main() {
                         }
                     }
                     let heading = *heading.get_or_insert(f32::from(hdg) / 100.0);
+                    if let Some(at) = reopen_at_ms
+                        && t >= at
+                    {
+                        reopen_at_ms = None;
+                        match UdpSocket::bind("127.0.0.1:0").and_then(|s| {
+                            s.set_read_timeout(Some(Duration::from_millis(50)))?;
+                            Ok(s)
+                        }) {
+                            Ok(s) => {
+                                eprintln!(
+                                    "test_fsw: reopened the mavlink socket at t={t_s}s: {:?}",
+                                    s.local_addr()
+                                );
+                                mav.sock = s;
+                            }
+                            Err(e) => eprintln!("test_fsw: reopening mavlink: {e}"),
+                        }
+                    }
+                    if let Some(at) = forge_at_ms
+                        && t >= at
+                    {
+                        eprintln!("test_fsw: forged stamp 4294967295 at t={t_s}s");
+                        mav.send(&ack(u32::MAX));
+                        forge_at_ms = None;
+                    }
                     if a.mode == Mode::Reopen {
                         if (t1_ms..t2_ms).contains(&t)
                             && let Some(s) = serial.take()
