@@ -58,10 +58,16 @@ pub struct MavStats {
     pub malformed: u64,
     /// Send failures (no peer yet, socket errors).
     pub send_errors: u64,
+    /// UDP datagrams from a source that is not the bench (never parsed).
+    pub stranger_datagrams: u64,
+    /// The first such source, if any.
+    pub first_stranger: Option<String>,
 }
 
 enum Transport {
-    /// Bound socket; `peer` is where we send (fixed for udpout, last sender for udpin).
+    /// Bound socket; `peer` is the bench: fixed (and the socket `connect`ed, so the
+    /// kernel drops anyone else's datagrams) for udpout, the first source of a valid
+    /// frame for udpin. Nobody else's datagrams are parsed.
     Udp {
         sock: UdpSocket,
         peer: Option<SocketAddr>,
@@ -77,6 +83,47 @@ enum Transport {
         listener: TcpListener,
         stream: Option<TcpStream>,
     },
+}
+
+/// The local address that routes to `peer`: loopback for a bench on this host;
+/// otherwise the address the kernel would send from (a connected probe socket's).
+fn route_to(peer: SocketAddr) -> std::io::Result<std::net::IpAddr> {
+    use std::net::{IpAddr, Ipv4Addr, Ipv6Addr};
+    let ip = peer.ip();
+    if ip.is_loopback() {
+        return Ok(ip);
+    }
+    if ip.is_unspecified() {
+        // Sending to 0.0.0.0 reaches this host: over loopback.
+        return Ok(if ip.is_ipv4() {
+            IpAddr::V4(Ipv4Addr::LOCALHOST)
+        } else {
+            IpAddr::V6(Ipv6Addr::LOCALHOST)
+        });
+    }
+    let any: SocketAddr = if ip.is_ipv4() {
+        (Ipv4Addr::UNSPECIFIED, 0).into()
+    } else {
+        (Ipv6Addr::UNSPECIFIED, 0).into()
+    };
+    let probe = UdpSocket::bind(any)?;
+    probe.connect(peer)?;
+    Ok(probe.local_addr()?.ip())
+}
+
+/// Whether a datagram holds at least one CRC-valid frame (what makes its source the
+/// bench on udpin).
+fn holds_message(d: &[u8]) -> bool {
+    let mut pos = 0;
+    while pos < d.len() {
+        match scan(d.get(pos..).unwrap_or(&[])) {
+            Scan::Message(..) | Scan::Malformed(_) => return true,
+            Scan::NeedMore => return false,
+            Scan::Garbage(n) | Scan::Unknown(n) => pos += n.max(1),
+            Scan::BadCrc => pos += 1,
+        }
+    }
+    false
 }
 
 fn resolve(addr: &str, hostport: &str) -> Result<SocketAddr, MavError> {
@@ -224,8 +271,8 @@ pub struct MavClient {
     geo: Option<GeoRef>,
     last_global: Option<(u32, f64, f64, f64, f64)>,
     last_local: Option<VehicleState>,
-    /// UDP datagrams read but not yet scanned (each is framed on its own).
-    datagrams: Vec<Vec<u8>>,
+    /// UDP datagrams read but not yet scanned (each is framed on its own), with their source.
+    datagrams: Vec<(SocketAddr, Vec<u8>)>,
 }
 
 impl MavClient {
@@ -250,16 +297,12 @@ impl MavClient {
             }
             "udpout" => {
                 let peer = resolve(addr, hostport)?;
-                let local: SocketAddr = if peer.is_ipv6() {
-                    "[::]:0"
-                        .parse()
-                        .map_err(|_| MavError::BadAddress(addr.to_string()))?
-                } else {
-                    "0.0.0.0:0"
-                        .parse()
-                        .map_err(|_| MavError::BadAddress(addr.to_string()))?
-                };
-                let sock = UdpSocket::bind(local).map_err(io)?;
+                // Bind only the address that reaches the bench (loopback for a bench
+                // on this host), never every interface, and connect: the kernel then
+                // delivers the bench's datagrams only.
+                let sock =
+                    UdpSocket::bind(SocketAddr::new(route_to(peer).map_err(io)?, 0)).map_err(io)?;
+                sock.connect(peer).map_err(io)?;
                 sock.set_nonblocking(true).map_err(io)?;
                 Transport::Udp {
                     sock,
@@ -302,6 +345,15 @@ impl MavClient {
         &self.addr
     }
 
+    /// The local address of a UDP or TCP-server socket (for tests and logs).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        match &self.transport {
+            Transport::Udp { sock, .. } => sock.local_addr().ok(),
+            Transport::TcpIn { listener, .. } => listener.local_addr().ok(),
+            Transport::TcpOut { stream, .. } => stream.as_ref()?.local_addr().ok(),
+        }
+    }
+
     /// The counters.
     pub fn stats(&self) -> &MavStats {
         &self.stats
@@ -317,12 +369,10 @@ impl MavClient {
         let mut buf = [0u8; 65_536];
         let mut any = false;
         match &mut self.transport {
-            Transport::Udp { sock, peer, fixed } => {
+            Transport::Udp { sock, .. } => {
                 while let Ok((n, from)) = sock.recv_from(&mut buf) {
-                    if !*fixed {
-                        *peer = Some(from);
-                    }
-                    self.datagrams.push(buf.get(..n).unwrap_or(&[]).to_vec());
+                    self.datagrams
+                        .push((from, buf.get(..n).unwrap_or(&[]).to_vec()));
                     any = true;
                 }
             }
@@ -363,7 +413,8 @@ impl MavClient {
             return;
         }
         let ok = match &mut self.transport {
-            Transport::Udp { sock, peer, .. } => match peer {
+            Transport::Udp { sock, peer, fixed } => match peer {
+                Some(_) if *fixed => sock.send(&out).is_ok(),
                 Some(p) => sock.send_to(&out, *p).is_ok(),
                 None => false,
             },
@@ -505,7 +556,10 @@ impl MavClient {
         if matches!(self.transport, Transport::Udp { .. }) {
             // A datagram never continues in the next one: a cut-off tail is
             // garbage rather than the start of the next datagram's frame.
-            for d in std::mem::take(&mut self.datagrams) {
+            for (from, d) in std::mem::take(&mut self.datagrams) {
+                if !self.from_bench(from, &d) {
+                    continue;
+                }
                 let used = self.scan_buffer(&d, &mut msgs);
                 self.stats.garbage_bytes += (d.len() - used) as u64;
             }
@@ -518,6 +572,31 @@ impl MavClient {
             self.handle(h, *m, now_ms, &mut out);
         }
         out
+    }
+
+    /// Whether a datagram is the bench's: from the fixed peer (udpout), or — udpin, no
+    /// peer yet — the first datagram holding a valid frame, whose source becomes the
+    /// peer. Anyone else's is counted (the first source named) and not parsed.
+    fn from_bench(&mut self, from: SocketAddr, d: &[u8]) -> bool {
+        let Transport::Udp { peer, .. } = &mut self.transport else {
+            return true;
+        };
+        match peer {
+            Some(p) if *p == from => true,
+            None if holds_message(d) => {
+                *peer = Some(from);
+                true
+            }
+            // Before a peer, garbage is counted as such (nobody to attribute it to).
+            None => true,
+            Some(_) => {
+                self.stats.stranger_datagrams += 1;
+                if self.stats.first_stranger.is_none() {
+                    self.stats.first_stranger = Some(from.to_string());
+                }
+                false
+            }
+        }
     }
 
     /// Scans `buf` into messages; returns the bytes consumed (the rest is an

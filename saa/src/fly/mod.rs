@@ -396,7 +396,7 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
     log.info(
         "summary",
         format!(
-            "rs400 ranges {} no-target {} errors {} garbage {} bad {}; confirmed {} clutter {}; mavlink in {} out {} garbage {} bad crc {}",
+            "rs400 ranges {} no-target {} errors {} garbage {} bad {}; confirmed {} clutter {}; mavlink in {} out {} garbage {} bad crc {} strangers {}{}",
             st.ranges,
             st.no_target,
             st.errors,
@@ -407,7 +407,12 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
             mav.stats().messages_in,
             mav.stats().messages_out,
             mav.stats().garbage_bytes,
-            mav.stats().bad_crc
+            mav.stats().bad_crc,
+            mav.stats().stranger_datagrams,
+            mav.stats()
+                .first_stranger
+                .as_deref()
+                .map_or(String::new(), |a| format!(" (first from {a}, ignored)"))
         ),
     );
     log.flush();
