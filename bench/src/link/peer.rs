@@ -173,11 +173,15 @@ fn is_local(ip: IpAddr) -> bool {
 impl PeerLock {
     /// A lock fixed to `peer` from the start (`udpout`: the configured destination).
     pub(super) fn fixed(peer: SocketAddr, label: &str) -> Self {
-        let mut l = PeerLock::default();
-        l.peer = Some(peer);
-        l.report.peer = Some(format!("{label} {peer}"));
-        l.dirty = true;
-        l
+        PeerLock {
+            peer: Some(peer),
+            report: PeerReport {
+                peer: Some(format!("{label} {peer}")),
+                ..PeerReport::default()
+            },
+            dirty: true,
+            ..PeerLock::default()
+        }
     }
 
     /// Whether the report changed since the last call (the link copies it into its stats).

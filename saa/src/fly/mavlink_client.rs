@@ -557,7 +557,7 @@ impl MavClient {
             // A datagram never continues in the next one: a cut-off tail is
             // garbage rather than the start of the next datagram's frame.
             for (from, d) in std::mem::take(&mut self.datagrams) {
-                if !self.from_bench(from, &d) {
+                if !self.is_from_bench(from, &d) {
                     continue;
                 }
                 let used = self.scan_buffer(&d, &mut msgs);
@@ -577,7 +577,7 @@ impl MavClient {
     /// Whether a datagram is the bench's: from the fixed peer (udpout), or — udpin, no
     /// peer yet — the first datagram holding a valid frame, whose source becomes the
     /// peer. Anyone else's is counted (the first source named) and not parsed.
-    fn from_bench(&mut self, from: SocketAddr, d: &[u8]) -> bool {
+    fn is_from_bench(&mut self, from: SocketAddr, d: &[u8]) -> bool {
         let Transport::Udp { peer, .. } = &mut self.transport else {
             return true;
         };
