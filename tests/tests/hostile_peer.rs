@@ -334,3 +334,79 @@ fn a_flight_software_that_reopens_its_mavlink_socket_is_adopted_again() {
     assert_eq!(peer.stranger_datagrams, 0, "{peer:?}");
     assert_eq!(peer.peer.as_deref(), Some(peer.changes[0].to.as_str()));
 }
+
+/// `skybench run`'s console summary and `--json` name the stranger: a paced run (3 s of
+/// wall time) on a fixed port, an intruder sending setpoints to it from 1 s on.
+#[test]
+fn skybench_run_names_the_stranger_in_its_summary_and_json() {
+    let exe = std::env::current_exe().expect("test executable");
+    let bin = exe
+        .parent()
+        .and_then(std::path::Path::parent)
+        .map(|d| d.join("skybench"))
+        .expect("target directory");
+    assert!(
+        bin.is_file(),
+        "the skybench binary is not at {}: `cargo test --workspace` builds it, or run \
+         `cargo build -p skybench-harness --bin skybench` first",
+        bin.display()
+    );
+    let dir = std::env::temp_dir().join(format!("skybench-e2e-hostile-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let scene_path = dir.join("scene.toml");
+    std::fs::write(&scene_path, open_field_scene(3.0)).expect("scene");
+    let json = dir.join("run.json");
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("free port")
+        .port();
+    let child = std::process::Command::new(&bin)
+        .arg("run")
+        .arg(&scene_path)
+        .arg("--fsw")
+        .arg(format!(
+            "{} --rs400 {{rs400}} --mavlink {{mavlink}} --mode follow-mission",
+            env!("CARGO_BIN_EXE_test_fsw")
+        ))
+        .args(["--clock", "realtime", "--mavlink"])
+        .arg(format!("udpin:127.0.0.1:{port}"))
+        .arg("--json")
+        .arg(&json)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("skybench runs");
+    let intruder = UdpSocket::bind("127.0.0.1:0").expect("intruder");
+    std::thread::sleep(Duration::from_millis(1500));
+    let mut sent = 0;
+    for t in 0..20 {
+        let mut buf = Vec::new();
+        let h = mavlink::MavHeader {
+            system_id: 1,
+            component_id: 196,
+            sequence: t as u8,
+        };
+        mavlink::write_v2_msg(&mut buf, h, &intrusion(t * 20, false)[0]).expect("encode");
+        if intruder.send_to(&buf, ("127.0.0.1", port)).is_ok() {
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let out = child.wait_with_output().expect("skybench ends");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let who = intruder.local_addr().expect("addr").to_string();
+    let line = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("strangers:"))
+        .unwrap_or_else(|| panic!("no strangers line:\n{stdout}"));
+    assert!(
+        line.contains(&format!("{who} sent {sent} datagrams")),
+        "{line}"
+    );
+    assert!(stdout.contains("  peer:       udp 127.0.0.1:"), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    assert_eq!(v["link_peer"]["stranger_datagrams"], sent);
+    assert_eq!(v["link_peer"]["strangers"][0]["address"], who.as_str());
+    let _ = std::fs::remove_dir_all(dir);
+}
