@@ -61,7 +61,8 @@ impl VehicleLink {
                 }
             }
             Verdict::Stranger => {
-                if self.peers.owned(from, "udp") == Some(true) && codec::holds_message(bytes) {
+                // The cheap test first: a /proc look only for a source that speaks MAVLink.
+                if codec::holds_message(bytes) && self.peers.owned(from, "udp") == Some(true) {
                     let why = "its socket is the spawned flight software's (or a \
                                descendant's): the flight software reopened its socket"
                         .to_string();
