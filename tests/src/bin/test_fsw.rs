@@ -415,7 +415,12 @@ fn main() {
             mav.send(&heartbeat());
             last_hb = Instant::now();
         }
-        if mission_count.is_none() && last_list.elapsed() >= Duration::from_millis(300) {
+        // Not before the vehicle is known (udpin): a request sent to nobody would wait
+        // 300 ms of wall time to be repeated, longer than a short lockstep run lasts.
+        if mission_count.is_none()
+            && mav.peer.is_some()
+            && last_list.elapsed() >= Duration::from_millis(300)
+        {
             mav.send(&MavMessage::MISSION_REQUEST_LIST(
                 MISSION_REQUEST_LIST_DATA {
                     target_system: 1,
