@@ -59,6 +59,7 @@ pub mod beam;
 mod errors;
 pub mod faults;
 pub mod frames;
+pub mod input_file;
 pub mod link;
 pub mod mesh;
 pub mod rig;

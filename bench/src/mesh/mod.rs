@@ -6,11 +6,36 @@
 //! coordinates, in-range indices and non-degenerate, unique triangles.
 
 use std::collections::{HashMap, HashSet};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+mod gltf_file;
 mod source;
 
+pub use gltf_file::MAX_NODE_INSTANCES;
 pub use source::MeshSource;
+
+use crate::input_file::{self, InputKind};
+
+/// Most vertices a mesh file may give (after glTF node instancing, before welding).
+pub const MAX_MESH_VERTICES: usize = 4_000_000;
+/// Most triangles a mesh file may give (after glTF node instancing).
+pub const MAX_MESH_TRIANGLES: usize = 4_000_000;
+
+/// The files a mesh pulls in besides itself, resolved as the loader resolves them: a glTF's
+/// external buffers. OBJ material libraries and glTF images are never read (materials are
+/// unused), so they are not listed. An error means the mesh itself does not parse.
+pub fn referenced_files(src: &MeshSource) -> Result<Vec<PathBuf>, MeshError> {
+    let ext = src
+        .path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    match ext.as_str() {
+        "gltf" | "glb" => gltf_file::referenced_files(&src.path),
+        _ => Ok(Vec::new()),
+    }
+}
 
 /// A triangle mesh ready for the world: obstacle-frame vertices (NED axes, metres).
 #[derive(Debug, Clone, PartialEq)]
@@ -86,7 +111,7 @@ pub fn load(src: &MeshSource) -> Result<MeshData, MeshError> {
         // glTF is y-up by specification; bring it to z-up first so that the
         // scene's `z_up` convention means the same for every format.
         "gltf" | "glb" => {
-            let (v, t) = read_gltf(&src.path, &what)?;
+            let (v, t) = gltf_file::read_gltf(&src.path, &what)?;
             (v.into_iter().map(|[x, y, z]| [x, -z, y]).collect(), t)
         }
         _ => return Err(MeshError::Format { path: what }),
@@ -218,20 +243,29 @@ fn zero_area(vertices: &[[f64; 3]], t: [u32; 3]) -> bool {
 }
 
 /// Raw triangle soup as read from a file: file-axis vertices and indices.
-type Soup = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+pub(crate) type Soup = (Vec<[f64; 3]>, Vec<[u32; 3]>);
 
 fn read_obj(path: &Path, what: &str) -> Result<Soup, MeshError> {
+    let bytes = read_input(path, what)?;
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
         ..Default::default()
     };
-    let (models, _materials) = tobj::load_obj(path, &opts).map_err(|e| MeshError::Read {
+    // `mtllib` is never followed: materials are unused, and the named file could be a
+    // FIFO (a hang), `/dev/zero` (endless) or anything else on the machine.
+    let (models, _materials) = tobj::load_obj_buf(&mut std::io::Cursor::new(bytes), &opts, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| MeshError::Read {
         path: what.to_string(),
         reason: e.to_string(),
     })?;
-    let mut vertices = Vec::new();
-    let mut triangles = Vec::new();
+    let nv: usize = models.iter().map(|m| m.mesh.positions.len() / 3).sum();
+    let nt: usize = models.iter().map(|m| m.mesh.indices.len() / 3).sum();
+    check_budget(nv, nt, what)?;
+    let mut vertices = Vec::with_capacity(nv);
+    let mut triangles = Vec::with_capacity(nt);
     for model in &models {
         let base = vertices.len() as u64;
         let m = &model.mesh;
@@ -253,23 +287,43 @@ fn read_obj(path: &Path, what: &str) -> Result<Soup, MeshError> {
     Ok((vertices, triangles))
 }
 
+/// A mesh file's bytes through the shared reader (regular file, size cap).
+fn read_input(path: &Path, what: &str) -> Result<Vec<u8>, MeshError> {
+    input_file::read(path, InputKind::Mesh).map_err(|e| MeshError::Read {
+        path: what.to_string(),
+        reason: e.to_string(),
+    })
+}
+
+/// Refuses a mesh over the vertex or triangle budget.
+fn check_budget(vertices: usize, triangles: usize, what: &str) -> Result<(), MeshError> {
+    if vertices > MAX_MESH_VERTICES || triangles > MAX_MESH_TRIANGLES {
+        return Err(MeshError::Invalid {
+            what: what.to_string(),
+            reason: format!(
+                "{vertices} vertices and {triangles} triangles, more than the budget of {MAX_MESH_VERTICES} vertices and {MAX_MESH_TRIANGLES} triangles"
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Adds a vertex offset to a triangle's indices, refusing anything beyond u32.
-fn offset_triangle(base: u64, t: [u64; 3]) -> Option<[u32; 3]> {
+pub(crate) fn offset_triangle(base: u64, t: [u64; 3]) -> Option<[u32; 3]> {
     let f = |k: u64| u32::try_from(base.checked_add(k)?).ok();
     Some([f(t[0])?, f(t[1])?, f(t[2])?])
 }
 
 fn read_stl(path: &Path, what: &str) -> Result<Soup, MeshError> {
-    let read_err = |e: std::io::Error| MeshError::Read {
-        path: what.to_string(),
-        reason: e.to_string(),
-    };
-    let file = std::fs::File::open(path).map_err(read_err)?;
-    let mut reader = std::io::BufReader::new(file);
-    let mesh = stl_io::read_stl(&mut reader).map_err(|e| MeshError::Invalid {
-        what: what.to_string(),
-        reason: format!("not a valid STL file: {e}"),
-    })?;
+    let bytes = read_input(path, what)?;
+    // Binary STL: 84-byte header, then 50 bytes a facet; the facet count is bounded by the
+    // capped file size, so stl_io's reading cannot outgrow it.
+    let mesh =
+        stl_io::read_stl(&mut std::io::Cursor::new(bytes)).map_err(|e| MeshError::Invalid {
+            what: what.to_string(),
+            reason: format!("not a valid STL file: {e}"),
+        })?;
+    check_budget(mesh.vertices.len(), mesh.faces.len(), what)?;
     let vertices = mesh
         .vertices
         .iter()
@@ -287,192 +341,4 @@ fn read_stl(path: &Path, what: &str) -> Result<Soup, MeshError> {
         triangles.push(tri);
     }
     Ok((vertices, triangles))
-}
-
-fn read_gltf(path: &Path, what: &str) -> Result<Soup, MeshError> {
-    let invalid = |reason: String| MeshError::Invalid {
-        what: what.to_string(),
-        reason,
-    };
-    let bytes = std::fs::read(path).map_err(|e| MeshError::Read {
-        path: what.to_string(),
-        reason: e.to_string(),
-    })?;
-    // gltf trusts the GLB header's total length: from a reader it allocates that
-    // many bytes up front (a 760-byte file could ask for 4 GiB), and a length
-    // under the 12-byte header overflows. Check it against the real file first.
-    if let Some(head) = bytes.get(..12).filter(|h| h.starts_with(b"glTF")) {
-        let declared = u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as usize;
-        if declared < 12 || declared > bytes.len() {
-            return Err(invalid(format!(
-                "not a valid glTF file: GLB header declares {declared} bytes, the file has {}",
-                bytes.len()
-            )));
-        }
-    }
-    check_gltf_accessors(&bytes, &invalid)?;
-    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| match e {
-        gltf::Error::Io(io) => MeshError::Read {
-            path: what.to_string(),
-            reason: io.to_string(),
-        },
-        other => MeshError::Invalid {
-            what: what.to_string(),
-            reason: format!("not a valid glTF file: {other}"),
-        },
-    })?;
-    let gltf::Gltf { document, blob } = gltf;
-    let buffers = gltf::import_buffers(&document, path.parent(), blob)
-        .map_err(|e| invalid(format!("cannot load its buffers: {e}")))?;
-
-    let mut out: Soup = (Vec::new(), Vec::new());
-    // Walk the default scene (or every scene), applying node transforms; a document
-    // without scenes still has meshes, which are then taken untransformed.
-    let scenes: Vec<gltf::Scene> = match document.default_scene() {
-        Some(s) => vec![s],
-        None => document.scenes().collect(),
-    };
-    if scenes.is_empty() {
-        for mesh in document.meshes() {
-            add_gltf_mesh(&mesh, &IDENTITY, &buffers, &mut out, &invalid)?;
-        }
-    } else {
-        for scene in scenes {
-            // Explicit stack instead of recursion: a malicious node graph cannot blow the stack,
-            // and a depth cap stops cycles (which validation should already have refused).
-            let mut stack: Vec<(gltf::Node, [[f64; 4]; 4], usize)> =
-                scene.nodes().map(|n| (n, IDENTITY, 0)).collect();
-            while let Some((node, parent, depth)) = stack.pop() {
-                if depth > 64 {
-                    return Err(invalid(
-                        "node hierarchy deeper than 64 levels (cycle?)".into(),
-                    ));
-                }
-                let local = node.transform().matrix().map(|col| col.map(f64::from));
-                let world = mat_mul(&parent, &local);
-                if let Some(mesh) = node.mesh() {
-                    add_gltf_mesh(&mesh, &world, &buffers, &mut out, &invalid)?;
-                }
-                stack.extend(node.children().map(|c| (c, world, depth + 1)));
-            }
-        }
-    }
-    Ok(out)
-}
-
-/// gltf-json 1.4's validator indexes the accessor list by a primitive's
-/// attribute without a bounds check (a panic on a dangling index): check the
-/// attributes on an unvalidated parse first. Parse errors are left to the real parse.
-fn check_gltf_accessors(
-    bytes: &[u8],
-    invalid: &dyn Fn(String) -> MeshError,
-) -> Result<(), MeshError> {
-    let Ok(unchecked) = gltf::Gltf::from_slice_without_validation(bytes) else {
-        return Ok(());
-    };
-    let root = unchecked.document.as_json();
-    let n = root.accessors.len();
-    for (mi, mesh) in root.meshes.iter().enumerate() {
-        for (pi, prim) in mesh.primitives.iter().enumerate() {
-            if let Some(a) = prim.attributes.values().find(|a| a.value() >= n) {
-                return Err(invalid(format!(
-                    "not a valid glTF file: mesh {mi} primitive {pi} uses accessor {}, but there are only {n}",
-                    a.value()
-                )));
-            }
-        }
-    }
-    Ok(())
-}
-
-/// 4×4 identity, column-major like glTF.
-const IDENTITY: [[f64; 4]; 4] = [
-    [1.0, 0.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0, 0.0],
-    [0.0, 0.0, 1.0, 0.0],
-    [0.0, 0.0, 0.0, 1.0],
-];
-
-/// Product a·b of column-major 4×4 matrices.
-fn mat_mul(a: &[[f64; 4]; 4], b: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
-    let mut m = [[0.0; 4]; 4];
-    for (c, col) in m.iter_mut().enumerate() {
-        for (r, cell) in col.iter_mut().enumerate() {
-            *cell = (0..4).map(|k| a[k][r] * b[c][k]).sum();
-        }
-    }
-    m
-}
-
-fn add_gltf_mesh(
-    mesh: &gltf::Mesh,
-    m: &[[f64; 4]; 4],
-    buffers: &[gltf::buffer::Data],
-    out: &mut Soup,
-    invalid: &dyn Fn(String) -> MeshError,
-) -> Result<(), MeshError> {
-    for prim in mesh.primitives() {
-        // Points and lines have no surface; the beam cannot hit them.
-        if prim.mode() != gltf::mesh::Mode::Triangles {
-            continue;
-        }
-        // gltf's reader asserts (panics) when an accessor's element type is not
-        // the one it reads: check POSITION is VEC3 float and indices scalar integers.
-        use gltf::accessor::{DataType, Dimensions};
-        if let Some(a) = prim.get(&gltf::Semantic::Positions)
-            && (a.data_type() != DataType::F32 || a.dimensions() != Dimensions::Vec3)
-        {
-            return Err(invalid(format!(
-                "mesh {} primitive {}: POSITION must be VEC3 of FLOAT, got {:?} of {:?}",
-                mesh.index(),
-                prim.index(),
-                a.dimensions(),
-                a.data_type()
-            )));
-        }
-        if let Some(a) = prim.indices()
-            && (a.dimensions() != Dimensions::Scalar
-                || !matches!(a.data_type(), DataType::U8 | DataType::U16 | DataType::U32))
-        {
-            return Err(invalid(format!(
-                "mesh {} primitive {}: indices must be SCALAR unsigned integers, got {:?} of {:?}",
-                mesh.index(),
-                prim.index(),
-                a.dimensions(),
-                a.data_type()
-            )));
-        }
-        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| d.0.as_slice()));
-        let Some(positions) = reader.read_positions() else {
-            return Err(invalid(format!(
-                "mesh {} primitive {}: no POSITION attribute",
-                mesh.index(),
-                prim.index()
-            )));
-        };
-        let base = out.0.len() as u64;
-        let count = positions.len() as u64;
-        out.0.extend(positions.map(|p| {
-            let p = p.map(f64::from);
-            [0, 1, 2].map(|r| m[0][r] * p[0] + m[1][r] * p[1] + m[2][r] * p[2] + m[3][r])
-        }));
-        let indices: Vec<u64> = match reader.read_indices() {
-            Some(ix) => ix.into_u32().map(u64::from).collect(),
-            None => (0..count).collect(),
-        };
-        for (i, t) in indices.chunks_exact(3).enumerate() {
-            if t.iter().any(|&k| k >= count) {
-                return Err(invalid(format!(
-                    "mesh {} primitive {} triangle {i}: index out of range ({} vertices)",
-                    mesh.index(),
-                    prim.index(),
-                    count
-                )));
-            }
-            let tri = offset_triangle(base, [t[0], t[1], t[2]])
-                .ok_or_else(|| invalid("more than 2^32 vertices".into()))?;
-            out.1.push(tri);
-        }
-    }
-    Ok(())
 }

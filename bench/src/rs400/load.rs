@@ -24,7 +24,8 @@ impl Profile {
         match path {
             None => Ok(Self::builtin()),
             Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(|source| ProfileError::Read {
+                let text = crate::input_file::read_text(p, crate::input_file::InputKind::Profile)
+                    .map_err(|source| ProfileError::Read {
                     path: p.to_path_buf(),
                     source,
                 })?;

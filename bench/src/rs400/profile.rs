@@ -15,13 +15,13 @@ pub const BUILTIN_TOML: &str = include_str!("../../profiles/rs400.toml");
 /// Errors loading or validating a profile.
 #[derive(Debug, thiserror::Error)]
 pub enum ProfileError {
-    /// The profile file could not be read.
-    #[error("rs400 profile {path}: cannot read")]
+    /// The profile file could not be read (missing, not a regular file, too large, not UTF-8).
+    #[error("rs400 profile {path}: cannot read", path = .path.display())]
     Read {
         /// The file.
         path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
+        /// Why.
+        source: crate::input_file::TextError,
     },
     /// The TOML did not parse.
     #[error("rs400 profile {origin}: {message}")]

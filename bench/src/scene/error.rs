@@ -6,14 +6,14 @@ use std::path::PathBuf;
 /// A scene that could not be read, parsed or validated.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    /// The scene file itself could not be read.
-    #[error("{}: cannot read scene file", path.display())]
+    /// The scene file itself could not be read (missing, not a regular file, too large).
+    /// The message is the reader's, which names the path (so no `source`: printed once).
+    #[error("{error}")]
     Read {
         /// The file.
         path: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: std::io::Error,
+        /// Why it was not read.
+        error: crate::input_file::InputError,
     },
     /// Syntax, type or semantic error at a place in the scene text.
     #[error("{origin}:{line}:{col}: {message}{snippet}")]
@@ -44,7 +44,7 @@ impl SceneError {
     pub fn message(&self) -> String {
         match self {
             Self::At { message, .. } => message.clone(),
-            Self::Read { source, .. } => source.to_string(),
+            Self::Read { error, .. } => error.to_string(),
         }
     }
 

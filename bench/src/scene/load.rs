@@ -12,6 +12,7 @@ use nalgebra::UnitQuaternion;
 use super::error::SceneError;
 use super::model::*;
 use super::raw::*;
+use crate::input_file::{self, InputKind};
 use crate::mesh::MeshSource;
 use crate::rs400::{Parity, Profile, SerialLine, check_line_capacity, max_frame_len};
 
@@ -26,9 +27,9 @@ pub const DEFAULT_ALT_M: f64 = 84.0;
 
 /// Reads and loads a scene file; mesh and terrain files resolve against its directory.
 pub fn load_file(path: &Path) -> Result<Scene, SceneError> {
-    let bytes = std::fs::read(path).map_err(|source| SceneError::Read {
+    let bytes = input_file::read(path, InputKind::Scene).map_err(|error| SceneError::Read {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     let text = String::from_utf8(bytes).map_err(|e| {
         // Binary or mis-encoded input: name the line and column of the first
@@ -73,6 +74,56 @@ pub fn load_str(text: &str, origin_name: &str, base_dir: &Path) -> Result<Scene,
 mod faults;
 pub use faults::{FAULT_PRESETS, default_mix, override_faults};
 
+/// Largest magnitude of a length or position, metres (1000 km: any real flight area;
+/// far beyond it f32 geometry and the geodetic conversion stop meaning anything).
+pub const MAX_LENGTH_M: f64 = 1e6;
+/// Largest magnitude of a terrain height (and of the origin's altitude), metres.
+pub const MAX_HEIGHT_M: f64 = 1e5;
+/// Largest magnitude of a speed (airspeed, mover, wind, gust σ), m/s.
+pub const MAX_SPEED_MPS: f64 = 1e3;
+/// Largest time (durations, windows, time constants), seconds (about 11.6 days).
+pub const MAX_TIME_S: f64 = 1e6;
+/// Largest magnitude of an angle, degrees.
+pub const MAX_ANGLE_DEG: f64 = 1e6;
+/// Largest magnitude of an angular rate, degrees per second.
+pub const MAX_RATE_DPS: f64 = 3600.0;
+/// Largest magnitude of a frequency, Hz.
+pub const MAX_FREQ_HZ: f64 = 1e6;
+/// Most heights in a terrain grid (inline, CSV or generated ridge).
+pub const MAX_TERRAIN_POINTS: usize = 4_000_000;
+/// Most sub-rays per shot (the beam model's limit).
+pub const MAX_SUB_RAYS: usize = 4096;
+/// Divergence bound (exclusive), mrad: the beam model's cone is under 0.1 rad.
+pub const MAX_DIVERGENCE_MRAD: f64 = 100.0;
+/// Exit aperture bound (exclusive), metres.
+pub const MAX_APERTURE_M: f64 = 1.0;
+/// Most mission waypoints: MAVLink's MISSION_COUNT is a u16.
+pub const MAX_WAYPOINTS: usize = u16::MAX as usize;
+
+/// The magnitude bound of a key by its unit suffix: every key carries its unit, so one rule
+/// bounds every number a scene holds. Absurd magnitudes (1e300 m) are finite but make the
+/// f32 geometry, parry and the scorer produce garbage or panic; they are refused here.
+fn unit_bound(key: &str) -> Option<(f64, &'static str)> {
+    let k = key.trim_end_matches(|c: char| c == ']' || c.is_ascii_digit() || c == '[');
+    if k.ends_with("_mps") {
+        Some((MAX_SPEED_MPS, "m/s"))
+    } else if k.ends_with("_dps") {
+        Some((MAX_RATE_DPS, "°/s"))
+    } else if k.ends_with("_hz") {
+        Some((MAX_FREQ_HZ, "Hz"))
+    } else if k.ends_with("_deg") {
+        Some((MAX_ANGLE_DEG, "°"))
+    } else if k.ends_with("alt_m") {
+        Some((MAX_HEIGHT_M, "m"))
+    } else if k.ends_with("_m") {
+        Some((MAX_LENGTH_M, "m"))
+    } else if k.ends_with("_s") {
+        Some((MAX_TIME_S, "s"))
+    } else {
+        None
+    }
+}
+
 /// Conversion context: the text for locating errors, the base for files.
 struct Cx<'a> {
     text: &'a str,
@@ -87,13 +138,18 @@ impl Cx<'_> {
         SceneError::at(self.origin, self.text, span, msg)
     }
 
-    /// A finite number.
+    /// A finite number, within the bound of the key's unit (see [`unit_bound`]).
     fn num(&self, v: &Sp<f64>, key: &str) -> R<f64> {
         let x = *v.v();
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(self.err(v.span(), format!("{key} must be a finite number, got {x}")))
+        if !x.is_finite() {
+            return Err(self.err(v.span(), format!("{key} must be a finite number, got {x}")));
+        }
+        match unit_bound(key) {
+            Some((max, unit)) if x.abs() > max => Err(self.err(
+                v.span(),
+                format!("{key} must be within ±{max} {unit}, got {x}"),
+            )),
+            _ => Ok(x),
         }
     }
 
@@ -128,6 +184,27 @@ impl Cx<'_> {
         v.as_ref().map_or(Ok(default), |v| check(self, v, key))
     }
 
+    /// An optional value through a check, else the default; it must be below `max`.
+    #[allow(clippy::too_many_arguments)]
+    fn below(
+        &self,
+        v: &Option<Sp<f64>>,
+        key: &str,
+        default: f64,
+        check: fn(&Self, &Sp<f64>, &str) -> R<f64>,
+        max: f64,
+        unit: &str,
+    ) -> R<f64> {
+        let x = self.opt(v, key, default, check)?;
+        match v {
+            Some(v) if x >= max => Err(self.err(
+                v.span(),
+                format!("{key} must be below {max} {unit}, got {x}"),
+            )),
+            _ => Ok(x),
+        }
+    }
+
     /// A finite number in [lo, hi].
     fn range(&self, v: &Sp<f64>, key: &str, lo: f64, hi: f64, unit: &str) -> R<f64> {
         let x = self.num(v, key)?;
@@ -141,15 +218,24 @@ impl Cx<'_> {
         }
     }
 
+    /// Finite components, each within the bound of the key's unit (see [`unit_bound`]).
     fn finite_n<const N: usize>(&self, v: &Sp<[f64; N]>, key: &str) -> R<[f64; N]> {
         let a = *v.v();
-        match a.iter().position(|c| !c.is_finite()) {
-            None => Ok(a),
-            Some(i) => Err(self.err(
+        if let Some(i) = a.iter().position(|c| !c.is_finite()) {
+            return Err(self.err(
                 v.span(),
                 format!("{key}[{i}] must be a finite number, got {}", a[i]),
-            )),
+            ));
         }
+        if let Some((max, unit)) = unit_bound(key)
+            && let Some(i) = a.iter().position(|c| c.abs() > max)
+        {
+            return Err(self.err(
+                v.span(),
+                format!("{key}[{i}] must be within ±{max} {unit}, got {}", a[i]),
+            ));
+        }
+        Ok(a)
     }
 
     fn vec3(&self, v: &Sp<[f64; 3]>, key: &str) -> R<Vec3> {
@@ -191,10 +277,34 @@ impl Cx<'_> {
 
         let mut mission = Mission::default();
         if let Some(m) = &raw.mission {
-            for (i, w) in m.v().waypoints.iter().enumerate() {
+            let wps = &m.v().waypoints;
+            // MISSION_COUNT is a u16: more would be served truncated to the flight software.
+            if let Some(w) = wps.get(MAX_WAYPOINTS) {
+                return Err(self.err(
+                    w.position_m.span(),
+                    format!(
+                        "mission.waypoints: {} waypoints, more than the {MAX_WAYPOINTS} a MAVLink mission can hold",
+                        wps.len()
+                    ),
+                ));
+            }
+            for (i, w) in wps.iter().enumerate() {
                 let key = format!("mission.waypoints[{i}]");
+                let position = self.vec3(&w.position_m, &format!("{key}.position_m"))?;
+                // The flight software gets the waypoint as latitude/longitude: one that
+                // leaves the globe's range would be clamped (a different mission), so refuse it.
+                let g = crate::frames::ned_to_geodetic(&origin, &position);
+                let (lat, lon) = (g.lat_rad.to_degrees(), g.lon_rad.to_degrees());
+                if !(lat.abs() <= 90.0 && lon.abs() <= 180.0) {
+                    return Err(self.err(
+                        w.position_m.span(),
+                        format!(
+                            "{key}.position_m lies at latitude {lat:.6}°, longitude {lon:.6}° from the origin: outside ±90°/±180°, so the mission sent to the flight software would not be this one"
+                        ),
+                    ));
+                }
                 mission.waypoints.push(Waypoint {
-                    position: self.vec3(&w.position_m, &format!("{key}.position_m"))?,
+                    position,
                     acceptance_radius_m: self.opt(
                         &w.acceptance_radius_m,
                         &format!("{key}.acceptance_radius_m"),
@@ -398,10 +508,11 @@ impl Cx<'_> {
                         format!("vehicle.climb_limits_deg must be [min, max] with min ≤ max, got [{a}, {b}]"),
                     ));
                 }
-                if a < -90.0 || b > 90.0 {
+                // The airframe flies level between them: min ≤ 0 ≤ max, strictly inside ±90°.
+                if a <= -90.0 || b >= 90.0 || a > 0.0 || b < 0.0 {
                     return Err(self.err(
                         c.span(),
-                        format!("vehicle.climb_limits_deg must lie within ±90°, got [{a}, {b}]"),
+                        format!("vehicle.climb_limits_deg must be [min, max] with −90° < min ≤ 0 ≤ max < 90°, got [{a}, {b}]"),
                     ));
                 }
                 (a, b)
@@ -489,6 +600,21 @@ impl Cx<'_> {
                 format!("sensor.line.profile: {}", crate::error_chain(&e)),
             )
         })?;
+        // The device refuses a rate outside the profile's range when a run starts.
+        let d = &profile.device;
+        if !(rate_hz >= d.rate_min_hz && rate_hz <= d.rate_max_hz) {
+            let span = s
+                .rate_hz
+                .as_ref()
+                .map_or(profile_span.clone(), |v| v.span());
+            return Err(self.err(
+                span,
+                format!(
+                    "sensor.rate_hz {rate_hz} Hz is outside the protocol profile's {}–{} Hz",
+                    d.rate_min_hz, d.rate_max_hz
+                ),
+            ));
+        }
         let from_profile = profile.serial_line();
         if raw.is_none_or(|l| l.baud.is_none()) {
             line.baud = from_profile.baud;
@@ -543,7 +669,16 @@ impl Cx<'_> {
         })?;
         let sub_rays = match &s.sub_rays {
             None => 37,
-            Some(v) if *v.v() >= 1 => *v.v() as usize,
+            Some(v) if *v.v() >= 1 && (*v.v() as usize) <= MAX_SUB_RAYS => *v.v() as usize,
+            Some(v) if *v.v() >= 1 => {
+                return Err(self.err(
+                    v.span(),
+                    format!(
+                        "sensor.sub_rays must be at most {MAX_SUB_RAYS} (the beam model's layout), got {}",
+                        v.v()
+                    ),
+                ));
+            }
             Some(v) => {
                 return Err(self.err(
                     v.span(),
@@ -633,13 +768,22 @@ impl Cx<'_> {
                 Some(v) => self.vec3(v, "sensor.lever_arm_m")?,
                 None => Vec3::zeros(),
             },
-            divergence_rad: self.opt(
+            divergence_rad: self.below(
                 &s.divergence_mrad,
                 "sensor.divergence_mrad",
                 0.5,
                 Self::pos,
+                MAX_DIVERGENCE_MRAD,
+                "mrad (the beam model's cone)",
             )? * 1e-3,
-            aperture_m: self.opt(&s.aperture_m, "sensor.aperture_m", 0.02, Self::nonneg)?,
+            aperture_m: self.below(
+                &s.aperture_m,
+                "sensor.aperture_m",
+                0.02,
+                Self::nonneg,
+                MAX_APERTURE_M,
+                "m",
+            )?,
             sub_rays,
             accuracy_m,
             max_range_m: self.opt(&s.max_range_m, "sensor.max_range_m", 360.0, Self::pos)?,
@@ -649,22 +793,33 @@ impl Cx<'_> {
         })
     }
 
-    /// Resolves a relative path against the scene's directory; it must exist.
+    /// Resolves a relative path against the scene's directory; it must be a regular file
+    /// (a FIFO or device would hang or never end; the reader checks again on the open file).
     fn existing_file(&self, p: &Sp<String>, key: &str) -> R<PathBuf> {
+        use std::os::unix::fs::FileTypeExt;
         let path = self.base.join(p.v());
-        if path.is_file() {
-            Ok(path)
-        } else if path.is_dir() {
-            Err(self.err(
-                p.span(),
-                format!("{key}: {} is a directory, not a file", path.display()),
-            ))
-        } else {
-            Err(self.err(
-                p.span(),
-                format!("{key}: file not found: tried {}", path.display()),
-            ))
-        }
+        let what = match std::fs::metadata(&path) {
+            Ok(m) if m.is_file() => return Ok(path),
+            Ok(m) if m.is_dir() => "a directory, not a file".to_string(),
+            Ok(m) if m.file_type().is_fifo() => "a FIFO, not a regular file".to_string(),
+            Ok(m) if m.file_type().is_char_device() => {
+                "a character device, not a regular file".to_string()
+            }
+            Ok(_) => "not a regular file".to_string(),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(self.err(
+                    p.span(),
+                    format!("{key}: file not found: tried {}", path.display()),
+                ));
+            }
+            Err(e) => format!("unreadable: {e}"),
+        };
+        Err(self.err(p.span(), format!("{key}: {} is {what}", path.display())))
+    }
+
+    /// Reads a file the scene refers to through the shared reader, the error at the key.
+    fn read_input(&self, p: &Sp<String>, path: &Path, kind: InputKind, key: &str) -> R<Vec<u8>> {
+        input_file::read(path, kind).map_err(|e| self.err(p.span(), format!("{key}: {e}")))
     }
 
     fn obstacle(&self, o: &Sp<RawObstacle>, i: usize) -> R<Obstacle> {
@@ -800,6 +955,16 @@ impl Cx<'_> {
                         format!("{key}: motion.waypoints_m[{j}] = {p:?} is not finite"),
                     ));
                 }
+                if let Some((j, p)) = pts
+                    .iter()
+                    .enumerate()
+                    .find(|(_, p)| p.iter().any(|c| c.abs() > MAX_LENGTH_M))
+                {
+                    return Err(self.err(
+                        mv.waypoints_m.span(),
+                        format!("{key}: motion.waypoints_m[{j}] = {p:?} must be within ±{MAX_LENGTH_M} m"),
+                    ));
+                }
                 Some(Motion {
                     waypoints: pts.iter().map(|p| Vec3::from(*p)).collect(),
                     speed_mps: self.pos(&mv.speed_mps, &format!("{key}: motion.speed_mps"))?,
@@ -862,8 +1027,21 @@ impl Cx<'_> {
             z_up: m.z_up.unwrap_or(true),
         };
         // Load now so that `scene check` catches broken meshes; the world loads it again.
-        crate::mesh::load(&src)
+        let data = crate::mesh::load(&src)
             .map_err(|e| self.err(m.file.span(), format!("{key}: bad mesh: {e}")))?;
+        if let Some((i, v)) = data
+            .vertices
+            .iter()
+            .enumerate()
+            .find(|(_, v)| v.iter().any(|c| c.abs() > MAX_LENGTH_M))
+        {
+            return Err(self.err(
+                m.file.span(),
+                format!(
+                    "{key}: mesh vertex {i} at {v:?} (scaled) lies beyond ±{MAX_LENGTH_M} m of the obstacle's origin"
+                ),
+            ));
+        }
         Ok(src)
     }
 
@@ -909,8 +1087,17 @@ impl Cx<'_> {
                 .map_err(|m| self.err(h.span(), format!("terrain.heights_m: {m}")))?
         } else if let Some(f) = &tv.file {
             let path = self.existing_file(f, "terrain.file")?;
-            let text = std::fs::read_to_string(&path)
-                .map_err(|e| self.err(f.span(), format!("terrain.file {}: {e}", path.display())))?;
+            let bytes = self.read_input(f, &path, InputKind::Terrain, "terrain.file")?;
+            let text = String::from_utf8(bytes).map_err(|e| {
+                self.err(
+                    f.span(),
+                    format!(
+                        "terrain.file {}: not UTF-8 text (byte offset {})",
+                        path.display(),
+                        e.utf8_error().valid_up_to()
+                    ),
+                )
+            })?;
             let rows = parse_csv(&text)
                 .map_err(|m| self.err(f.span(), format!("terrain.file {}: {m}", path.display())))?;
             let grid = grid_from_rows(&rows)
@@ -925,10 +1112,18 @@ impl Cx<'_> {
                 .opt(&rv.axis_deg, "terrain.ridge.axis_deg", 90.0, Self::num)?
                 .to_radians();
             let height = self.pos(&rv.height_m, "terrain.ridge.height_m")?;
+            if height > MAX_HEIGHT_M {
+                return Err(self.err(
+                    rv.height_m.span(),
+                    format!(
+                        "terrain.ridge.height_m must be within ±{MAX_HEIGHT_M} m, got {height}"
+                    ),
+                ));
+            }
             let width = self.pos(&rv.width_m, "terrain.ridge.width_m")?;
             let rows = (size[0] / cell).ceil() as usize + 1;
             let cols = (size[1] / cell).ceil() as usize + 1;
-            if rows.saturating_mul(cols) > 4_000_000 {
+            if rows.saturating_mul(cols) > MAX_TERRAIN_POINTS {
                 return Err(self.err(
                     t.span(),
                     format!(
@@ -1004,6 +1199,11 @@ fn grid_from_rows(rows: &[Vec<f64>]) -> Result<(usize, usize, Vec<f64>), String>
             "needs at least 2 rows of at least 2 heights, got {n} × {m}"
         ));
     }
+    if n.saturating_mul(m) > MAX_TERRAIN_POINTS {
+        return Err(format!(
+            "a grid of {n} × {m} heights is more than the {MAX_TERRAIN_POINTS} a terrain may have"
+        ));
+    }
     let mut out = Vec::with_capacity(n * m);
     for (i, r) in rows.iter().enumerate() {
         if r.len() != m {
@@ -1011,6 +1211,12 @@ fn grid_from_rows(rows: &[Vec<f64>]) -> Result<(usize, usize, Vec<f64>), String>
         }
         if let Some(j) = r.iter().position(|h| !h.is_finite()) {
             return Err(format!("row {i} column {j} is not a finite number"));
+        }
+        if let Some(j) = r.iter().position(|h| h.abs() > MAX_HEIGHT_M) {
+            return Err(format!(
+                "row {i} column {j}: height {} must be within ±{MAX_HEIGHT_M} m",
+                r[j]
+            ));
         }
         out.extend_from_slice(r);
     }
@@ -1020,10 +1226,23 @@ fn grid_from_rows(rows: &[Vec<f64>]) -> Result<(usize, usize, Vec<f64>), String>
 /// Parses CSV heights: one row per line, commas or whitespace between numbers, `#` comments.
 fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, String> {
     let mut rows = Vec::new();
+    // Count while parsing: a file of millions of points must stop at the cap, not after
+    // every height is in memory.
+    let mut points = 0usize;
     for (ln, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
         if line.is_empty() {
             continue;
+        }
+        points += line
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|s| !s.is_empty())
+            .count();
+        if points > MAX_TERRAIN_POINTS {
+            return Err(format!(
+                "line {}: more than the {MAX_TERRAIN_POINTS} heights a terrain may have",
+                ln + 1
+            ));
         }
         let row = line
             .split(|c: char| c == ',' || c.is_whitespace())
