@@ -161,3 +161,62 @@ fn every_scene_file_is_in_the_manifest_and_there_are_at_least_30() {
         .count();
     assert!(refused >= 30, "only {refused} malformed cases");
 }
+
+/// The cases that cannot be files in the repository (FIFOs, `/dev/zero`, a sparse 6 GiB
+/// mesh, a terrain over the point cap, 70 000 waypoints), made in a scratch directory: each
+/// is refused with its location and message, or loads, and none hangs, aborts or reads
+/// more than its cap (a hang here is the failure: on main the FIFO cases never return).
+#[test]
+fn generated_cases_are_refused_at_their_place_without_hanging_or_reading_everything() {
+    use crate::bad_input_gen::{GenExpect, generate};
+    let dir = std::env::temp_dir().join(format!("skybench-badgen-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    let mut failures = Vec::new();
+    for case in generate(&dir) {
+        let result = load_file(&case.scene);
+        let name = case.name;
+        match (&case.expect, result) {
+            (GenExpect::Loads(n), Ok(s)) => {
+                let got = mesh_triangles(&s);
+                if got != *n {
+                    failures.push(format!("{name}: {got} triangles, expected {n}"));
+                }
+            }
+            (GenExpect::Loads(_), Err(e)) => failures.push(format!("{name}: should load: {e}")),
+            (_, Ok(_)) => failures.push(format!("{name}: loaded but must be refused")),
+            (GenExpect::At(line, col, fragment), Err(e)) => {
+                let prefix = format!("{}:{line}:{col}: ", case.scene.display());
+                let shown = e.to_string();
+                if e.location() != Some((*line, *col)) || !shown.starts_with(&prefix) {
+                    failures.push(format!(
+                        "{name}: expected at {line}:{col}, got:\n{}",
+                        cut(&shown)
+                    ));
+                } else if !e.message().contains(fragment) {
+                    failures.push(format!(
+                        "{name}: message lacks `{fragment}`:\n{}",
+                        cut(&shown)
+                    ));
+                }
+            }
+            (GenExpect::Unlocated(fragment), Err(e)) => {
+                if !e.to_string().contains(fragment) {
+                    failures.push(format!("{name}: message lacks `{fragment}`:\n{e}"));
+                }
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        failures.is_empty(),
+        "{} case(s) wrong:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+/// The first 600 characters of a message (a quoted 8 MB CSV line would flood the log).
+fn cut(s: &str) -> String {
+    s.chars().take(600).collect()
+}

@@ -6,6 +6,8 @@
 //! pid), and no test installs signal handlers, sets env vars or changes directory.
 
 // Helpers, compiled once for all the tests.
+/// Bad-input cases made at test time (FIFOs, devices, sparse and huge files).
+mod bad_input_gen;
 /// Scenes and beams the beam and world tests share.
 mod beam_support;
 /// The loopback MAVLink peer the vehicle-link tests share.

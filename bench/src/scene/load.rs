@@ -124,6 +124,15 @@ fn unit_bound(key: &str) -> Option<(f64, &'static str)> {
     }
 }
 
+/// A number for a message: exponent form when huge or tiny (1e300 is not 301 digits).
+fn show(x: f64) -> String {
+    if x != 0.0 && !(1e-6..1e15).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 /// Conversion context: the text for locating errors, the base for files.
 struct Cx<'a> {
     text: &'a str,
@@ -147,7 +156,7 @@ impl Cx<'_> {
         match unit_bound(key) {
             Some((max, unit)) if x.abs() > max => Err(self.err(
                 v.span(),
-                format!("{key} must be within ±{max} {unit}, got {x}"),
+                format!("{key} must be within ±{max} {unit}, got {}", show(x)),
             )),
             _ => Ok(x),
         }
@@ -232,7 +241,10 @@ impl Cx<'_> {
         {
             return Err(self.err(
                 v.span(),
-                format!("{key}[{i}] must be within ±{max} {unit}, got {}", a[i]),
+                format!(
+                    "{key}[{i}] must be within ±{max} {unit}, got {}",
+                    show(a[i])
+                ),
             ));
         }
         Ok(a)
@@ -1215,7 +1227,7 @@ fn grid_from_rows(rows: &[Vec<f64>]) -> Result<(usize, usize, Vec<f64>), String>
         if let Some(j) = r.iter().position(|h| h.abs() > MAX_HEIGHT_M) {
             return Err(format!(
                 "row {i} column {j}: height {} must be within ±{MAX_HEIGHT_M} m",
-                r[j]
+                show(r[j])
             ));
         }
         out.extend_from_slice(r);

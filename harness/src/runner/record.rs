@@ -115,9 +115,10 @@ pub fn judge(scene: &Scene, o: &RunOutcome) -> Result<Judged, ScoreError> {
     })
 }
 
-/// Files a scene uses besides itself (meshes, terrain CSV, protocol profile), each with the
-/// attachment name: its path relative to the scene's directory as the scene writes it
-/// (`../meshes/building.obj`), or the path itself when absolute.
+/// Files a scene uses besides itself (meshes and the buffers a glTF refers to, terrain CSV,
+/// protocol profile), each with the attachment name: its path relative to the scene's
+/// directory as the scene writes it (`../meshes/building.obj`), or the path itself when
+/// absolute.
 pub fn scene_files(scene: &Scene) -> Vec<(String, PathBuf)> {
     let mut out: Vec<(String, PathBuf)> = Vec::new();
     let mut add = |resolved: PathBuf| {
@@ -136,6 +137,15 @@ pub fn scene_files(scene: &Scene) -> Vec<(String, PathBuf)> {
     for ob in &scene.obstacles {
         if let ObstacleShape::Mesh(src) = &ob.shape {
             add(src.path.clone());
+            // A glTF's external buffers: without them the evidence cannot rebuild the mesh.
+            // The loader resolved them already (the scene loaded), so an error here means the
+            // file changed since; the mesh is then attached alone and the writer notes nothing
+            // more (re-scoring will say what is missing).
+            if let Ok(files) = skybench::mesh::referenced_files(src) {
+                for f in files {
+                    add(f);
+                }
+            }
         }
     }
     // The loader resolved both paths against the scene's directory already.
