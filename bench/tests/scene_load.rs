@@ -219,3 +219,43 @@ fn scene_protocol_is_its_profile_file_under_its_line_keys() {
     assert_eq!((p.serial.baud, p.serial.data_bits), (19200, 7));
     assert_eq!((s.sensor.line.baud, s.sensor.line.data_bits), (19200, 7));
 }
+
+/// The loader's limits lie inside what a run accepts: a scene at every edge the loader
+/// lets through (divergence, aperture, sub-rays, climb limits, magnitudes) builds the
+/// simulation and the RS400 device, the two places `run` used to refuse a scene `scene
+/// check` had passed (`sensor.divergence_rad`, `sensor.sub_rays`).
+#[test]
+fn a_scene_at_the_loaders_limits_builds_the_simulation_and_the_device() {
+    let text = r#"
+name = "edges"
+duration_s = 1000000
+[vehicle]
+position_m = [1000000, -1000000, -50]
+climb_limits_deg = [-89.9, 89.9]
+airspeed_range_mps = [10, 1000]
+max_turn_rate_dps = 3600
+[sensor]
+divergence_mrad = 99.99
+aperture_m = 0.999
+sub_rays = 4096
+max_range_m = 1000000
+[[obstacles]]
+name = "far"
+box = { size_m = [1000000, 1, 1] }
+position_m = [-1000000, 1000000, 0]
+[[mission.waypoints]]
+position_m = [999000, -999000, -50]
+[wind]
+mean_mps = [1000, -1000, 0]
+gust_sigma_mps = 1000
+[terrain]
+corner_m = [-1000000, -1000000]
+size_m = [1000000, 1000000]
+heights_m = [[100000, -100000], [0, 0]]
+"#;
+    let scene = load_str(text, "edges.toml", Path::new(".")).expect("loads");
+    skybench::sim::Simulation::new(&scene, &skybench::sim::SimOptions::default())
+        .expect("the run's simulation accepts what the loader accepts");
+    skybench::rs400::Rs400Device::new(&scene.sensor.protocol, scene.sensor.rate_hz)
+        .expect("the run's device accepts what the loader accepts");
+}

@@ -102,6 +102,49 @@ pub fn mesh(data: &[u8]) {
     }
 }
 
+/// `skybench::mesh::load` on a mesh **and the file it refers to**: the grammar the `mesh`
+/// target cannot reach (glTF external buffers, OBJ material libraries, sparse accessors
+/// over a real buffer, node graphs). Byte 0 picks the extension as in [`mesh`], bytes 1–2
+/// (little endian) the length of the mesh file; the rest is the companion file, written as
+/// both `buf.bin` (a glTF's `"uri":"buf.bin"`) and `mat.mtl` (an OBJ's `mtllib mat.mtl`).
+/// Same properties as [`mesh`]; `referenced_files` must agree with the load.
+pub fn mesh_with_files(data: &[u8]) {
+    let Some((&sel, rest)) = data.split_first() else {
+        return;
+    };
+    let Some((len, rest)) = rest.split_first_chunk::<2>() else {
+        return;
+    };
+    let len = usize::from(u16::from_le_bytes(*len)).min(rest.len());
+    let (body, companion) = rest.split_at(len);
+    let ext = MESH_EXTS[usize::from(sel) % MESH_EXTS.len()];
+    let dir = std::env::temp_dir().join(format!("skybench-fuzz-meshf-{}", std::process::id()));
+    if std::fs::create_dir_all(&dir).is_err() {
+        return;
+    }
+    let path = dir.join(format!("input.{ext}"));
+    let ok = std::fs::write(&path, body).is_ok()
+        && std::fs::write(dir.join("buf.bin"), companion).is_ok()
+        && std::fs::write(dir.join("mat.mtl"), companion).is_ok();
+    if !ok {
+        return;
+    }
+    let src = MeshSource {
+        path,
+        scale: Vec3::new(1.0, 1.0, 1.0),
+        z_up: sel & 0x80 != 0,
+    };
+    if let Ok(m) = skybench::mesh::load(&src) {
+        assert!(!m.triangles.is_empty());
+        assert!(m.vertices.iter().flatten().all(|c| c.is_finite()));
+        let n = m.vertices.len();
+        assert!(m.triangles.iter().flatten().all(|&k| (k as usize) < n));
+        // A mesh that loads names only files inside its directory.
+        let files = skybench::mesh::referenced_files(&src).expect("a loaded mesh re-parses");
+        assert!(files.iter().all(|f| f.starts_with(&dir)), "{files:?}");
+    }
+}
+
 /// The built-in profile, parsed once (parsing it per input would dominate the run time).
 fn builtin() -> &'static Profile {
     static P: OnceLock<Profile> = OnceLock::new();

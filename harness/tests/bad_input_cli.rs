@@ -126,3 +126,65 @@ fn a_missing_serial_device_prints_each_cause_once() {
         );
     }
 }
+
+/// `skybench scene check` on the generated cases (FIFOs, `/dev/zero`, a sparse 6 GiB OBJ, a
+/// CSV over the point cap, 70 000 waypoints) under a 1 GiB address-space limit (`ulimit -v`):
+/// an allocation past it would abort (exit 134), a read of /dev/zero would hit it, a FIFO
+/// would hang. Each must exit 2 with its location (or 0 for the loadable ones), no panic.
+#[test]
+fn generated_cases_exit_2_with_the_location_within_a_memory_limit() {
+    use crate::bad_input_gen::{GenExpect, generate};
+    let dir = crate::common::temp_dir("badcli", "generated");
+    let mut failures = Vec::new();
+    for case in generate(&dir) {
+        let out = Command::new("sh")
+            .arg("-c")
+            .arg("ulimit -v 1048576 && exec \"$0\" scene check \"$1\"")
+            .arg(env!("CARGO_BIN_EXE_skybench"))
+            .arg(&case.scene)
+            .output()
+            .expect("run skybench under sh");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let shown: String = stderr.chars().take(600).collect();
+        let name = case.name;
+        if stderr.contains("panicked") || stderr.contains("memory allocation") {
+            failures.push(format!("{name}: panic or abort:\n{shown}"));
+            continue;
+        }
+        match case.expect {
+            GenExpect::Loads(_) => {
+                if !out.status.success() {
+                    failures.push(format!("{name}: exit {:?}:\n{shown}", out.status.code()));
+                }
+            }
+            GenExpect::At(line, col, fragment) => {
+                let located = format!("{}:{line}:{col}: ", case.scene.display());
+                if out.status.code() != Some(2) {
+                    failures.push(format!(
+                        "{name}: exit {:?}, expected 2:\n{shown}",
+                        out.status.code()
+                    ));
+                } else if !stderr.contains(&located) || !stderr.contains(fragment) {
+                    failures.push(format!(
+                        "{name}: stderr lacks `{located}` or `{fragment}`:\n{shown}"
+                    ));
+                }
+            }
+            GenExpect::Unlocated(fragment) => {
+                if out.status.code() != Some(2) || !stderr.contains(fragment) {
+                    failures.push(format!(
+                        "{name}: exit {:?}, expected 2 and `{fragment}`:\n{shown}",
+                        out.status.code()
+                    ));
+                }
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        failures.is_empty(),
+        "{} case(s) wrong:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}

@@ -188,6 +188,91 @@ fn a_recorded_run_reads_back_with_mcap_and_rescores_to_the_same_verdict() {
     }
 }
 
+/// A 10 × 10 × 60 m block as glTF with its buffer in a separate `.bin` (the usual export
+/// form): the JSON and the buffer's bytes.
+fn block_gltf_with_bin(bin_name: &str) -> (String, Vec<u8>) {
+    let mut bin = Vec::new();
+    for z in [0f32, 60.0] {
+        for (x, y) in [(0f32, 0f32), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)] {
+            // glTF is y-up: the block's height goes along y.
+            for c in [x, z, y] {
+                bin.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+    }
+    let faces: [u16; 36] = [
+        0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6,
+        3, 0, 4, 3, 4, 7,
+    ];
+    for i in faces {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1,"mode":4}}]}}],
+"buffers":[{{"byteLength":{len},"uri":"{bin_name}"}}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":96}},{{"buffer":0,"byteOffset":96,"byteLength":72}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":8,"type":"VEC3","min":[0,0,0],"max":[10,60,10]}},
+{{"bufferView":1,"componentType":5123,"count":36,"type":"SCALAR"}}]}}"#,
+        len = bin.len()
+    );
+    (json, bin)
+}
+
+/// A scene whose mesh is a glTF with an external `.bin` buffer: the evidence attaches the
+/// buffer next to the glTF, and `skybench score` rebuilds the mesh from the attachments
+/// alone (the originals are deleted first) to the recorded verdict. On main the buffer was
+/// not attached and re-scoring failed with `cannot load its buffers`.
+#[test]
+fn a_gltf_with_an_external_buffer_travels_in_the_evidence_and_rescores() {
+    let dir = temp_dir("gltf-bin");
+    let (json, bin) = block_gltf_with_bin("shed%20data.bin");
+    std::fs::write(dir.join("meshes/shed.gltf"), json).expect("gltf");
+    std::fs::write(dir.join("meshes/shed data.bin"), bin).expect("bin");
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        scene_text(30).replace("meshes/shed.obj", "meshes/shed.gltf"),
+    )
+    .expect("scene");
+    let rec = dir.join("run.mcap");
+    let out = Command::new(SKYBENCH)
+        .arg("run")
+        .arg(&scene)
+        .args(["--fsw", &fsw_cmd(), "--record"])
+        .arg(&rec)
+        .output()
+        .expect("skybench run");
+    assert!(
+        rec.is_file(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ev = read_evidence(&rec).expect("read_evidence");
+    let names: Vec<&String> = ev.attachments.keys().collect();
+    assert!(
+        ev.attachments.contains_key("meshes/shed.gltf")
+            && ev.attachments.contains_key("meshes/shed data.bin"),
+        "{names:?}"
+    );
+    // Only the evidence is left: re-scoring must not read the originals.
+    std::fs::remove_dir_all(dir.join("meshes")).expect("remove meshes");
+    let score = Command::new(SKYBENCH)
+        .arg("score")
+        .arg(&rec)
+        .output()
+        .expect("skybench score");
+    let stext = String::from_utf8_lossy(&score.stdout).into_owned();
+    assert_eq!(
+        score.status.code(),
+        Some(0),
+        "{stext}{}",
+        String::from_utf8_lossy(&score.stderr)
+    );
+    assert!(stext.contains("MATCH"), "{stext}");
+}
+
 #[test]
 fn sigint_mid_run_leaves_a_finalised_readable_file() {
     let dir = temp_dir("sigint");

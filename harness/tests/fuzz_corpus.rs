@@ -38,6 +38,11 @@ fn mesh_seeds() {
 }
 
 #[test]
+fn mesh_with_files_seeds() {
+    assert!(replay("mesh_with_files", fuzz_entry::mesh_with_files) >= 4);
+}
+
+#[test]
 fn rs400_host_seeds() {
     assert!(replay("rs400_host", fuzz_entry::rs400_host) >= 3);
 }

@@ -117,6 +117,11 @@ fn mesh_mutants() {
 }
 
 #[test]
+fn mesh_with_files_mutants() {
+    assert!(smoke("mesh_with_files", fuzz_entry::mesh_with_files, 800) >= 3200);
+}
+
+#[test]
 fn rs400_host_mutants() {
     assert!(smoke("rs400_host", fuzz_entry::rs400_host, 2000) >= 6000);
 }

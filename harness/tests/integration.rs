@@ -6,6 +6,9 @@
 //! pid), and no test installs signal handlers, sets env vars or changes directory.
 
 // Helpers, compiled once for all the tests.
+/// The bench's generated bad-input cases (FIFOs, devices, sparse and huge files).
+#[path = "../../bench/tests/bad_input_gen.rs"]
+mod bad_input_gen;
 /// The `skybench` binary, temp dirs and the served pty the CLI tests share.
 mod common;
 /// The fuzz entry points (`fuzz/src/lib.rs`), replayed and mutated by `fuzz_corpus` and
