@@ -19,6 +19,9 @@ pub const MAX_NODE_INSTANCES: u64 = 1_000_000;
 
 type Invalid<'a> = &'a dyn Fn(String) -> MeshError;
 
+/// A mesh to read and its world matrix (column-major, glTF's file axes).
+type Instance<'a> = (gltf::Mesh<'a>, [[f64; 4]; 4]);
+
 /// Reads a glTF or GLB file into file-axis (y-up) triangles with node transforms applied.
 pub(super) fn read_gltf(path: &Path, what: &str) -> Result<Soup, MeshError> {
     let invalid = |reason: String| MeshError::Invalid {
@@ -138,7 +141,7 @@ fn mesh_cost(mesh: &gltf::Mesh) -> (u64, u64) {
 fn plan<'a>(
     doc: &'a gltf::Document,
     invalid: Invalid<'_>,
-) -> Result<Vec<(gltf::Mesh<'a>, [[f64; 4]; 4])>, MeshError> {
+) -> Result<Vec<Instance<'a>>, MeshError> {
     let scenes: Vec<gltf::Scene> = match doc.default_scene() {
         Some(s) => vec![s],
         None => doc.scenes().collect(),
