@@ -138,10 +138,7 @@ fn mesh_cost(mesh: &gltf::Mesh) -> (u64, u64) {
 /// The mesh instances to read, each with its world matrix, after counting what the node
 /// graph expands to — instances, vertices, triangles, all saturating — against the budget,
 /// so that a DAG naming 2^40 instances is refused without being walked.
-fn plan<'a>(
-    doc: &'a gltf::Document,
-    invalid: Invalid<'_>,
-) -> Result<Vec<Instance<'a>>, MeshError> {
+fn plan<'a>(doc: &'a gltf::Document, invalid: Invalid<'_>) -> Result<Vec<Instance<'a>>, MeshError> {
     let scenes: Vec<gltf::Scene> = match doc.default_scene() {
         Some(s) => vec![s],
         None => doc.scenes().collect(),
