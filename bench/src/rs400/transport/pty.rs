@@ -45,22 +45,38 @@ nix::ioctl_read_bad!(
 
 impl PtyPort {
     /// Creates a pty pair (raw, non-blocking master) and optionally a symlink `link` to its slave.
+    ///
+    /// Every descriptor is opened close-on-exec in the same call that creates it
+    /// (`posix_openpt(O_CLOEXEC)`, `open(O_CLOEXEC)`): `suite -j N` spawns one
+    /// run's FSW while another run opens its pty, and a flag set afterwards
+    /// (`openpty`, then `fcntl`) would leave a window for the FSW to inherit
+    /// the other run's master.
     pub fn open(link: Option<&Path>) -> Result<PtyPort, TransportError> {
         let pty = |what| move |source| TransportError::Pty { what, source };
-        let pair = nix::pty::openpty(None, None).map_err(pty("openpty"))?;
-        for fd in [pair.slave.as_fd(), pair.master.as_fd()] {
+        let master = nix::pty::posix_openpt(OFlag::O_RDWR | OFlag::O_NOCTTY | OFlag::O_CLOEXEC)
+            .map_err(pty("posix_openpt"))?;
+        nix::pty::grantpt(&master).map_err(pty("grantpt"))?;
+        nix::pty::unlockpt(&master).map_err(pty("unlockpt"))?;
+        let slave_path = PathBuf::from(nix::pty::ptsname_r(&master).map_err(pty("ptsname"))?);
+        let slave = nix::fcntl::open(
+            &slave_path,
+            OFlag::O_RDWR | OFlag::O_NOCTTY | OFlag::O_CLOEXEC,
+            nix::sys::stat::Mode::empty(),
+        )
+        .map_err(pty("open slave"))?;
+        let master = OwnedFd::from(master);
+        for fd in [slave.as_fd(), master.as_fd()] {
             // Raw on both sides: no echo of our frames back as "host bytes",
             // no CR→LF mapping, no line buffering for a reader that does not set termios.
             let mut t = tcgetattr(fd).map_err(pty("tcgetattr"))?;
             cfmakeraw(&mut t);
             tcsetattr(fd, SetArg::TCSANOW, &t).map_err(pty("tcsetattr"))?;
         }
-        let slave_path = nix::unistd::ttyname(pair.slave.as_fd()).map_err(pty("ttyname"))?;
-        let flags = fcntl(pair.master.as_fd(), FcntlArg::F_GETFL).map_err(pty("fcntl"))?;
+        let flags = fcntl(master.as_fd(), FcntlArg::F_GETFL).map_err(pty("fcntl"))?;
         let flags = OFlag::from_bits_truncate(flags) | OFlag::O_NONBLOCK;
-        fcntl(pair.master.as_fd(), FcntlArg::F_SETFL(flags)).map_err(pty("fcntl"))?;
+        fcntl(master.as_fd(), FcntlArg::F_SETFL(flags)).map_err(pty("fcntl"))?;
         // Our slave copy is closed here (dropped) so "nobody listening" is visible as POLLHUP.
-        drop(pair.slave);
+        drop(slave);
         let link = match link {
             None => None,
             Some(l) => {
@@ -69,7 +85,7 @@ impl PtyPort {
             }
         };
         Ok(PtyPort {
-            master: pair.master,
+            master,
             slave_path,
             link,
             reader: false,
@@ -86,7 +102,8 @@ impl PtyPort {
         if expect == 0 || !self.reader {
             return true;
         }
-        let flags = OFlag::O_RDONLY | OFlag::O_NOCTTY | OFlag::O_NONBLOCK;
+        // Close-on-exec: short-lived, but another run's thread may spawn an FSW meanwhile.
+        let flags = OFlag::O_RDONLY | OFlag::O_NOCTTY | OFlag::O_NONBLOCK | OFlag::O_CLOEXEC;
         let Ok(fd) = nix::fcntl::open(&self.slave_path, flags, nix::sys::stat::Mode::empty())
         else {
             return false;
