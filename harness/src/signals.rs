@@ -1,6 +1,9 @@
 //! Ctrl-C and SIGTERM: one process-wide "stop requested" flag that every
 //! long-running command polls, so a stop always ends in a clean shutdown
-//! (flight software terminated, evidence finalised, summary printed).
+//! (flight software terminated, evidence finalised, summary printed). A second
+//! signal while that shutdown runs exits at once with 128 + the signal: the
+//! evidence is streamed, and the kernel (`PR_SET_PDEATHSIG`) and the FSW's
+//! guardian end the flight software's processes.
 
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
@@ -8,9 +11,12 @@ static STOP: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicU32 = AtomicU32::new(0);
 
 extern "C" fn on_signal(sig: nix::libc::c_int) {
-    // Only atomics here: they are async-signal-safe.
+    // Only atomics and _exit here: they are async-signal-safe.
+    if STOP.swap(true, Ordering::SeqCst) && SIGNAL.load(Ordering::SeqCst) != 0 {
+        // SAFETY: _exit is async-signal-safe; nothing else runs after it.
+        unsafe { nix::libc::_exit(128 + sig) };
+    }
     SIGNAL.store(sig as u32, Ordering::SeqCst);
-    STOP.store(true, Ordering::SeqCst);
 }
 
 /// Installs the SIGINT/SIGTERM handlers (idempotent).

@@ -181,6 +181,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     }
     // A clean end that fails the scene's [expect] is still a failed run.
     let code = match (outcome.exit_code(), &judged) {
+        // Ctrl-C after the loop ended (while the FSW was stopped or the run scored)
+        // is still an interrupted run for the caller's shell.
+        _ if signals::stop_signal().is_some() => 130,
         (0, Ok(j)) if !j.verdict.passed => 1,
         (c, _) => c,
     };
@@ -292,6 +295,9 @@ pub fn print_summary(o: &RunOutcome) {
     }
     if let Some(e) = &o.fsw_exit {
         println!("  fsw:        {e}");
+    }
+    for l in &o.fsw_leftovers {
+        println!("  fsw tree:   {l}");
     }
     if let Some(l) = &o.link_stats {
         let n_in: u64 = l.messages_in.values().sum();

@@ -172,6 +172,10 @@ pub fn run_observed(
         fsw_exit: fsw_status.as_ref().map(describe_exit),
         fsw_command: fsw.as_ref().map(|f| f.argv().to_vec()),
         fsw_output_tail: fsw.as_ref().map(|f| f.tail(20)).unwrap_or_default(),
+        fsw_leftovers: fsw
+            .as_ref()
+            .map(|f| f.leftovers().to_vec())
+            .unwrap_or_default(),
         link_stats: report.link,
         line_timing,
         device_stats: report.device,

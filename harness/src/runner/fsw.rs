@@ -1,10 +1,12 @@
 //! Flight-software supervision: the command line with its placeholders, the
-//! child in its own process group, its output captured line by line, exit
-//! detection, and a stop that never leaves a process behind.
+//! child in its own process group (killed by the kernel if the bench dies), its
+//! output captured line by line, exit detection, and a stop that ends the group
+//! and what escaped it, with bounded waits (see `docs/closed-loop.md`).
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -18,6 +20,12 @@ pub const MAX_KEPT_LINES: usize = 20_000;
 const MAX_LINE_BYTES: usize = 4096;
 /// Time the FSW gets between SIGTERM and SIGKILL.
 pub const TERM_GRACE: Duration = Duration::from_secs(2);
+/// Longest wait for the output readers once the FSW's group is dead: a process
+/// that escaped the group can hold the pipes open for ever.
+pub const OUTPUT_GRACE: Duration = Duration::from_secs(1);
+
+/// Runs started by this process, for the environment mark of each.
+static RUNS: AtomicU64 = AtomicU64::new(0);
 
 /// Errors of starting the flight software.
 #[derive(Debug, thiserror::Error)]
@@ -160,6 +168,13 @@ pub struct FswProcess {
     readers: Vec<JoinHandle<()>>,
     status: Option<ExitStatus>,
     argv: Vec<String>,
+    /// `SKYBENCH_FSW_RUN`'s value in the FSW's environment (inherited by its tree).
+    mark: String,
+    /// Inodes of the stdout and stderr pipes (their holders are the FSW's tree).
+    pipes: Vec<u64>,
+    guardian: Option<super::proctree::Guardian>,
+    /// What the stop found outside the group and ended, in words.
+    leftovers: Vec<String>,
 }
 
 impl std::fmt::Debug for FswProcess {
@@ -175,7 +190,13 @@ impl std::fmt::Debug for FswProcess {
 impl FswProcess {
     /// Starts `argv` in a new process group (so a stop reaches its children
     /// too), stdin closed, stdout/stderr captured; also appended to `log` if given.
+    ///
+    /// The child gets `PR_SET_PDEATHSIG(SIGKILL)`, so it dies with the thread that
+    /// started it (the run's thread, which also stops it), and its environment
+    /// carries a per-run mark (`SKYBENCH_FSW_RUN`) that its descendants inherit. A
+    /// guardian `sh` ends the group and the marked processes if the bench dies.
     pub fn spawn(argv: &[String], log: Option<&Path>) -> Result<FswProcess, FswError> {
+        use std::os::fd::AsFd;
         use std::os::unix::process::CommandExt;
         let (program, args) = argv.split_first().ok_or(FswError::Empty)?;
         let log = log
@@ -186,17 +207,42 @@ impl FswProcess {
                 })
             })
             .transpose()?;
-        let mut child = Command::new(program)
-            .args(args)
+        let parent = nix::unistd::getpid().as_raw();
+        let mark = format!("{parent}-{}", RUNS.fetch_add(1, Ordering::Relaxed));
+        let mut cmd = Command::new(program);
+        cmd.args(args)
+            .env(super::proctree::MARK_VAR, &mark)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
-            .process_group(0)
-            .spawn()
-            .map_err(|source| FswError::Spawn {
-                program: program.clone(),
-                source,
-            })?;
+            .process_group(0);
+        // SAFETY: the closure runs in the forked child before exec and makes only
+        // async-signal-safe system calls (prctl, getppid); it allocates nothing.
+        unsafe {
+            cmd.pre_exec(move || {
+                use nix::libc;
+                if libc::prctl(
+                    libc::PR_SET_PDEATHSIG,
+                    libc::SIGKILL as libc::c_ulong,
+                    0,
+                    0,
+                    0,
+                ) != 0
+                {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The bench may have died between fork and prctl: then no signal
+                // would ever come, and we must not start an orphan FSW.
+                if libc::getppid() != parent {
+                    return Err(std::io::Error::other("the bench exited during the spawn"));
+                }
+                Ok(())
+            });
+        }
+        let mut child = cmd.spawn().map_err(|source| FswError::Spawn {
+            program: program.clone(),
+            source,
+        })?;
         let pid = i32::try_from(child.id()).unwrap_or(i32::MAX);
         let started = Instant::now();
         let captured = Arc::new(Mutex::new(Captured {
@@ -204,12 +250,16 @@ impl FswProcess {
             ..Captured::default()
         }));
         let mut readers = Vec::new();
+        let mut pipes = Vec::new();
         if let Some(out) = child.stdout.take() {
+            pipes.extend(super::proctree::pipe_inode(out.as_fd()));
             readers.push(reader(out, Stream::Stdout, started, captured.clone()));
         }
         if let Some(err) = child.stderr.take() {
+            pipes.extend(super::proctree::pipe_inode(err.as_fd()));
             readers.push(reader(err, Stream::Stderr, started, captured.clone()));
         }
+        let guardian = super::proctree::Guardian::start(pid, &mark);
         Ok(FswProcess {
             child,
             pid,
@@ -218,6 +268,10 @@ impl FswProcess {
             readers,
             status: None,
             argv: argv.to_vec(),
+            mark,
+            pipes,
+            guardian,
+            leftovers: Vec::new(),
         })
     }
 
@@ -240,7 +294,12 @@ impl FswProcess {
     }
 
     /// Stops the FSW: SIGTERM to its process group, up to [`TERM_GRACE`] to
-    /// exit, then SIGKILL to the group. Returns its exit status. Idempotent.
+    /// exit, then SIGKILL to the group; then SIGKILL to every process that
+    /// escaped the group but carries the run's mark, and up to
+    /// [`OUTPUT_GRACE`] for the output readers. A process still holding the
+    /// output after that is named in [`FswProcess::leftovers`], killed, and
+    /// given one more grace; then the readers are left behind rather than
+    /// waited for. Returns the exit status. Idempotent; never blocks for long.
     pub fn stop(&mut self) -> Option<ExitStatus> {
         use nix::sys::signal::{Signal, killpg};
         use nix::unistd::Pid;
@@ -256,12 +315,73 @@ impl FswProcess {
                 self.status = self.child.wait().ok();
             }
         }
+        if self.readers.is_empty() && self.guardian.is_none() {
+            return self.status;
+        }
         // Children it left in its group would keep our pipes open: end them too.
         let _ = killpg(group, Signal::SIGKILL);
-        for h in self.readers.drain(..) {
-            let _ = h.join();
+        for s in super::proctree::marked(&self.mark, self.pid) {
+            let held = if super::proctree::holds(s.pid, &self.pipes) {
+                " and held its output open"
+            } else {
+                ""
+            };
+            super::proctree::kill(s.pid);
+            let what = format!("{s} escaped the FSW's process group{held}; killed");
+            tracing::warn!("fsw: {what}");
+            self.leftovers.push(what);
         }
+        if !self.join_readers(OUTPUT_GRACE) {
+            // Unmarked (it cleared its environment) but it has our pipes: the FSW's too.
+            for s in super::proctree::holders(&self.pipes, self.pid) {
+                super::proctree::kill(s.pid);
+                let what = format!("{s} held the FSW's output open after it ended; killed");
+                tracing::warn!("fsw: {what}");
+                self.leftovers.push(what);
+            }
+            if !self.join_readers(OUTPUT_GRACE) {
+                tracing::warn!(
+                    "fsw: a process still holds the FSW's output open; no longer waiting for it"
+                );
+                self.leftovers
+                    .push("an unknown process held the FSW's output open; not waited for".into());
+                self.readers.clear();
+            }
+        }
+        // The group is stopped: the guardian has nothing left to guard.
+        self.guardian = None;
         self.status
+    }
+
+    /// Joins the output readers that finish within `grace`; true when none is left.
+    fn join_readers(&mut self, grace: Duration) -> bool {
+        let deadline = Instant::now() + grace;
+        loop {
+            let (done, running): (Vec<_>, Vec<_>) =
+                self.readers.drain(..).partition(JoinHandle::is_finished);
+            for h in done {
+                let _ = h.join();
+            }
+            self.readers = running;
+            if self.readers.is_empty() {
+                return true;
+            }
+            if Instant::now() >= deadline {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// What the stop found outside the FSW's process group (escaped processes,
+    /// holders of its output), in words; empty for a well-behaved FSW.
+    pub fn leftovers(&self) -> &[String] {
+        &self.leftovers
+    }
+
+    /// The mark in the FSW's environment (`SKYBENCH_FSW_RUN=…`).
+    pub fn mark(&self) -> &str {
+        &self.mark
     }
 
     /// Every line kept so far, in arrival order.

@@ -8,6 +8,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod fsw;
 pub mod outcome;
+mod proctree;
 pub mod record;
 
 pub use closed_loop::{exe_dir, run, run_observed};

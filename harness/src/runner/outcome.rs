@@ -170,6 +170,9 @@ pub struct RunOutcome {
     pub fsw_command: Option<Vec<String>>,
     /// The FSW's last output lines.
     pub fsw_output_tail: Vec<String>,
+    /// Processes of the FSW's tree its stop found outside its process group (escaped
+    /// with `setsid`, or holding its output open), each with its pid and fate.
+    pub fsw_leftovers: Vec<String>,
     /// Vehicle-link counters.
     pub link_stats: Option<LinkStats>,
     /// RS400 device and line counters.

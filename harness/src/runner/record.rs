@@ -90,6 +90,7 @@ pub fn run_facts(o: &RunOutcome) -> RunFacts {
         fsw: serde_json::json!({
             "command": o.fsw_command,
             "exit": o.fsw_exit,
+            "leftovers": o.fsw_leftovers,
             "offboard_time_s": o.offboard_time_s,
         }),
     }
