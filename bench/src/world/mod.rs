@@ -28,6 +28,26 @@ use crate::scene::{Motion, Obstacle, ObstacleShape, Scene, Terrain, Vec3};
 
 pub mod query;
 
+/// Largest coordinate magnitude, metres, of any geometry handed to parry (obstacle
+/// extents, terrain vertices, mover paths, vehicle poses). Parry works in `f32`
+/// and its GJK asserts finite bounds: 1e300 becomes infinity, and squares of
+/// 1e20 overflow. 10 000 km is beyond any scene and far below either limit
+/// (at that size `f32` still resolves a metre). Queries refuse or skip larger
+/// inputs rather than panic.
+pub const MAX_COORD_M: f64 = 1.0e7;
+
+/// Whether every coordinate of `v` is finite and within [`MAX_COORD_M`].
+pub fn within_bounds(v: &Vec3) -> bool {
+    v.iter().all(|c| c.is_finite() && c.abs() <= MAX_COORD_M)
+}
+
+/// Whether a parry box is finite and within [`MAX_COORD_M`].
+fn aabb_within_bounds(aabb: &parry3d::bounding_volume::Aabb) -> bool {
+    [aabb.mins, aabb.maxs]
+        .iter()
+        .all(|p| within_bounds(&frames::from_glam(*p)))
+}
+
 /// Errors building a world from a scene; each names the obstacle at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum WorldError {
@@ -133,6 +153,7 @@ pub struct World {
     pipeline: CollisionPipeline,
     entries: Vec<Entry>,
     time_s: f64,
+    ground: query::Ground,
 }
 
 impl std::fmt::Debug for World {
@@ -167,6 +188,7 @@ impl World {
             pipeline: CollisionPipeline::new(),
             entries: Vec::with_capacity(scene.obstacles.len() + 1),
             time_s: 0.0,
+            ground: query::Ground::of(scene),
         };
         for (index, ob) in scene.obstacles.iter().enumerate() {
             world.add_obstacle(index, ob, load_mesh)?;
@@ -195,7 +217,18 @@ impl World {
             )));
         }
         let (shape, local) = obstacle_shape(ob, load_mesh)?;
+        if !within_bounds(&ob.pose.translation) {
+            return Err(bad(format!(
+                "position {:?} is not within ±{MAX_COORD_M:e} m",
+                ob.pose.translation.as_slice()
+            )));
+        }
         let placement = frames::pose_to_glam(&ob.pose.translation, &ob.pose.rotation);
+        if !aabb_within_bounds(&shape.compute_aabb(&(placement * local))) {
+            return Err(bad(format!(
+                "extends beyond ±{MAX_COORD_M:e} m (parry works in f32)"
+            )));
+        }
         let user_data = index as u128;
         let (collider, holder) = match &ob.motion {
             None => {
@@ -221,6 +254,11 @@ impl World {
                     .any(|w| !w.iter().all(|c| c.is_finite()))
                 {
                     return Err(bad("a motion waypoint is not finite".into()));
+                }
+                if !motion.waypoints.iter().all(within_bounds) {
+                    return Err(bad(format!(
+                        "a motion waypoint is not within ±{MAX_COORD_M:e} m"
+                    )));
                 }
                 let start = Pose::from_parts(
                     frames::to_glam(&position_at(motion, 0.0)),
@@ -300,6 +338,11 @@ impl World {
             &(),
             &(),
         );
+    }
+
+    /// The ground: the terrain's surface inside its extent, the plane z = 0 elsewhere.
+    pub fn ground(&self) -> &query::Ground {
+        &self.ground
     }
 
     /// The time the world was last set to, seconds.
@@ -550,11 +593,18 @@ pub fn terrain_triangles(t: &Terrain) -> Result<MeshTriangles, WorldError> {
     for (k, h) in t.heights_m.iter().enumerate() {
         let (r, c) = (k / t.cols, k % t.cols);
         // Heights are up-positive; NED z is down.
-        vertices.push([
+        let v = Vec3::new(
             t.corner.x + r as f64 * dn,
             t.corner.y + c as f64 * de,
             t.corner.z - h,
-        ]);
+        );
+        // Guarded here, before parry sees an f32 infinity (its GJK asserts on it).
+        if !within_bounds(&v) {
+            return Err(bad(format!(
+                "terrain point (row {r}, column {c}) at height {h} m is not within ±{MAX_COORD_M:e} m"
+            )));
+        }
+        vertices.push([v.x, v.y, v.z]);
     }
     let mut triangles = Vec::with_capacity(2 * (t.rows - 1) * (t.cols - 1));
     let id = |r: usize, c: usize| (r * t.cols + c) as u32;

@@ -15,6 +15,7 @@
 //! find. The geometry (distances, shape casts, bounds, hull) is
 //! `skybench::world::query`'s.
 
+mod ground;
 mod movers;
 mod probe;
 mod records;
@@ -48,6 +49,17 @@ pub enum ScoreError {
         /// What is wrong.
         what: String,
     },
+    /// A pose is not finite or too large for parry (f32); the query was not made.
+    #[error(
+        "score: obstacle `{obstacle}`: the {what} pose is not finite or not within ±{max:e} m (parry works in f32)",
+        max = skybench::world::MAX_COORD_M
+    )]
+    OutOfRange {
+        /// Obstacle name.
+        obstacle: String,
+        /// Whose pose ("vehicle", "obstacle").
+        what: &'static str,
+    },
     /// Parry has no query for the hull against this obstacle's shape.
     #[error("score: obstacle `{obstacle}`: parry cannot {query} the hull against its shape")]
     Unsupported {
@@ -56,6 +68,16 @@ pub enum ScoreError {
         /// Which query.
         query: &'static str,
     },
+}
+
+impl From<skybench::world::query::QueryError> for ScoreError {
+    fn from(e: skybench::world::query::QueryError) -> Self {
+        use skybench::world::query::QueryError;
+        match e {
+            QueryError::Unsupported(u) => u.into(),
+            QueryError::OutOfRange { obstacle, what } => ScoreError::OutOfRange { obstacle, what },
+        }
+    }
 }
 
 impl From<skybench::world::query::Unsupported> for ScoreError {

@@ -14,16 +14,18 @@
 //! could hold the minimum is therefore computed exactly: the reported minima
 //! equal a brute-force evaluation, ties resolved the same way (earliest tick,
 //! then lowest obstacle index). Movers are few and always queried exactly.
+//! Last, the ground pass: a tick below the ground (terrain or the plane z = 0)
+//! is a contact, whatever the clearances say.
 
 use skybench::scene::Scene;
-use skybench::world::query::{HullClearance, ObstaclePaths};
+use skybench::world::query::{GROUND_NAME, HullClearance, ObstaclePaths};
 use skybench::world::{ObstacleView, World};
 
 use super::probe::Probe;
 use super::route::Route;
 use super::tally::Tally;
 use super::track::Track;
-use super::{RunFacts, Score, ScoreError, ScoredRun, movers, records, statics};
+use super::{RunFacts, Score, ScoreError, ScoredRun, ground, movers, records, statics};
 use crate::score::PoseSample;
 
 /// Tunables of the scorer.
@@ -115,6 +117,7 @@ impl Scorer {
         let sparse =
             statics::sample_sparsely(&probe, &statics, self.options.exhaustive, &mut tally)?;
         statics::refine(&probe, &statics, &sparse, self.near_m(), &mut tally)?;
+        ground::touch_ground(&track, self.world.ground(), &mut tally);
         let ticks = records::tick_records(&track, &tally);
         let route = self.route.score(samples, facts);
         let n = track.ticks();
@@ -125,7 +128,13 @@ impl Scorer {
             end_t_s: track.t_s(n.saturating_sub(1)),
             min_clearance: records::min_clearance(&track, &tally, &views),
             min_safety_time: records::min_safety_time(&track, &tally, &views),
-            collision: records::collision(&track, &tally, &views),
+            // The plane z = 0 is no obstacle of the world: it has the index after them.
+            collision: records::collision(&track, &tally, &views).map(|mut c| {
+                if c.obstacle_index >= views.len() {
+                    c.obstacle = GROUND_NAME.to_string();
+                }
+                c
+            }),
             movers,
             waypoints: route.waypoints,
             waypoints_reached: route.waypoints_reached,

@@ -53,6 +53,14 @@ fn check_samples(samples: &[PoseSample]) -> Result<(), ScoreError> {
         if !s.position.iter().all(|c| c.is_finite()) {
             return Err(bad("position is not finite"));
         }
+        // Parry works in f32: beyond this the pose would reach it as an infinity.
+        if !skybench::world::within_bounds(&s.position) {
+            return Err(bad(&format!(
+                "position {:?} is not within ±{:e} m",
+                s.position.as_slice(),
+                skybench::world::MAX_COORD_M
+            )));
+        }
         if !s.ground_velocity.iter().all(|c| c.is_finite()) {
             return Err(bad("ground velocity is not finite"));
         }

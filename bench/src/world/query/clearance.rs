@@ -16,7 +16,7 @@ use parry3d::shape::SharedShape;
 use super::hull::{hull_shape, rotation_radius};
 use crate::frames::{from_glam, to_glam};
 use crate::scene::{Hull, Motion, Scene, Vec3};
-use crate::world::{ObstacleView, World, position_at};
+use crate::world::{MAX_COORD_M, ObstacleView, World, position_at, within_bounds};
 
 /// A clearance query parry has no algorithm for (hull against this obstacle's shape).
 #[derive(Debug, Clone, thiserror::Error)]
@@ -26,6 +26,45 @@ pub struct Unsupported {
     pub obstacle: String,
     /// Which query, as a verb phrase ("shape-cast").
     pub query: &'static str,
+}
+
+/// Why a clearance query was not made.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum QueryError {
+    /// Parry has no algorithm for the pair.
+    #[error(transparent)]
+    Unsupported(#[from] Unsupported),
+    /// A pose is not finite or beyond [`MAX_COORD_M`]: parry (f32) would get an
+    /// infinity, on which its GJK asserts. Refused before the call.
+    #[error(
+        "clearance: obstacle `{obstacle}`: the {what} pose is not finite or not within ±{MAX_COORD_M:e} m (parry works in f32); not queried"
+    )]
+    OutOfRange {
+        /// Obstacle name.
+        obstacle: String,
+        /// Whose pose ("vehicle", "obstacle").
+        what: &'static str,
+    },
+}
+
+/// Whether parry can take `pose`: finite rotation, translation within bounds.
+fn pose_ok(pose: &Pose) -> bool {
+    pose.rotation.is_finite() && within_bounds(&from_glam(pose.translation))
+}
+
+/// Refuses the query when a vehicle or obstacle pose is out of parry's range.
+fn check_poses(view: &ObstacleView<'_>, veh: &[&Pose], obs: &[&Pose]) -> Result<(), QueryError> {
+    let out = |what| QueryError::OutOfRange {
+        obstacle: view.name.to_string(),
+        what,
+    };
+    if !veh.iter().all(|p| pose_ok(p)) {
+        return Err(out("vehicle"));
+    }
+    if !obs.iter().all(|p| pose_ok(p)) {
+        return Err(out("obstacle"));
+    }
+    Ok(())
 }
 
 /// An exact hull–obstacle separation at one pose.
@@ -70,7 +109,8 @@ impl HullClearance {
         view: &ObstacleView<'_>,
         veh: &Pose,
         obs: &Pose,
-    ) -> Result<Separation, Unsupported> {
+    ) -> Result<Separation, QueryError> {
+        check_poses(view, &[veh], &[obs])?;
         match closest_points(veh, self.hull.as_ref(), obs, view.shape, f32::MAX) {
             Ok(ClosestPoints::Intersecting) => Ok(Separation {
                 dist: 0.0,
@@ -91,7 +131,8 @@ impl HullClearance {
             Err(_) => Err(Unsupported {
                 obstacle: view.name.to_string(),
                 query: "compute closest points of",
-            }),
+            }
+            .into()),
         }
     }
 
@@ -103,7 +144,8 @@ impl HullClearance {
         veh: [&Pose; 2],
         attitude: [&UnitQuaternion<f64>; 2],
         obs: [&Pose; 2],
-    ) -> Result<Option<f64>, Unsupported> {
+    ) -> Result<Option<f64>, QueryError> {
+        check_poses(view, &veh, &obs)?;
         let unsupported = || Unsupported {
             obstacle: view.name.to_string(),
             query: "shape-cast",
@@ -113,6 +155,12 @@ impl HullClearance {
         let v_veh = veh_b.translation - veh_a.translation;
         let v_obs = obs_b.translation - obs_a.translation;
         let turn = (attitude[1] * attitude[0].inverse()).scaled_axis();
+        if !turn.iter().all(|c| c.is_finite()) {
+            return Err(QueryError::OutOfRange {
+                obstacle: view.name.to_string(),
+                what: "vehicle",
+            });
+        }
         let hit = if self.is_sphere || turn.norm() < 1e-12 {
             let opts = ShapeCastOptions {
                 max_time_of_impact: 1.0,

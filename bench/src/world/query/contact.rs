@@ -1,6 +1,7 @@
 //! The contact query: is the vehicle's hull (from the scene) touching any
-//! obstacle of the world at one state. The closed loop asks it once per tick;
-//! how far the hull is from everything is [`super::clearance`]'s question.
+//! obstacle of the world at one state, or is the vehicle below the ground
+//! ([`super::Ground`]). The closed loop asks it once per tick; how far the hull
+//! is from everything is [`super::clearance`]'s question.
 
 use parry3d::bounding_volume::BoundingVolume;
 use parry3d::query::intersection_test;
@@ -10,7 +11,7 @@ use super::hull::hull_shape;
 use crate::airframe::AirframeState;
 use crate::frames::pose_to_glam;
 use crate::scene::Hull;
-use crate::world::World;
+use crate::world::{World, within_bounds};
 
 /// Tests a hull against a world.
 #[derive(Clone)]
@@ -33,9 +34,28 @@ impl ContactTest {
     }
 
     /// The name of an obstacle the hull intersects at `state`, if any (the
-    /// first in scene order). Pairs parry cannot test count as no contact.
+    /// first in scene order), else the terrain's name or `"ground"` when the
+    /// vehicle's reference point is below the ground. Pairs parry cannot test
+    /// count as no contact; so does a state parry cannot take (a coordinate
+    /// beyond [`MAX_COORD_M`](crate::world::MAX_COORD_M): it would become an `f32` infinity, on which
+    /// parry's GJK asserts), which is still tested against the ground.
     pub fn first_contact(&self, world: &World, state: &AirframeState) -> Option<String> {
+        self.obstacle_contact(world, state).or_else(|| {
+            world
+                .ground()
+                .below(&state.position)
+                .map(|b| b.name.to_string())
+        })
+    }
+
+    fn obstacle_contact(&self, world: &World, state: &AirframeState) -> Option<String> {
+        if !within_bounds(&state.position) {
+            return None;
+        }
         let pose = pose_to_glam(&state.position, &state.attitude());
+        if !pose.rotation.is_finite() {
+            return None;
+        }
         let hull_aabb = self.hull.compute_aabb(&pose);
         world.obstacles().find_map(|ob| {
             // Cheap box test first: most obstacles are far away most of the time.
@@ -86,5 +106,20 @@ position_m = [500, 0, -50]
         assert_eq!(at(100.0).as_deref(), Some("tower"));
         assert_eq!(at(93.5), None);
         assert_eq!(at(0.0), None);
+    }
+
+    #[test]
+    fn below_the_ground_plane_is_a_contact_and_huge_states_do_not_panic() {
+        let s = scene(0.0);
+        let sim = crate::sim::Simulation::new(&s, &Default::default()).expect("sim");
+        let test = ContactTest::new(&s.vehicle.hull);
+        let mut st = sim.state().clone();
+        st.position.z = 108.0;
+        assert_eq!(
+            test.first_contact(sim.world(), &st).as_deref(),
+            Some("ground")
+        );
+        st.position = crate::scene::Vec3::new(1e300, 0.0, -50.0);
+        assert_eq!(test.first_contact(sim.world(), &st), None);
     }
 }
