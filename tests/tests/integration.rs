@@ -15,5 +15,7 @@ mod clients;
 mod clock;
 mod closed_loop;
 mod faults_e2e;
+/// The FSW's process tree, Ctrl-C, SIGKILL, descriptors, below-ground collisions.
+mod process_tree;
 mod saa_closed_loop;
 mod saa_faults;

@@ -57,6 +57,9 @@ enum Mode {
     /// Follow the mission and never stamp anything (a MAVSDK app before
     /// `Offboard.start()`): only HEARTBEATs and the mission download.
     Silent,
+    /// A velocity setpoint along the initial heading, descending at 10 m/s, forever
+    /// (into the ground: below ground must be a collision).
+    Dive,
 }
 
 #[derive(Parser, Debug)]
@@ -503,6 +506,15 @@ fn main() {
                         }
                         Mode::WildSetpoints if t >= t1_ms => {
                             mav.send(&setpoint(t, 1535, [0.0; 3], a.rate_dps.to_radians() as f32));
+                        }
+                        Mode::Dive => {
+                            let h = heading.to_radians();
+                            mav.send(&setpoint(
+                                t,
+                                4039,
+                                [15.0 * h.cos(), 15.0 * h.sin(), 10.0],
+                                0.0,
+                            ));
                         }
                         Mode::Straight => {
                             let h = heading.to_radians();
