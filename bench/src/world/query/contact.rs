@@ -113,7 +113,7 @@ position_m = [500, 0, -50]
         let s = scene(0.0);
         let sim = crate::sim::Simulation::new(&s, &Default::default()).expect("sim");
         let test = ContactTest::new(&s.vehicle.hull);
-        let mut st = sim.state().clone();
+        let mut st = *sim.state();
         st.position.z = 108.0;
         assert_eq!(
             test.first_contact(sim.world(), &st).as_deref(),
