@@ -534,5 +534,9 @@ fn terrain_heights_of_1e300_are_an_error_not_a_panic() {
         assert!(!stderr.contains("panicked"), "{stderr}");
         assert!(!score.status.success(), "{}", text(&score.stdout));
         assert_ne!(score.status.code(), Some(101), "{stderr}");
+        assert!(
+            stderr.contains("terrain"),
+            "the error names the terrain: {stderr}"
+        );
     }
 }

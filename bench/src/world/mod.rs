@@ -601,7 +601,7 @@ pub fn terrain_triangles(t: &Terrain) -> Result<MeshTriangles, WorldError> {
         // Guarded here, before parry sees an f32 infinity (its GJK asserts on it).
         if !within_bounds(&v) {
             return Err(bad(format!(
-                "terrain point (row {r}, column {c}) at height {h} m is not within ±{MAX_COORD_M:e} m"
+                "terrain point (row {r}, column {c}) at height {h:?} m is not within ±{MAX_COORD_M:e} m"
             )));
         }
         vertices.push([v.x, v.y, v.z]);

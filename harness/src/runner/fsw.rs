@@ -552,6 +552,73 @@ mod tests {
         // the background `sleep` — is dead (an orphan would keep them open).
     }
 
+    /// Whether `pid` is gone or a zombie.
+    fn dead(pid: i32) -> bool {
+        match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+            Err(_) => true,
+            Ok(s) => s
+                .rfind(')')
+                .and_then(|i| s[i + 1..].split_whitespace().next())
+                .is_some_and(|st| st == "Z" || st == "X"),
+        }
+    }
+
+    #[test]
+    fn stop_ends_escaped_grandchildren_in_bounded_time() {
+        // One escapee keeps the mark (found by it), one clears its environment
+        // (found as a holder of the stdout pipe). Both keep stdout open.
+        let argv: Vec<String> = [
+            "sh",
+            "-c",
+            "setsid sleep 300 & a=$!; env -i setsid sleep 301 & b=$!; echo $a $b; sleep 30",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let mut p = FswProcess::spawn(&argv, None).expect("spawn");
+        let t0 = Instant::now();
+        while p.output().is_empty() && t0.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let pids: Vec<i32> = p
+            .output()
+            .first()
+            .map(|l| {
+                l.text
+                    .split_whitespace()
+                    .filter_map(|w| w.parse().ok())
+                    .collect()
+            })
+            .unwrap_or_default();
+        assert_eq!(pids.len(), 2, "{:?}", p.output());
+        let t1 = Instant::now();
+        p.stop();
+        let took = t1.elapsed();
+        assert!(took < Duration::from_secs(10), "stop took {took:?}");
+        let t2 = Instant::now();
+        while !pids.iter().all(|&q| dead(q)) && t2.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        for &q in &pids {
+            if !dead(q) {
+                super::super::proctree::kill(q);
+            }
+        }
+        assert!(pids.iter().all(|&q| dead(q)), "{pids:?} outlived the stop");
+        let left = p.leftovers().join("; ");
+        assert!(
+            left.contains(&format!("pid {} (sleep) escaped", pids[0])),
+            "{left}"
+        );
+        assert!(
+            left.contains(&format!(
+                "pid {} (sleep) held the FSW's output open",
+                pids[1]
+            )),
+            "{left}"
+        );
+    }
+
     #[test]
     fn exit_codes_are_described() {
         let mut p =
