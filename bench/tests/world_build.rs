@@ -194,3 +194,44 @@ fn looping_mover_returns_to_its_start() {
     w.set_time(10.0); // one 40 m loop
     assert!(w.cast_ray(&o, &Vec3::x(), 100.0).is_some());
 }
+
+#[test]
+fn geometry_beyond_parrys_range_is_refused_or_skipped_never_a_panic() {
+    let mast = || {
+        obstacle(
+            "mast",
+            0.5,
+            ObstacleShape::Cylinder {
+                radius_m: 0.5,
+                half_height_m: 10.0,
+            },
+            Vec3::new(40.0, 0.0, -50.0),
+        )
+    };
+    // A terrain point at 1e300 m is infinite in parry's f32: refused, named.
+    let terrain = Terrain {
+        name: "hills".into(),
+        reflectivity: 0.3,
+        rows: 2,
+        cols: 2,
+        heights_m: vec![1e300, 0.0, 0.0, -1e300],
+        size_m: (100.0, 100.0),
+        corner: Vec3::zeros(),
+        file: None,
+    };
+    let e = build(vec![mast()], Some(terrain)).expect_err("refused");
+    assert!(e.to_string().contains("`hills`"), "{e}");
+    // So is an obstacle placed beyond ±1e7 m.
+    let mut far = mast();
+    far.pose.translation.x = 1e30;
+    let e = build(vec![far], None).expect_err("refused");
+    assert!(e.to_string().contains("`mast`"), "{e}");
+    // A ray from beyond parry's range (a cylinder's ray cast runs GJK) hits nothing.
+    let w = build(vec![mast()], None).expect("world");
+    let o = Vec3::new(0.0, 0.0, -50.0);
+    assert!(w.cast_ray(&o, &Vec3::x(), 100.0).is_some(), "sanity");
+    assert!(
+        w.cast_ray(&Vec3::new(1e300, 0.0, -50.0), &-Vec3::x(), 1e30)
+            .is_none()
+    );
+}

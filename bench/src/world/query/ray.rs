@@ -7,7 +7,7 @@ use parry3d::shape::Shape;
 
 use crate::frames;
 use crate::scene::Vec3;
-use crate::world::World;
+use crate::world::{MAX_COORD_M, World, within_bounds};
 
 /// One ray hit in the world (f64 NED at the API).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,7 +33,11 @@ impl World {
     }
 
     /// [`World::cast_ray`] on a glam ray; the range is in units of `ray.dir`.
+    /// A ray parry cannot take (see [`ray_within_bounds`]) hits nothing.
     pub(super) fn cast_glam_ray(&self, ray: &Ray, max_toi: f32) -> Option<RayHit> {
+        if !ray_within_bounds(ray, max_toi) {
+            return None;
+        }
         let qp = self.query_pipeline();
         let (handle, hit) = qp.cast_ray_and_get_normal(ray, max_toi, true)?;
         let co = self.colliders.get(handle)?;
@@ -43,6 +47,16 @@ impl World {
             normal: frames::from_glam(hit.normal),
         })
     }
+}
+
+/// Whether parry can take `ray` up to `max_toi`: a finite origin within
+/// [`MAX_COORD_M`], a finite direction, a finite non-negative range. Ray casts
+/// against cylinders and cones run parry's GJK, which asserts on infinities.
+pub(super) fn ray_within_bounds(ray: &Ray, max_toi: f32) -> bool {
+    within_bounds(&frames::from_glam(ray.origin))
+        && ray.dir.is_finite()
+        && max_toi.is_finite()
+        && max_toi >= 0.0
 }
 
 /// The surface normal where `ray` meets `shape` at `toi` (zero if parry finds none there).

@@ -77,6 +77,15 @@ pub fn cast_sub_rays(
 ) {
     out.clear();
     let rays = &bundle.rays;
+    // Guarded before parry (its GJK asserts on infinities): a bundle with a ray
+    // it cannot take sees nothing.
+    if !rays
+        .iter()
+        .all(|r| super::ray::ray_within_bounds(r, max_toi))
+    {
+        out.extend(rays.iter().map(|_| None));
+        return;
+    }
     match method {
         CastMethod::PerSubRay => {
             out.extend(rays.iter().map(|ray| {
