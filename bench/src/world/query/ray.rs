@@ -7,7 +7,7 @@ use parry3d::shape::Shape;
 
 use crate::frames;
 use crate::scene::Vec3;
-use crate::world::{MAX_COORD_M, World, within_bounds};
+use crate::world::{World, within_bounds};
 
 /// One ray hit in the world (f64 NED at the API).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,7 +50,7 @@ impl World {
 }
 
 /// Whether parry can take `ray` up to `max_toi`: a finite origin within
-/// [`MAX_COORD_M`], a finite direction, a finite non-negative range. Ray casts
+/// [`MAX_COORD_M`](crate::world::MAX_COORD_M), a finite direction, a finite non-negative range. Ray casts
 /// against cylinders and cones run parry's GJK, which asserts on infinities.
 pub(super) fn ray_within_bounds(ray: &Ray, max_toi: f32) -> bool {
     within_bounds(&frames::from_glam(ray.origin))
