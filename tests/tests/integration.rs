@@ -17,5 +17,7 @@ mod closed_loop;
 mod faults_e2e;
 /// A second socket on the vehicle link, forged stamps, a garbage flood before connect.
 mod hostile_peer;
+/// The FSW's process tree, Ctrl-C, SIGKILL, descriptors, below-ground collisions.
+mod process_tree;
 mod saa_closed_loop;
 mod saa_faults;

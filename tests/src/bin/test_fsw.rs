@@ -60,6 +60,9 @@ enum Mode {
     /// Never a valid frame: garbage datagrams as fast as it can, from the start (a
     /// broken serial bridge before connect).
     Flood,
+    /// A velocity setpoint along the initial heading, descending at 10 m/s, forever
+    /// (into the ground: below ground must be a collision).
+    Dive,
 }
 
 #[derive(Parser, Debug)]
@@ -568,6 +571,15 @@ fn main() {
                         }
                         Mode::WildSetpoints if t >= t1_ms => {
                             mav.send(&setpoint(t, 1535, [0.0; 3], a.rate_dps.to_radians() as f32));
+                        }
+                        Mode::Dive => {
+                            let h = heading.to_radians();
+                            mav.send(&setpoint(
+                                t,
+                                4039,
+                                [15.0 * h.cos(), 15.0 * h.sin(), 10.0],
+                                0.0,
+                            ));
                         }
                         Mode::Straight => {
                             let h = heading.to_radians();
