@@ -591,6 +591,15 @@ mod tests {
             })
             .unwrap_or_default();
         assert_eq!(pids.len(), 2, "{:?}", p.output());
+        // Both must have escaped (setsid done, sleep running) before the stop, or a
+        // slow machine lets the group kill take one that has not left yet.
+        let is_sleep = |q: i32| {
+            std::fs::read_to_string(format!("/proc/{q}/comm")).is_ok_and(|c| c.trim() == "sleep")
+        };
+        let t0 = Instant::now();
+        while !pids.iter().all(|&q| is_sleep(q)) && t0.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
         let t1 = Instant::now();
         p.stop();
         let took = t1.elapsed();
