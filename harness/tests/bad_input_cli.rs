@@ -188,3 +188,41 @@ fn generated_cases_exit_2_with_the_location_within_a_memory_limit() {
         failures.join("\n")
     );
 }
+
+/// `skybench run --record` on a scene path that is `/dev/zero` or a FIFO: refused at once
+/// (exit 2, the reason named) under a memory limit and a timeout, and no evidence file is
+/// left under the final name for a run that never started.
+#[test]
+fn run_with_record_on_a_device_or_fifo_scene_exits_2_at_once() {
+    let dir = crate::common::temp_dir("badcli", "record-dev");
+    let fifo = dir.join("scene-fifo.toml");
+    nix::unistd::mkfifo(
+        &fifo,
+        nix::sys::stat::Mode::S_IRUSR | nix::sys::stat::Mode::S_IWUSR,
+    )
+    .expect("mkfifo");
+    for (name, scene) in [
+        ("dev-zero", PathBuf::from("/dev/zero")),
+        ("fifo", fifo.clone()),
+    ] {
+        let evidence = dir.join(format!("{name}.mcap"));
+        // `timeout` turns a hang into exit 124; `ulimit -v` turns unbounded reading into
+        // an allocation failure.
+        let out = Command::new("sh")
+            .arg("-c")
+            .arg("ulimit -v 1048576 && exec timeout 60 \"$0\" run \"$1\" --record \"$2\"")
+            .arg(env!("CARGO_BIN_EXE_skybench"))
+            .arg(&scene)
+            .arg(&evidence)
+            .output()
+            .expect("run skybench under sh");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {stderr}");
+        assert!(stderr.contains("not a regular file"), "{name}: {stderr}");
+        assert!(
+            !evidence.exists(),
+            "{name}: evidence of a run that never started"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

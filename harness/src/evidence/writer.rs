@@ -378,11 +378,15 @@ impl EvidenceWriter {
     /// Reads the file at `path` and attaches it under `name` (media type from the extension);
     /// returns its SHA-256.
     pub fn attach_file(&mut self, path: &Path, name: &str) -> Result<String, EvidenceError> {
-        let bytes = std::fs::read(path).map_err(|source| EvidenceError::AttachmentSource {
-            path: self.path.clone(),
-            source_path: path.to_path_buf(),
-            source,
-        })?;
+        // Through the bench's one reader: the file passed the scene's checks when it was
+        // loaded, but it is opened again here and may have been swapped for a FIFO or a
+        // device since (the largest cap of a file a scene pulls in bounds it).
+        let bytes = skybench::input_file::read(path, skybench::input_file::InputKind::Buffer)
+            .map_err(|e| EvidenceError::AttachmentSource {
+                path: self.path.clone(),
+                source_path: path.to_path_buf(),
+                source: std::io::Error::other(e.to_string()),
+            })?;
         self.attach(name, media_type_for(path), &bytes)
     }
 

@@ -3,6 +3,7 @@
 //! ([`StreamRecorder`]) or after it from the outcome ([`write_evidence_judged`]). Also the pieces `skybench score` re-uses: [`judge`] (score and verdict of an
 //! outcome), [`run_facts`] and the [`VerdictRecord`] stored on `/score/verdict`.
 
+use skybench::input_file::InputKind;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -252,7 +253,8 @@ fn write_header(
     fsw_command: Vec<String>,
     extra: &BTreeMap<String, String>,
 ) -> Result<(), EvidenceError> {
-    let scene_bytes = std::fs::read(scene_path).unwrap_or_default();
+    // The bench's reader: a scene path that failed to load may be /dev/zero or a FIFO.
+    let scene_bytes = skybench::input_file::read(scene_path, InputKind::Scene).unwrap_or_default();
     let mut meta = RunMetadata::for_run_now(
         env!("CARGO_PKG_VERSION"),
         &scene_path.display().to_string(),
@@ -665,7 +667,8 @@ pub fn write_error_evidence(
     error: &str,
 ) -> Result<EvidenceSummary, EvidenceError> {
     let mut w = EvidenceWriter::create(path)?;
-    let scene_bytes = std::fs::read(scene_path).unwrap_or_default();
+    // The bench's reader: a scene path that failed to load may be /dev/zero or a FIFO.
+    let scene_bytes = skybench::input_file::read(scene_path, InputKind::Scene).unwrap_or_default();
     let mut meta = RunMetadata::for_run_now(
         env!("CARGO_PKG_VERSION"),
         &scene_path.display().to_string(),
