@@ -170,7 +170,7 @@ fn empty_and_degenerate_only_meshes_have_no_usable_triangles() {
 fn missing_file_and_unknown_format_are_errors() {
     let e = err_of("does-not-exist.obj");
     assert!(
-        e.contains("does-not-exist.obj") && e.contains("cannot read"),
+        e.contains("does-not-exist.obj") && e.contains("not found"),
         "{e}"
     );
     let e = mesh::load(&src(data("cube.ply"), true, 1.0)).unwrap_err();

@@ -87,7 +87,14 @@ fn serve_record_keeps_realtime_line_bytes_both_ways() {
     assert_eq!(to_fsw.get(..received.len()), Some(&received[..]));
     let mut dec = Decoder::new(&Profile::builtin());
     let frames = dec.feed(&to_fsw);
-    assert!(frames.len() > 40, "{} frames", frames.len());
+    // At least every frame the client read (≈ 45 in 1.5 s on a quiet machine; fewer
+    // when a loaded machine starts the session late, so no fixed count).
+    let read_frames = Decoder::new(&Profile::builtin()).feed(&received).len();
+    assert!(
+        frames.len() >= read_frames && read_frames > 10,
+        "{} frames recorded, {read_frames} read",
+        frames.len()
+    );
     assert_eq!(dec.garbage_bytes(), 0);
     let ev = skybench_harness::evidence::read_evidence(&rec).expect("read_evidence");
     assert!(!ev.frames.is_empty(), "no decoded frames");

@@ -28,10 +28,7 @@ pub(super) fn read_gltf(path: &Path, what: &str) -> Result<Soup, MeshError> {
         what: what.to_string(),
         reason,
     };
-    let bytes = input_file::read(path, InputKind::Mesh).map_err(|e| MeshError::Read {
-        path: what.to_string(),
-        reason: e.to_string(),
-    })?;
+    let bytes = input_file::read(path, InputKind::Mesh)?;
     let (document, blob) = parse(&bytes, &invalid)?;
     let plan = plan(&document, &invalid)?;
     let buffers = load_buffers(&document, path, blob, &invalid)?;
@@ -52,10 +49,7 @@ pub(super) fn referenced_files(path: &Path) -> Result<Vec<PathBuf>, MeshError> {
         what: what.clone(),
         reason,
     };
-    let bytes = input_file::read(path, InputKind::Mesh).map_err(|e| MeshError::Read {
-        path: what.clone(),
-        reason: e.to_string(),
-    })?;
+    let bytes = input_file::read(path, InputKind::Mesh)?;
     let (document, _) = parse(&bytes, &invalid)?;
     let mut out = Vec::new();
     for b in document.buffers() {

@@ -79,6 +79,10 @@ pub enum MeshError {
         /// What went wrong.
         reason: String,
     },
+    /// The file could not be read by the shared reader (not a regular file, too large,
+    /// missing); its message names the path once.
+    #[error(transparent)]
+    Input(#[from] crate::input_file::InputError),
     /// The file's extension names no supported format.
     #[error("{path}: unsupported mesh format (expected .obj, .stl, .gltf or .glb)")]
     Format {
@@ -246,7 +250,7 @@ fn zero_area(vertices: &[[f64; 3]], t: [u32; 3]) -> bool {
 pub(crate) type Soup = (Vec<[f64; 3]>, Vec<[u32; 3]>);
 
 fn read_obj(path: &Path, what: &str) -> Result<Soup, MeshError> {
-    let bytes = read_input(path, what)?;
+    let bytes = read_input(path)?;
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
@@ -288,11 +292,8 @@ fn read_obj(path: &Path, what: &str) -> Result<Soup, MeshError> {
 }
 
 /// A mesh file's bytes through the shared reader (regular file, size cap).
-fn read_input(path: &Path, what: &str) -> Result<Vec<u8>, MeshError> {
-    input_file::read(path, InputKind::Mesh).map_err(|e| MeshError::Read {
-        path: what.to_string(),
-        reason: e.to_string(),
-    })
+fn read_input(path: &Path) -> Result<Vec<u8>, MeshError> {
+    input_file::read(path, InputKind::Mesh).map_err(MeshError::Input)
 }
 
 /// Refuses a mesh over the vertex or triangle budget.
@@ -315,7 +316,7 @@ pub(crate) fn offset_triangle(base: u64, t: [u64; 3]) -> Option<[u32; 3]> {
 }
 
 fn read_stl(path: &Path, what: &str) -> Result<Soup, MeshError> {
-    let bytes = read_input(path, what)?;
+    let bytes = read_input(path)?;
     // Binary STL: 84-byte header, then 50 bytes a facet; the facet count is bounded by the
     // capped file size, so stl_io's reading cannot outgrow it.
     let mesh =

@@ -25,9 +25,9 @@ impl Profile {
             None => Ok(Self::builtin()),
             Some(p) => {
                 let text = crate::input_file::read_text(p, crate::input_file::InputKind::Profile)
-                    .map_err(|source| ProfileError::Read {
+                    .map_err(|error| ProfileError::Read {
                     path: p.to_path_buf(),
-                    source,
+                    error,
                 })?;
                 Self::from_toml_over_builtin(&text, &p.display().to_string())
             }

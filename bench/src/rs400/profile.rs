@@ -16,12 +16,13 @@ pub const BUILTIN_TOML: &str = include_str!("../../profiles/rs400.toml");
 #[derive(Debug, thiserror::Error)]
 pub enum ProfileError {
     /// The profile file could not be read (missing, not a regular file, too large, not UTF-8).
-    #[error("rs400 profile {path}: cannot read", path = .path.display())]
+    // The reader's message names the path: printed once, not as a chained cause.
+    #[error("rs400 profile: {error}")]
     Read {
         /// The file.
         path: PathBuf,
-        /// Why.
-        source: crate::input_file::TextError,
+        /// Why (its message names the path).
+        error: crate::input_file::TextError,
     },
     /// The TOML did not parse.
     #[error("rs400 profile {origin}: {message}")]
