@@ -27,6 +27,8 @@ pub const BUFFER_MAX_BYTES: u64 = 256 * MIB;
 pub const TERRAIN_MAX_BYTES: u64 = 64 * MIB;
 /// Largest RS400 protocol profile, bytes (the built-in profile is about 2 KiB).
 pub const PROFILE_MAX_BYTES: u64 = MIB;
+/// A MAVLink signing key file: 64 hex digits or a passphrase, never more than a line.
+pub const SIGNING_KEY_MAX_BYTES: u64 = 4096;
 
 /// What a file is read as; each kind has its own size cap.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,6 +43,8 @@ pub enum InputKind {
     Terrain,
     /// An RS400 protocol profile (TOML).
     Profile,
+    /// A MAVLink 2 signing key (`--mavlink-signing-key`).
+    SigningKey,
 }
 
 impl InputKind {
@@ -52,6 +56,7 @@ impl InputKind {
             Self::Buffer => BUFFER_MAX_BYTES,
             Self::Terrain => TERRAIN_MAX_BYTES,
             Self::Profile => PROFILE_MAX_BYTES,
+            Self::SigningKey => SIGNING_KEY_MAX_BYTES,
         }
     }
 
@@ -63,6 +68,7 @@ impl InputKind {
             Self::Buffer => "glTF buffer",
             Self::Terrain => "terrain file",
             Self::Profile => "protocol profile",
+            Self::SigningKey => "MAVLink signing key file",
         }
     }
 }
@@ -104,6 +110,10 @@ impl fmt::Display for InputError {
                     "{p} is {what}, not a regular file (a {k} must be a file)"
                 )
             }
+            InputProblem::TooLarge { size, max } if *max < MIB => write!(
+                f,
+                "{p} has {size} bytes, more than the {max} bytes a {k} may have"
+            ),
             InputProblem::TooLarge { size, max } => write!(
                 f,
                 "{p} has {size} bytes, more than the {max} bytes ({} MiB) a {k} may have",

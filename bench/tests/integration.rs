@@ -23,6 +23,7 @@ mod beam_physics;
 mod fault_overrides;
 mod link_control;
 mod link_params;
+mod link_signing;
 mod link_tcp;
 mod link_udp;
 mod mesh_load;

@@ -123,13 +123,20 @@ pub(crate) fn next_item(buf: &[u8]) -> Option<Scanned> {
 }
 
 /// Whether `buf` holds at least one CRC-valid frame of a known id (decodable or not:
-/// a command number the dialect lacks is still MAVLink) — the test a source must pass
-/// to become the link's peer: garbage or a port scan does not.
-pub(crate) fn holds_message(buf: &[u8]) -> bool {
+/// a command number the dialect lacks is still MAVLink) that `accept` takes (with a
+/// signing key: signed with it) — the test a source must pass to become the link's
+/// peer: garbage or a port scan does not.
+pub(crate) fn holds_message(buf: &[u8], accept: &dyn Fn(&[u8]) -> bool) -> bool {
     let mut at = 0;
     while at < buf.len() {
         match next_item(&buf[at..]) {
-            Some(Scanned::Message { .. } | Scanned::Malformed { .. }) => return true,
+            Some(item @ (Scanned::Message { .. } | Scanned::Malformed { .. })) => {
+                let n = consumed(&item).min(buf.len() - at);
+                if accept(&buf[at..at + n]) {
+                    return true;
+                }
+                at += n;
+            }
             Some(item) => at += consumed(&item).min(buf.len() - at),
             None => return false,
         }

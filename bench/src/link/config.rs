@@ -79,6 +79,11 @@ pub struct LinkConfig {
     pub params: VehicleParams,
     /// Record every message in and out for [`super::VehicleLink::drain_raw_log`].
     pub raw_log: bool,
+    /// MAVLink 2 signing: with a key the link signs every frame it sends and takes
+    /// only frames signed with it, fresh (`link/signing.rs`). Without, signed frames
+    /// are accepted unverified. Never serialised.
+    #[serde(skip)]
+    pub signing_key: Option<super::SigningKey>,
 }
 
 impl Default for LinkConfig {
@@ -92,6 +97,7 @@ impl Default for LinkConfig {
             limits: SetpointLimits::default(),
             params: VehicleParams::default(),
             raw_log: false,
+            signing_key: None,
         }
     }
 }

@@ -8,6 +8,7 @@ use mavlink::{MavHeader, Message};
 use super::codec::{self, Scanned};
 use super::peer::Verdict;
 use super::setpoint::{self, Reject};
+use super::signing::{self, Check};
 use super::transport::Chunk;
 use super::{VehicleLink, mission};
 use crate::wire::Direction;
@@ -49,7 +50,7 @@ impl VehicleLink {
         match self.peers.classify(from) {
             Verdict::Peer => {}
             Verdict::Unlocked => {
-                if codec::holds_message(bytes) {
+                if self.holds_valid_frame(bytes) {
                     self.peers.lock(from, "udp", self.sim_ms());
                     self.transport.set_udp_peer(from);
                     tracing::info!("vehicle link: peer udp {from} (its first valid frame)");
@@ -62,7 +63,7 @@ impl VehicleLink {
             }
             Verdict::Stranger => {
                 // The cheap test first: a /proc look only for a source that speaks MAVLink.
-                if codec::holds_message(bytes) && self.peers.owned(from, "udp") == Some(true) {
+                if self.holds_valid_frame(bytes) && self.peers.owned(from, "udp") == Some(true) {
                     let why = "its socket is the spawned flight software's (or a \
                                descendant's): the flight software reopened its socket"
                         .to_string();
@@ -126,6 +127,59 @@ impl VehicleLink {
         }
     }
 
+    /// Whether a datagram may lock (or change) the peer: it holds a valid frame and, with
+    /// a signing key, one signed with it (an unsigned sender on `udpin` cannot take the
+    /// link before the flight software speaks).
+    fn holds_valid_frame(&self, bytes: &[u8]) -> bool {
+        match &self.signer {
+            Some(s) => codec::holds_message(bytes, &|f| s.key().signs(f)),
+            None => codec::holds_message(bytes, &|_| true),
+        }
+    }
+
+    /// With a signing key: whether the frame `bytes` is refused (unsigned, badly signed,
+    /// replayed), counted and recorded. Without a key nothing is refused.
+    fn signing_refuses(&mut self, bytes: &[u8]) -> bool {
+        let Some(signer) = self.signer.as_mut() else {
+            return false;
+        };
+        let (kind, why) = match signer.check(bytes) {
+            Check::Verified => {
+                self.stats.signing.verified += 1;
+                return false;
+            }
+            Check::Unsigned => {
+                self.stats.signing.unsigned += 1;
+                ("UNSIGNED", "not signed".to_string())
+            }
+            Check::BadSignature => {
+                self.stats.signing.bad_signature += 1;
+                (
+                    "BAD_SIGNATURE",
+                    "its signature is not the key's".to_string(),
+                )
+            }
+            Check::Replayed(why) => {
+                self.stats.signing.replayed += 1;
+                ("REPLAYED", why)
+            }
+        };
+        if self.stats.signing.refused() == 1 {
+            tracing::warn!(
+                "vehicle link: a {} frame from the peer dropped ({why}): the link requires                  MAVLink 2 signing with key {}; further refusals are counted",
+                signing::frame_name(bytes),
+                self.stats.signing.key_fingerprint.as_deref().unwrap_or("?")
+            );
+        }
+        let decoded = format!(
+            "{}: {why}; dropped (the link requires MAVLink 2 signing with key {})",
+            signing::frame_name(bytes),
+            self.stats.signing.key_fingerprint.as_deref().unwrap_or("?")
+        );
+        self.log_in(bytes, kind, decoded);
+        true
+    }
+
     /// Input from a stranger: counted, recorded with its source, never parsed.
     fn stranger_input(&mut self, from: std::net::SocketAddr, bytes: &[u8]) {
         self.peers
@@ -183,6 +237,8 @@ impl VehicleLink {
             let n = codec::consumed(&item).min(buf.len() - at);
             let bytes = &buf[at..at + n];
             match item {
+                Scanned::Message { .. } | Scanned::Malformed { .. }
+                    if self.signing_refuses(bytes) => {}
                 Scanned::Message { header, msg, .. } => {
                     let name = msg.message_name();
                     if self.cfg.raw_log {

@@ -48,6 +48,7 @@ mod params;
 mod peer;
 mod personality;
 mod setpoint;
+mod signing;
 mod stats;
 mod statustext;
 mod streams;
@@ -76,6 +77,7 @@ pub use params::{
 pub use peer::{PeerChange, PeerReport, Stranger};
 pub use personality::Autopilot;
 pub use setpoint::{AttitudeTarget, Setpoint, SetpointFrame, SetpointLimits};
+pub use signing::{KeyFileError, SigningKey, SigningStats};
 pub use stats::{
     LinkStats, RAW_BEFORE_START_CAP_BYTES, RAW_HELD_CAP_BYTES, RAW_REJECTED_CAP_BYTES, RawRecord,
 };
@@ -88,9 +90,13 @@ use mission_server::Upload;
 use outbox::Batch;
 use params::ParamState;
 use peer::PeerLock;
+use signing::Signer;
 use streams::Scheduler;
 use timesync::Timesync;
 use transport::Transport;
+
+/// The link id in the signature block of the frames the bench signs.
+const SIGNING_LINK_ID: u8 = 0;
 
 /// What [`VehicleLink::poll`] returns.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -162,6 +168,9 @@ pub struct VehicleLink {
     offboard_timeout_ms: u32,
     // mission_server: ArduPilot's item 0
     mission_home: Option<MissionItem>,
+    // signing
+    /// With a key: signs what we send, verifies what the peer sends (`signing`).
+    signer: Option<Signer>,
 }
 
 impl VehicleLink {
@@ -172,7 +181,19 @@ impl VehicleLink {
         let peers = transport
             .fixed_peer()
             .map_or_else(PeerLock::default, |d| PeerLock::fixed(d, "udp"));
+        let signer = cfg
+            .signing_key
+            .clone()
+            .map(|k| Signer::new(k, SIGNING_LINK_ID));
+        let stats = LinkStats {
+            signing: SigningStats {
+                key_fingerprint: signer.as_ref().map(|s| s.key().fingerprint()),
+                ..SigningStats::default()
+            },
+            ..LinkStats::default()
+        };
         Ok(VehicleLink {
+            signer,
             peers,
             tcp_refusing: None,
             transport,
@@ -197,7 +218,7 @@ impl VehicleLink {
             upload: None,
             timesync: Timesync::default(),
             sent_stamps: SentStamps::default(),
-            stats: LinkStats::default(),
+            stats,
             raw: Vec::new(),
             texts: statustext::TextLimiter::default(),
             last_setpoint_ms: None,

@@ -42,6 +42,15 @@ impl VehicleLink {
 
     /// Sends (or batches) one encoded frame and records it in the raw log.
     pub(super) fn put_out(&mut self, frame: &[u8], name: &'static str, decoded: String) {
+        // Every frame leaves here, so every frame is signed (with a key).
+        let signed;
+        let frame = match self.signer.as_mut() {
+            Some(s) => {
+                signed = s.sign(frame);
+                &signed[..]
+            }
+            None => frame,
+        };
         if let Some(frames) = self.batch.as_mut() {
             frames.push((frame.to_vec(), name));
         } else {

@@ -17,7 +17,8 @@ pub struct RawRecord {
     pub time_boot_ms: u32,
     /// The exact bytes.
     pub bytes: Vec<u8>,
-    /// Message name, or GARBAGE / BAD_CRC / UNKNOWN_ID / MALFORMED.
+    /// Message name, or GARBAGE / BAD_CRC / UNKNOWN_ID / MALFORMED / STRANGER /
+    /// UNSIGNED / BAD_SIGNATURE / REPLAYED (…).
     pub name: String,
     /// Decoded content (Debug form) or the reason it was rejected.
     pub decoded: String,
@@ -91,6 +92,8 @@ pub struct LinkStats {
     pub ftp_refused: u64,
     /// Who talked to the link: the flight software's peer, changes of peer, strangers.
     pub peer: super::PeerReport,
+    /// MAVLink 2 signing: the key's fingerprint and the frames refused, by kind.
+    pub signing: super::SigningStats,
     /// Raw-log records not kept (a cap of [`RawBudget`] was reached), and their bytes.
     pub raw_log_dropped: u64,
     /// Bytes of the records not kept.
@@ -128,7 +131,14 @@ pub(super) struct RawBudget {
 fn is_rejected(name: &str) -> bool {
     matches!(
         name,
-        "GARBAGE" | "BAD_CRC" | "UNKNOWN_ID" | "MALFORMED" | "STRANGER"
+        "GARBAGE"
+            | "BAD_CRC"
+            | "UNKNOWN_ID"
+            | "MALFORMED"
+            | "STRANGER"
+            | "UNSIGNED"
+            | "BAD_SIGNATURE"
+            | "REPLAYED"
     )
 }
 
