@@ -576,3 +576,112 @@ fn pymavlink_guided_reaches_the_points_on_ardupilot() {
     }
     assert!(r.check("done").is_some(), "{ctx}");
 }
+
+// ---------------------------------------------------------------------------
+// MAVLink 2 signing with pymavlink's own (tests/clients/pymavlink_signing.py).
+
+/// A key file (a passphrase, as MAVProxy's `signing setup` takes it) for a run.
+fn key_file(name: &str) -> PathBuf {
+    let dir = repo().join("target").join(LOG_DIR);
+    std::fs::create_dir_all(&dir).expect("log directory");
+    let path = dir.join(format!("{name}.key"));
+    std::fs::write(&path, "skybench e2e signing passphrase\n").expect("key file");
+    path
+}
+
+#[test]
+fn pymavlink_signed_gets_verified_telemetry_and_only_its_signed_commands_take_effect() {
+    let key = key_file("pymavlink-signing");
+    let key = key.to_str().expect("utf-8 path");
+    let r = run_client(
+        "pymavlink-signing",
+        FIG14,
+        "tests/clients/pymavlink_signing.py",
+        (&[], &["--key", &quote(Path::new(key))]),
+        &[
+            "--duration",
+            "20",
+            "--autopilot",
+            "ardupilot",
+            "--mavlink-signing-key",
+            key,
+        ],
+    );
+    let ctx = r.context();
+    // pymavlink verified the bench's frames (it drops what is not signed with its key).
+    assert!(
+        r.expect("signing-heartbeat").contains("signed=True"),
+        "{ctx}"
+    );
+    let tel = r.expect("signing-telemetry");
+    assert!(
+        num(tel, "goodsig") > 0.0 && num(tel, "badsig") == 0.0,
+        "{tel}\n{ctx}"
+    );
+    assert_eq!(num(tel, "positions"), num(tel, "signed"), "{tel}\n{ctx}");
+    // The unsigned mode change did nothing; the signed one took effect.
+    assert!(
+        r.expect("signing-unsigned-ignored")
+            .starts_with("mode=AUTO"),
+        "{ctx}"
+    );
+    assert_eq!(r.expect("signing-mode"), "LOITER", "{ctx}");
+    assert!(r.check("done").is_some(), "{ctx}");
+    // The bench's own count: every frame it took was verified, the unsigned one dropped.
+    let s = &r.outcome["link_stats"]["signing"];
+    assert!(s["verified"].as_u64().unwrap_or(0) >= 2, "{s}\n{ctx}");
+    assert!(s["unsigned"].as_u64().unwrap_or(0) >= 1, "{s}\n{ctx}");
+    assert_eq!(s["bad_signature"], 0, "{s}\n{ctx}");
+    assert_eq!(s["replayed"], 0, "{s}\n{ctx}");
+    assert_eq!(
+        s["key_fingerprint"].as_str().map(str::len),
+        Some(8),
+        "{ctx}"
+    );
+    assert!(r.stdout.contains("  signing:    key "), "{ctx}");
+}
+
+#[test]
+fn pymavlink_unsigned_against_a_signing_bench_is_counted_and_changes_nothing() {
+    let key = key_file("pymavlink-unsigned");
+    let key = key.to_str().expect("utf-8 path");
+    let r = run_client(
+        "pymavlink-unsigned",
+        FIG14,
+        "tests/clients/pymavlink_signing.py",
+        (&[], &["--wait", "5"]),
+        &[
+            "--duration",
+            "20",
+            "--autopilot",
+            "ardupilot",
+            "--mavlink-signing-key",
+            key,
+        ],
+    );
+    let ctx = r.context();
+    // Never the peer: the bench sent it nothing, and it gave up.
+    assert!(r.check("signing-heartbeat").is_none(), "{ctx}");
+    assert!(
+        r.lines.iter().any(|l| l.contains("FAIL: no HEARTBEAT")),
+        "{ctx}"
+    );
+    let s = &r.outcome["link_stats"]["signing"];
+    assert!(s["unsigned"].as_u64().unwrap_or(0) >= 1, "{s}\n{ctx}");
+    assert_eq!(s["verified"], 0, "{s}\n{ctx}");
+    assert_eq!(r.link("setpoints_accepted"), 0, "{ctx}");
+    let stats = &r.outcome["link_stats"];
+    assert!(
+        stats["messages_in"]
+            .as_object()
+            .is_none_or(|m| m.is_empty()),
+        "{stats}\n{ctx}"
+    );
+    assert!(
+        stats["command_results"]
+            .as_object()
+            .is_none_or(|m| m.is_empty()),
+        "{ctx}"
+    );
+    assert!(r.outcome["link_peer"]["peer"].is_null(), "{ctx}");
+}

@@ -94,6 +94,8 @@ pub struct RigConfig {
     pub timesync_each_state: bool,
     /// The autopilot the vehicle link poses as (modes, mission numbering, defaults).
     pub autopilot: Autopilot,
+    /// MAVLink 2 signing key of the vehicle link (`LinkConfig::signing_key`).
+    pub signing_key: Option<crate::link::SigningKey>,
 }
 
 impl Default for RigConfig {
@@ -108,6 +110,7 @@ impl Default for RigConfig {
             speed: 1.0,
             timesync_each_state: false,
             autopilot: Autopilot::default(),
+            signing_key: None,
         }
     }
 }
@@ -267,6 +270,7 @@ impl Rig {
                     raw_log: cfg.record,
                     autopilot: cfg.autopilot,
                     params: vehicle_params(scene, cfg.offboard_timeout_s, cfg.autopilot),
+                    signing_key: cfg.signing_key.clone(),
                     ..LinkConfig::default()
                 })?;
                 l.set_gnss_accuracy(gnss_accuracy(scene));

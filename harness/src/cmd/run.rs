@@ -34,6 +34,11 @@ pub struct RunArgs {
     /// MAVLink address the bench opens (default: udpin on 127.0.0.1, ephemeral port).
     #[arg(long)]
     pub mavlink: Option<String>,
+    /// MAVLink 2 signing on the vehicle link: FILE holds the 32-byte key as 64 hex
+    /// digits, or a passphrase (key = SHA-256 of it, as MAVProxy's `signing setup`).
+    /// The bench then signs all it sends and takes only frames signed with the key.
+    #[arg(long, value_name = "FILE")]
+    pub mavlink_signing_key: Option<PathBuf>,
     /// Write the run's evidence (MCAP: poses, truth, beams, MAVLink both ways, FSW log, scene, metadata).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -80,6 +85,29 @@ pub fn default_fsw() -> anyhow::Result<String> {
     ))
 }
 
+/// Reads `--mavlink-signing-key FILE`; a bad file is printed (its path and what is
+/// wrong) and exits 2. Only the key's fingerprint is ever shown.
+pub fn load_signing_key(
+    path: Option<&Path>,
+) -> Result<Option<skybench::link::SigningKey>, ExitCode> {
+    let Some(path) = path else {
+        return Ok(None);
+    };
+    match skybench::link::SigningKey::from_file(path) {
+        Ok(k) => {
+            eprintln!(
+                "skybench: MAVLink 2 signing on the vehicle link, key {}",
+                k.fingerprint()
+            );
+            Ok(Some(k))
+        }
+        Err(e) => {
+            eprintln!("skybench: error: --mavlink-signing-key: {e}");
+            Err(ExitCode::from(2))
+        }
+    }
+}
+
 pub fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
     if !(s.is_finite() && s > 0.0 && s < 1e6) {
         anyhow::bail!("--{what} {s}: expected a positive number of seconds");
@@ -103,6 +131,10 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
+    let signing_key = match load_signing_key(a.mavlink_signing_key.as_deref()) {
+        Ok(k) => k,
+        Err(code) => return Ok(code),
+    };
     let command = match &a.fsw {
         Some(c) => c.clone(),
         None => default_fsw()?,
@@ -125,6 +157,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
         offboard_timeout_s: seconds("offboard-timeout", a.offboard_timeout)?.as_secs_f64(),
         scene_path: Some(a.scene.clone()),
         raw_log: a.record.is_some(),
+        signing_key,
         ..RunConfig::default()
     };
     a.clock.apply(&scene.bench, &mut cfg);
@@ -399,11 +432,19 @@ pub fn print_summary(o: &RunOutcome) {
             l.unknown_ids
         );
     }
+    if let Some(line) = o.link_stats.as_ref().and_then(|l| l.signing.describe()) {
+        println!("  signing:    {line}");
+    }
     if let Some(peer) = &o.link_peer {
-        let who = peer
-            .peer
-            .as_deref()
-            .unwrap_or("none (nobody sent a valid frame)");
+        let signed = o
+            .link_stats
+            .as_ref()
+            .is_some_and(|l| l.signing.key_fingerprint.is_some());
+        let who = peer.peer.as_deref().unwrap_or(if signed {
+            "none (nobody sent a frame signed with the key)"
+        } else {
+            "none (nobody sent a valid frame)"
+        });
         let changes = match peer.changes.len() {
             0 => String::new(),
             n => format!(", changed {n}× (the flight software reopened its socket)"),

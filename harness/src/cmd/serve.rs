@@ -33,6 +33,11 @@ pub struct ServeArgs {
     /// Open the MAVLink vehicle link at this address (else the internal autopilot flies the mission).
     #[arg(long)]
     pub mavlink: Option<String>,
+    /// MAVLink 2 signing on the vehicle link: FILE holds the 32-byte key as 64 hex
+    /// digits, or a passphrase (key = SHA-256 of it, as MAVProxy's `signing setup`).
+    /// The bench then signs all it sends and takes only frames signed with the key.
+    #[arg(long, value_name = "FILE")]
+    pub mavlink_signing_key: Option<PathBuf>,
     /// Stop after this many seconds (default: until Ctrl-C).
     #[arg(long)]
     pub duration: Option<f64>,
@@ -129,8 +134,13 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     {
         anyhow::bail!("--duration {d}: expected a positive number of seconds");
     }
+    let signing_key = match super::run::load_signing_key(a.mavlink_signing_key.as_deref()) {
+        Ok(k) => k,
+        Err(code) => return Ok(code),
+    };
     signals::install().context("installing the Ctrl-C handler")?;
     let cfg = RunConfig {
+        signing_key,
         clock: ClockChoice::Realtime,
         fsw: None,
         mavlink: a.mavlink.clone(),

@@ -38,6 +38,10 @@ pub struct SuiteArgs {
     /// (default: the bundled `saa fly` next to skybench).
     #[arg(long)]
     pub fsw: Option<String>,
+    /// MAVLink 2 signing on every run's vehicle link: FILE holds the 32-byte key as 64
+    /// hex digits, or a passphrase (key = SHA-256 of it, as MAVProxy's `signing setup`).
+    #[arg(long, value_name = "FILE")]
+    pub mavlink_signing_key: Option<PathBuf>,
     #[command(flatten)]
     pub clock: ClockArgs,
     /// The autopilot the bench poses as: px4 (MAV_AUTOPILOT_PX4, PX4 modes and
@@ -117,6 +121,10 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         eprintln!("-j 0: expected at least one job");
         return Ok(ExitCode::from(2));
     }
+    let signing_key = match super::run::load_signing_key(a.mavlink_signing_key.as_deref()) {
+        Ok(k) => k,
+        Err(code) => return Ok(code),
+    };
     let fsw_command = match &a.fsw {
         Some(c) => c.clone(),
         None => match default_fsw() {
@@ -154,6 +162,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         progress: true,
         fault_overrides: a.faults.settings(),
         repeat: a.repeat,
+        signing_key,
         ..SuiteConfig::default()
     };
     if let Some(j) = a.jobs {

@@ -224,6 +224,7 @@ fn rig_config(cfg: &RunConfig) -> RigConfig {
         speed: cfg.speed,
         timesync_each_state: cfg.timesync,
         autopilot: cfg.autopilot,
+        signing_key: cfg.signing_key.clone(),
     }
 }
 

@@ -57,6 +57,9 @@ pub struct RunConfig {
     /// evidence need them). A long `serve` without a recording turns this off
     /// so its memory stays flat for hours.
     pub keep_streams: bool,
+    /// MAVLink 2 signing on the vehicle link (`--mavlink-signing-key`): sign what the
+    /// bench sends, take only frames signed with the key.
+    pub signing_key: Option<skybench::link::SigningKey>,
 }
 
 impl Default for RunConfig {
@@ -80,6 +83,7 @@ impl Default for RunConfig {
             raw_log: false,
             stop_on_mission_complete: true,
             keep_streams: true,
+            signing_key: None,
         }
     }
 }

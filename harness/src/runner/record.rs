@@ -347,7 +347,9 @@ fn write_streams(
 pub const LINK_PEER_METADATA_NAME: &str = "skybench.link_peer";
 
 /// The link-peer metadata keys: `peer`, `peer_changes`, `stranger_datagrams`,
-/// `stranger_connections`, `strangers` (JSON list), `summary`, `raw_log_dropped`.
+/// `stranger_connections`, `strangers` (JSON list), `summary`, `raw_log_dropped`; with
+/// MAVLink 2 signing, `signing_key_fingerprint` (never the key), `signing_verified`,
+/// `signing_unsigned`, `signing_bad_signature`, `signing_replayed`, `signing_summary`.
 pub fn link_peer_metadata(o: &RunOutcome) -> Option<BTreeMap<String, String>> {
     let p = o.link_peer.as_ref()?;
     let mut m = BTreeMap::new();
@@ -379,6 +381,19 @@ pub fn link_peer_metadata(o: &RunOutcome) -> Option<BTreeMap<String, String>> {
             "raw_log_dropped_bytes".into(),
             l.raw_log_dropped_bytes.to_string(),
         );
+        let s = &l.signing;
+        if let Some(fp) = &s.key_fingerprint {
+            m.insert("signing_key_fingerprint".into(), fp.clone());
+            for (k, v) in [
+                ("signing_verified", s.verified),
+                ("signing_unsigned", s.unsigned),
+                ("signing_bad_signature", s.bad_signature),
+                ("signing_replayed", s.replayed),
+            ] {
+                m.insert(k.into(), v.to_string());
+            }
+            m.insert("signing_summary".into(), s.describe().unwrap_or_default());
+        }
     }
     Some(m)
 }

@@ -168,6 +168,8 @@ pub struct SuiteConfig {
     /// Runs per scene (≥ 1; lockstep): runs after the first must repeat it exactly, or the
     /// scene fails as not reproducible.
     pub repeat: usize,
+    /// MAVLink 2 signing key of every run's vehicle link (`--mavlink-signing-key`).
+    pub signing_key: Option<skybench::link::SigningKey>,
 }
 
 impl Default for SuiteConfig {
@@ -188,6 +190,7 @@ impl Default for SuiteConfig {
             name: "skybench".into(),
             fault_overrides: Vec::new(),
             repeat: 1,
+            signing_key: None,
         }
     }
 }
@@ -520,6 +523,7 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         connect_timeout: cfg.connect_timeout,
         scene_path: Some(path.to_path_buf()),
         raw_log: evidence.is_some(),
+        signing_key: cfg.signing_key.clone(),
         ..RunConfig::default()
     };
     // The evidence is written as the scene runs: a power cut keeps all but the last chunk.
