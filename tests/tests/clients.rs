@@ -580,12 +580,15 @@ fn pymavlink_guided_reaches_the_points_on_ardupilot() {
 // ---------------------------------------------------------------------------
 // MAVLink 2 signing with pymavlink's own (tests/clients/pymavlink_signing.py).
 
+/// The signing tests' passphrase (the key is its SHA-256, as in MAVProxy).
+const PASSPHRASE: &str = "skybench e2e signing passphrase";
+
 /// A key file (a passphrase, as MAVProxy's `signing setup` takes it) for a run.
 fn key_file(name: &str) -> PathBuf {
     let dir = repo().join("target").join(LOG_DIR);
     std::fs::create_dir_all(&dir).expect("log directory");
     let path = dir.join(format!("{name}.key"));
-    std::fs::write(&path, "skybench e2e signing passphrase\n").expect("key file");
+    std::fs::write(&path, format!("{PASSPHRASE}\n")).expect("key file");
     path
 }
 
@@ -593,6 +596,11 @@ fn key_file(name: &str) -> PathBuf {
 fn pymavlink_signed_gets_verified_telemetry_and_only_its_signed_commands_take_effect() {
     let key = key_file("pymavlink-signing");
     let key = key.to_str().expect("utf-8 path");
+    let mcap = repo()
+        .join("target")
+        .join(LOG_DIR)
+        .join("pymavlink-signing.mcap");
+    let _ = std::fs::remove_file(&mcap);
     let r = run_client(
         "pymavlink-signing",
         FIG14,
@@ -605,6 +613,8 @@ fn pymavlink_signed_gets_verified_telemetry_and_only_its_signed_commands_take_ef
             "ardupilot",
             "--mavlink-signing-key",
             key,
+            "--record",
+            mcap.to_str().expect("utf-8 path"),
         ],
     );
     let ctx = r.context();
@@ -638,7 +648,29 @@ fn pymavlink_signed_gets_verified_telemetry_and_only_its_signed_commands_take_ef
         Some(8),
         "{ctx}"
     );
-    assert!(r.stdout.contains("  signing:    key "), "{ctx}");
+    let fp = skybench::link::SigningKey::from_passphrase(PASSPHRASE).fingerprint();
+    assert_eq!(s["key_fingerprint"], fp.as_str(), "{ctx}");
+    assert!(
+        r.stdout.contains(&format!("  signing:    key {fp}: ")),
+        "{ctx}"
+    );
+    // The evidence names the key by its fingerprint and has the counts; the key itself
+    // is nowhere in what the run printed or wrote as JSON.
+    let ev = skybench_harness::evidence::read_evidence(&mcap).expect("evidence");
+    let meta = ev
+        .metadata
+        .get(skybench_harness::runner::record::LINK_PEER_METADATA_NAME)
+        .expect("link peer metadata");
+    assert_eq!(meta["signing_key_fingerprint"], fp, "{meta:?}");
+    assert_eq!(
+        meta["signing_unsigned"],
+        s["unsigned"].to_string(),
+        "{meta:?}"
+    );
+    let json = serde_json::to_string(&r.outcome).expect("json");
+    for text in [&json, &r.stdout, &r.stderr] {
+        assert!(!text.contains(PASSPHRASE), "the passphrase leaked");
+    }
 }
 
 #[test]
