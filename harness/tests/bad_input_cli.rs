@@ -188,3 +188,59 @@ fn generated_cases_exit_2_with_the_location_within_a_memory_limit() {
         failures.join("\n")
     );
 }
+
+#[test]
+fn a_bad_signing_key_file_exits_2_naming_the_file_and_what_is_wrong() {
+    let dir = std::env::temp_dir().join(format!("skybench-cli-signing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let empty = dir.join("empty.key");
+    std::fs::write(&empty, "\n").expect("write");
+    let two = dir.join("two-lines.key");
+    std::fs::write(&two, "one\ntwo\n").expect("write");
+    let binary = dir.join("binary.key");
+    std::fs::write(&binary, [0xff, 0xfe, 0x00]).expect("write");
+    let scene = corpus_dir().join("../../../scenes/paper/fig14-short.toml");
+    let cases = [
+        (empty, "empty"),
+        (two, "more than one line"),
+        (binary, "not UTF-8"),
+        (dir.join("missing.key"), "not found"),
+        (dir.clone(), "not a regular file"),
+    ];
+    for (key, what) in &cases {
+        for verb in [
+            &["run", "--fsw", "true"][..],
+            &["serve", "--mavlink", "udpin:127.0.0.1:0", "--duration", "1"],
+            &["suite", "--fsw", "true"],
+        ] {
+            let out = Command::new(env!("CARGO_BIN_EXE_skybench"))
+                .args(&verb[..1])
+                .arg(&scene)
+                .args(&verb[1..])
+                .arg("--mavlink-signing-key")
+                .arg(key)
+                .output()
+                .expect("run skybench");
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{verb:?} {key:?}: {stderr}");
+            assert!(
+                stderr.contains(&key.display().to_string()) && stderr.contains(what),
+                "{verb:?} {key:?}: {stderr}"
+            );
+            assert!(!stderr.contains("panicked"), "{stderr}");
+        }
+    }
+    // serve signs only a vehicle link it opens.
+    let good = dir.join("good.key");
+    std::fs::write(&good, "a passphrase\n").expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_skybench"))
+        .arg("serve")
+        .arg(&scene)
+        .arg("--mavlink-signing-key")
+        .arg(&good)
+        .output()
+        .expect("run skybench");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("needs --mavlink"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -134,6 +134,12 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     {
         anyhow::bail!("--duration {d}: expected a positive number of seconds");
     }
+    if a.mavlink_signing_key.is_some() && a.mavlink.is_none() {
+        eprintln!(
+            "skybench: error: --mavlink-signing-key signs the vehicle link: it needs --mavlink ADDR"
+        );
+        return Ok(ExitCode::from(2));
+    }
     let signing_key = match super::run::load_signing_key(a.mavlink_signing_key.as_deref()) {
         Ok(k) => k,
         Err(code) => return Ok(code),
