@@ -294,3 +294,51 @@ fn a_key_file_is_hex_or_a_passphrase_and_a_bad_one_names_its_path() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn over_tcp_a_signed_frame_split_across_reads_counts_and_an_unsigned_one_does_not() {
+    use std::io::{Read, Write};
+    let mut link = VehicleLink::open(LinkConfig {
+        address: "tcpin:127.0.0.1:0".into(),
+        signing_key: Some(SigningKey::from_passphrase(PASSPHRASE)),
+        ..LinkConfig::default()
+    })
+    .expect("open");
+    let skybench::link::LinkAddress::TcpIn { port, .. } = link.address().clone() else {
+        panic!("not tcpin")
+    };
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).expect("connect");
+    s.set_read_timeout(Some(Duration::from_millis(500)))
+        .expect("timeout");
+    // Bounded waits, generous for a loaded machine.
+    let deadline = std::time::Instant::now() + Duration::from_secs(3);
+    while link.peer_report().peer.is_none() && std::time::Instant::now() < deadline {
+        link.poll_timeout(Duration::from_millis(20));
+    }
+    link.tick(&tel(0, 0.0));
+    // The bench's first bytes are a signed frame.
+    let mut head = [0u8; 3];
+    s.read_exact(&mut head).expect("bench frame");
+    assert_eq!((head[0], head[2] & 1), (0xFD, 1), "{head:?}");
+    let mut ts = now_ts();
+    ts += 1;
+    let signed = frame(&velocity(0), 0, Some(&key()), 2, ts);
+    let (a, b) = signed.split_at(signed.len() - 4);
+    s.write_all(a).expect("write");
+    link.poll_timeout(Duration::from_millis(50));
+    s.write_all(b).expect("write");
+    s.write_all(&frame(&velocity(0), 1, None, 2, 0))
+        .expect("write");
+    s.write_all(&signed).expect("write");
+    let mut n = 0;
+    let deadline = std::time::Instant::now() + Duration::from_secs(3);
+    while link.stats().signing.refused() + link.stats().signing.verified < 3
+        && std::time::Instant::now() < deadline
+    {
+        n += setpoints(&link.poll_timeout(Duration::from_millis(20)));
+    }
+    n += setpoints(&link.poll());
+    assert_eq!(n, 1);
+    let st = &link.stats().signing;
+    assert_eq!((st.verified, st.unsigned, st.replayed), (1, 1, 1), "{st:?}");
+}

@@ -166,7 +166,7 @@ impl VehicleLink {
         };
         if self.stats.signing.refused() == 1 {
             tracing::warn!(
-                "vehicle link: a {} frame from the peer dropped ({why}): the link requires \
+                "vehicle link: a {} frame dropped ({why}): the link requires \
                  MAVLink 2 signing with key {}; further refusals are counted",
                 signing::frame_name(bytes),
                 self.stats.signing.key_fingerprint.as_deref().unwrap_or("?")
