@@ -342,3 +342,44 @@ fn over_tcp_a_signed_frame_split_across_reads_counts_and_an_unsigned_one_does_no
     let st = &link.stats().signing;
     assert_eq!((st.verified, st.unsigned, st.replayed), (1, 1, 1), "{st:?}");
 }
+
+#[test]
+fn a_scene_names_its_key_file_relative_to_itself_and_a_bad_one_fails_the_load_at_the_key() {
+    let dir = std::env::temp_dir().join(format!(
+        "skybench-link-signing-scene-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let base = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/paper/fig14-short.toml"),
+    )
+    .expect("fig14");
+    let scene = dir.join("signed.toml");
+    std::fs::write(
+        &scene,
+        format!("{base}\n[bench]\nsigning_key_file = \"k.key\"\n"),
+    )
+    .expect("write");
+    std::fs::write(dir.join("k.key"), format!("{PASSPHRASE}\n")).expect("write");
+    let s = skybench::scene::load_file(&scene).expect("loads");
+    let path = s.bench.signing_key_file.clone().expect("key file");
+    assert_eq!(path, dir.join("k.key"));
+    assert_eq!(
+        SigningKey::from_file(&path).expect("key"),
+        SigningKey::from_passphrase(PASSPHRASE)
+    );
+    // An empty key file: the scene does not load, and the error says where and why.
+    std::fs::write(dir.join("k.key"), "").expect("write");
+    let e = skybench::error_chain(&skybench::scene::load_file(&scene).expect_err("bad key"));
+    assert!(
+        e.contains("bench.signing_key_file") && e.contains("k.key") && e.contains("empty"),
+        "{e}"
+    );
+    std::fs::remove_file(dir.join("k.key")).expect("rm");
+    let e = skybench::error_chain(&skybench::scene::load_file(&scene).expect_err("no key"));
+    assert!(
+        e.contains("bench.signing_key_file") && e.contains("not found"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

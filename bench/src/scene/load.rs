@@ -435,6 +435,17 @@ impl Cx<'_> {
                             }
                         },
                         timesync: b.timesync,
+                        signing_key_file: match &b.signing_key_file {
+                            None => None,
+                            Some(p) => {
+                                let key = "bench.signing_key_file";
+                                let path = self.existing_file(p, key)?;
+                                // `scene check` finds a bad key file, not the run.
+                                crate::link::SigningKey::from_file(&path)
+                                    .map_err(|e| self.err(p.span(), format!("{key}: {e}")))?;
+                                Some(path)
+                            }
+                        },
                     }
                 }
             },

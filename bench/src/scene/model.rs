@@ -315,8 +315,9 @@ impl Default for Wind {
     }
 }
 
-/// A scene's `[bench]` table: the clock it asks for. `None` = the bench's default.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// A scene's `[bench]` table: the clock it asks for, the signing key file. `None` = the
+/// bench's default.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct BenchSettings {
     /// The clock (`auto` when unset).
     pub clock: Option<crate::time::ClockChoice>,
@@ -324,6 +325,9 @@ pub struct BenchSettings {
     pub speed: Option<f64>,
     /// TIMESYNC with every state, replies counted as acknowledgements.
     pub timesync: Option<bool>,
+    /// The MAVLink 2 signing key file, resolved against the scene's directory and
+    /// checked at load (its content too); read again by the run.
+    pub signing_key_file: Option<std::path::PathBuf>,
 }
 
 /// Pass criteria of a run.

@@ -90,6 +90,10 @@ pub struct RawBench {
     /// Send a TIMESYNC request with every state and count the replies as lockstep
     /// acknowledgements. Default false.
     pub timesync: Option<bool>,
+    /// MAVLink 2 signing on the vehicle link: a key file (relative to the scene; 64 hex
+    /// digits or a passphrase). `--mavlink-signing-key` overrides it. The key is never
+    /// attached to the evidence.
+    pub signing_key_file: Option<Sp<String>>,
 }
 
 /// Geodetic origin of the world frame (WGS-84).

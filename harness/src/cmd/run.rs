@@ -131,7 +131,11 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    let signing_key = match load_signing_key(a.mavlink_signing_key.as_deref()) {
+    let key_file = a
+        .mavlink_signing_key
+        .as_deref()
+        .or(scene.bench.signing_key_file.as_deref());
+    let signing_key = match load_signing_key(key_file) {
         Ok(k) => k,
         Err(code) => return Ok(code),
     };

@@ -134,13 +134,19 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     {
         anyhow::bail!("--duration {d}: expected a positive number of seconds");
     }
+    let key_file = a
+        .mavlink_signing_key
+        .as_deref()
+        .or(scene.bench.signing_key_file.as_deref());
     if a.mavlink_signing_key.is_some() && a.mavlink.is_none() {
         eprintln!(
             "skybench: error: --mavlink-signing-key signs the vehicle link: it needs --mavlink ADDR"
         );
         return Ok(ExitCode::from(2));
     }
-    let signing_key = match super::run::load_signing_key(a.mavlink_signing_key.as_deref()) {
+    // A scene's key without --mavlink: there is no vehicle link to sign.
+    let key_file = key_file.filter(|_| a.mavlink.is_some());
+    let signing_key = match super::run::load_signing_key(key_file) {
         Ok(k) => k,
         Err(code) => return Ok(code),
     };

@@ -523,7 +523,14 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
         connect_timeout: cfg.connect_timeout,
         scene_path: Some(path.to_path_buf()),
         raw_log: evidence.is_some(),
-        signing_key: cfg.signing_key.clone(),
+        signing_key: match (&cfg.signing_key, &scene.bench.signing_key_file) {
+            (Some(k), _) => Some(k.clone()),
+            (None, Some(path)) => match skybench::link::SigningKey::from_file(path) {
+                Ok(k) => Some(k),
+                Err(e) => return error(path, e.to_string()),
+            },
+            (None, None) => None,
+        },
         ..RunConfig::default()
     };
     // The evidence is written as the scene runs: a power cut keeps all but the last chunk.
