@@ -344,7 +344,7 @@ fn over_tcp_a_signed_frame_split_across_reads_counts_and_an_unsigned_one_does_no
 }
 
 #[test]
-fn a_scene_names_its_key_file_relative_to_itself_and_a_bad_one_fails_the_load_at_the_key() {
+fn a_scene_names_its_key_file_relative_to_itself_and_loads_without_it() {
     let dir = std::env::temp_dir().join(format!(
         "skybench-link-signing-scene-{}",
         std::process::id()
@@ -368,18 +368,10 @@ fn a_scene_names_its_key_file_relative_to_itself_and_a_bad_one_fails_the_load_at
         SigningKey::from_file(&path).expect("key"),
         SigningKey::from_passphrase(PASSPHRASE)
     );
-    // An empty key file: the scene does not load, and the error says where and why.
-    std::fs::write(dir.join("k.key"), "").expect("write");
-    let e = skybench::error_chain(&skybench::scene::load_file(&scene).expect_err("bad key"));
-    assert!(
-        e.contains("bench.signing_key_file") && e.contains("k.key") && e.contains("empty"),
-        "{e}"
-    );
+    // Without the key file the scene still loads (a scene unpacked from evidence, which
+    // never holds the key): the run is what reads it.
     std::fs::remove_file(dir.join("k.key")).expect("rm");
-    let e = skybench::error_chain(&skybench::scene::load_file(&scene).expect_err("no key"));
-    assert!(
-        e.contains("bench.signing_key_file") && e.contains("not found"),
-        "{e}"
-    );
+    let s = skybench::scene::load_file(&scene).expect("loads without its key file");
+    assert_eq!(s.bench.signing_key_file, Some(dir.join("k.key")));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -230,6 +230,28 @@ fn a_bad_signing_key_file_exits_2_naming_the_file_and_what_is_wrong() {
             assert!(!stderr.contains("panicked"), "{stderr}");
         }
     }
+    // A scene's own key file, bad: the run names the scene's key and the file.
+    let base = std::fs::read_to_string(&scene).expect("fig14");
+    let signed = dir.join("signed.toml");
+    std::fs::write(
+        &signed,
+        format!("{base}\n[bench]\nsigning_key_file = \"empty.key\"\n"),
+    )
+    .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_skybench"))
+        .arg("run")
+        .arg(&signed)
+        .args(["--fsw", "true"])
+        .output()
+        .expect("run skybench");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("[bench] signing_key_file")
+            && stderr.contains(&dir.join("empty.key").display().to_string())
+            && stderr.contains("empty"),
+        "{stderr}"
+    );
     // serve signs only a vehicle link it opens.
     let good = dir.join("good.key");
     std::fs::write(&good, "a passphrase\n").expect("write");

@@ -435,17 +435,13 @@ impl Cx<'_> {
                             }
                         },
                         timesync: b.timesync,
-                        signing_key_file: match &b.signing_key_file {
-                            None => None,
-                            Some(p) => {
-                                let key = "bench.signing_key_file";
-                                let path = self.existing_file(p, key)?;
-                                // `scene check` finds a bad key file, not the run.
-                                crate::link::SigningKey::from_file(&path)
-                                    .map_err(|e| self.err(p.span(), format!("{key}: {e}")))?;
-                                Some(path)
-                            }
-                        },
+                        // Resolved, not read: the run reads it (and names it when it
+                        // is bad). A scene unpacked from evidence has no key file (the
+                        // evidence never holds it) and must still load for reports.
+                        signing_key_file: b
+                            .signing_key_file
+                            .as_ref()
+                            .map(|p| self.base.join(p.v())),
                     }
                 }
             },

@@ -325,8 +325,8 @@ pub struct BenchSettings {
     pub speed: Option<f64>,
     /// TIMESYNC with every state, replies counted as acknowledgements.
     pub timesync: Option<bool>,
-    /// The MAVLink 2 signing key file, resolved against the scene's directory and
-    /// checked at load (its content too); read again by the run.
+    /// The MAVLink 2 signing key file, resolved against the scene's directory; read
+    /// (and checked) by the run, not by the loader.
     pub signing_key_file: Option<std::path::PathBuf>,
 }
 

@@ -85,13 +85,20 @@ pub fn default_fsw() -> anyhow::Result<String> {
     ))
 }
 
-/// Reads `--mavlink-signing-key FILE`; a bad file is printed (its path and what is
+/// Reads the key file of `--mavlink-signing-key FILE`, else of the scene's `[bench]
+/// signing_key_file`; a bad file is printed (where it was named, its path and what is
 /// wrong) and exits 2. Only the key's fingerprint is ever shown.
 pub fn load_signing_key(
-    path: Option<&Path>,
+    cli: Option<&Path>,
+    scene: &scene::Scene,
 ) -> Result<Option<skybench::link::SigningKey>, ExitCode> {
-    let Some(path) = path else {
-        return Ok(None);
+    let (path, place) = match (cli, scene.bench.signing_key_file.as_deref()) {
+        (Some(p), _) => (p, "--mavlink-signing-key".to_string()),
+        (None, Some(p)) => (
+            p,
+            format!("{}: [bench] signing_key_file", scene_label(scene)),
+        ),
+        (None, None) => return Ok(None),
     };
     match skybench::link::SigningKey::from_file(path) {
         Ok(k) => {
@@ -102,10 +109,18 @@ pub fn load_signing_key(
             Ok(Some(k))
         }
         Err(e) => {
-            eprintln!("skybench: error: --mavlink-signing-key: {e}");
+            eprintln!("skybench: error: {place}: {e}");
             Err(ExitCode::from(2))
         }
     }
+}
+
+/// The scene's file for messages (its name when it was not read from a file).
+fn scene_label(scene: &scene::Scene) -> String {
+    scene
+        .source_path
+        .as_ref()
+        .map_or_else(|| scene.name.clone(), |p| p.display().to_string())
 }
 
 pub fn seconds(what: &str, s: f64) -> anyhow::Result<Duration> {
@@ -131,11 +146,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    let key_file = a
-        .mavlink_signing_key
-        .as_deref()
-        .or(scene.bench.signing_key_file.as_deref());
-    let signing_key = match load_signing_key(key_file) {
+    let signing_key = match load_signing_key(a.mavlink_signing_key.as_deref(), &scene) {
         Ok(k) => k,
         Err(code) => return Ok(code),
     };

@@ -134,10 +134,6 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     {
         anyhow::bail!("--duration {d}: expected a positive number of seconds");
     }
-    let key_file = a
-        .mavlink_signing_key
-        .as_deref()
-        .or(scene.bench.signing_key_file.as_deref());
     if a.mavlink_signing_key.is_some() && a.mavlink.is_none() {
         eprintln!(
             "skybench: error: --mavlink-signing-key signs the vehicle link: it needs --mavlink ADDR"
@@ -145,10 +141,12 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(2));
     }
     // A scene's key without --mavlink: there is no vehicle link to sign.
-    let key_file = key_file.filter(|_| a.mavlink.is_some());
-    let signing_key = match super::run::load_signing_key(key_file) {
-        Ok(k) => k,
-        Err(code) => return Ok(code),
+    let signing_key = match a.mavlink {
+        Some(_) => match super::run::load_signing_key(a.mavlink_signing_key.as_deref(), &scene) {
+            Ok(k) => k,
+            Err(code) => return Ok(code),
+        },
+        None => None,
     };
     signals::install().context("installing the Ctrl-C handler")?;
     let cfg = RunConfig {

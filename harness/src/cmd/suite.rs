@@ -121,9 +121,22 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         eprintln!("-j 0: expected at least one job");
         return Ok(ExitCode::from(2));
     }
-    let signing_key = match super::run::load_signing_key(a.mavlink_signing_key.as_deref()) {
-        Ok(k) => k,
-        Err(code) => return Ok(code),
+    // The command line's key, for every scene (a scene's own is read when it runs).
+    let signing_key = match a.mavlink_signing_key.as_deref() {
+        Some(path) => match skybench::link::SigningKey::from_file(path) {
+            Ok(k) => {
+                eprintln!(
+                    "skybench: MAVLink 2 signing on the vehicle link, key {}",
+                    k.fingerprint()
+                );
+                Some(k)
+            }
+            Err(e) => {
+                eprintln!("skybench: error: --mavlink-signing-key: {e}");
+                return Ok(ExitCode::from(2));
+            }
+        },
+        None => None,
     };
     let fsw_command = match &a.fsw {
         Some(c) => c.clone(),

@@ -155,6 +155,7 @@ pub fn scene_files(scene: &Scene) -> Vec<(String, PathBuf)> {
     if let Some(f) = scene.terrain.as_ref().and_then(|t| t.file.as_ref()) {
         add(f.clone());
     }
+    // Never `[bench] signing_key_file`: the key stays out of the evidence.
     out
 }
 

@@ -527,7 +527,7 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
             (Some(k), _) => Some(k.clone()),
             (None, Some(path)) => match skybench::link::SigningKey::from_file(path) {
                 Ok(k) => Some(k),
-                Err(e) => return error(path, e.to_string()),
+                Err(e) => return error(path, format!("[bench] signing_key_file: {e}")),
             },
             (None, None) => None,
         },
