@@ -11,7 +11,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use skybench::link::{LinkConfig, LinkEvent, VehicleLink, VehicleTelemetry};
+use skybench::link::{LinkConfig, LinkEvent, SigningKey, VehicleLink, VehicleTelemetry};
 use skybench::mesh::MeshSource;
 use skybench::rs400::HostParser;
 use skybench::rs400::{Decoder, Profile, Reading, Rs400Device};
@@ -302,6 +302,9 @@ pub fn mavlink_link(data: &[u8]) {
         // An ephemeral loopback port; no peer ever sends to it, so nothing leaves.
         address: "udpin:127.0.0.1:0".to_string(),
         raw_log: mode & 1 != 0,
+        // Bit 7 also turns MAVLink 2 signing on: every frame then goes through the
+        // signature and replay checks (and is refused) before any handler.
+        signing_key: (mode & 0x80 != 0).then(|| SigningKey::from_passphrase("fuzz")),
         ..LinkConfig::default()
     };
     let Ok(mut link) = VehicleLink::open(cfg) else {
