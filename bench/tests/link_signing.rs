@@ -375,3 +375,24 @@ fn a_scene_names_its_key_file_relative_to_itself_and_loads_without_it() {
     assert_eq!(s.bench.signing_key_file, Some(dir.join("k.key")));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_signed_fuzz_seed_is_verified_replay_refused() {
+    // Written with pymavlink's packer; timestamps near 2^48 stay fresh.
+    let seed = std::fs::read(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../fuzz/corpus/mavlink_link/signed-future-timestamps"),
+    )
+    .expect("seed");
+    let mut link = VehicleLink::open(LinkConfig {
+        address: "udpin:127.0.0.1:0".into(),
+        signing_key: Some(SigningKey::from_passphrase("fuzz")),
+        ..LinkConfig::default()
+    })
+    .expect("open");
+    link.tick(&tel(0, 0.0));
+    let ev = link.ingest(&seed[1..], false);
+    assert_eq!(setpoints(&ev), 1, "{ev:?}");
+    let s = &link.stats().signing;
+    assert_eq!((s.verified, s.replayed), (2, 1), "{s:?}");
+}
