@@ -378,7 +378,8 @@ fn a_scene_names_its_key_file_relative_to_itself_and_loads_without_it() {
 
 #[test]
 fn the_signed_fuzz_seed_is_verified_replay_refused() {
-    // Written with pymavlink's packer; timestamps near 2^48 stay fresh.
+    // Packed by pymavlink, signed in Python (not the bench's code); timestamps near 2^48
+    // stay fresh.
     let seed = std::fs::read(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../fuzz/corpus/mavlink_link/signed-future-timestamps"),
