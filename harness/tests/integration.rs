@@ -32,4 +32,5 @@ mod paper_cli;
 mod score_clearance;
 mod score_verdict;
 mod serve_pty;
+mod signing_cli;
 mod suite_cli;
