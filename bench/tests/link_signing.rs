@@ -226,7 +226,7 @@ fn the_bench_signs_every_frame_it_sends_with_the_key_and_fresh_increasing_timest
 }
 
 #[test]
-fn an_unsigned_sender_cannot_take_the_link_and_a_signed_stranger_is_still_a_stranger() {
+fn an_unsigned_or_stale_sender_cannot_take_the_link_and_a_signed_stranger_is_still_a_stranger() {
     let (mut link, fsw) = signed_link();
     let intruder = fsw.another();
     // First to speak, unsigned: it does not become the peer.
@@ -238,6 +238,16 @@ fn an_unsigned_sender_cannot_take_the_link_and_a_signed_stranger_is_still_a_stra
         link.peer_report()
     );
     assert_eq!(link.stats().signing.unsigned, 1);
+    // Nor does one replaying a stale signed frame (captured two minutes ago).
+    let stale = frame(&heartbeat(), 0, Some(&key()), 3, now_ts() - 12_000_000);
+    intruder.send_raw(&stale);
+    poll(&mut link);
+    assert!(
+        link.peer_report().peer.is_none(),
+        "{:?}",
+        link.peer_report()
+    );
+    assert_eq!(link.stats().signing.replayed, 1);
     let mut ts = now_ts();
     lock(&mut link, &fsw, &mut ts);
     assert_eq!(

@@ -128,11 +128,12 @@ impl VehicleLink {
     }
 
     /// Whether a datagram may lock (or change) the peer: it holds a valid frame and, with
-    /// a signing key, one signed with it (an unsigned sender on `udpin` cannot take the
-    /// link before the flight software speaks).
+    /// a signing key, one signed with it and fresh (an unsigned sender, or one replaying a
+    /// stale captured frame, cannot take the link on `udpin` before the flight software
+    /// speaks).
     fn holds_valid_frame(&self, bytes: &[u8]) -> bool {
         match &self.signer {
-            Some(s) => codec::holds_message(bytes, &|f| s.key().signs(f)),
+            Some(s) => codec::holds_message(bytes, &|f| s.would_verify(f)),
             None => codec::holds_message(bytes, &|_| true),
         }
     }

@@ -277,15 +277,34 @@ impl Signer {
         out
     }
 
-    /// Judges one received frame (the whole frame, CRC already checked). The
-    /// signature is checked before the timestamp, so a forged frame cannot move a
-    /// stream's timestamp forward and lock the real sender out.
+    /// Judges one received frame (the whole frame, CRC already checked) and, when it
+    /// is verified, records its timestamp (a second copy is then a replay).
     pub(super) fn check(&mut self, frame: &[u8]) -> Check {
+        match self.judge(frame) {
+            Ok((stream, ts)) => {
+                self.streams.insert(stream, ts);
+                self.newest_in = self.newest_in.max(ts);
+                Check::Verified
+            }
+            Err(c) => c,
+        }
+    }
+
+    /// Whether [`Self::check`] would verify `frame`, without recording anything: the
+    /// test a source must pass to become the peer (a stale captured frame does not).
+    pub(super) fn would_verify(&self, frame: &[u8]) -> bool {
+        self.judge(frame).is_ok()
+    }
+
+    /// The verdict on `frame`: its stream and timestamp when it is signed with the key
+    /// and fresh. The signature is checked before the timestamp, so a forged frame
+    /// cannot move a stream's timestamp forward and lock the real sender out.
+    fn judge(&self, frame: &[u8]) -> Result<((u8, u8, u8), u64), Check> {
         let Some((signed, sig)) = signed_parts(frame) else {
-            return Check::Unsigned;
+            return Err(Check::Unsigned);
         };
         if self.key.signature(signed) != sig {
-            return Check::BadSignature;
+            return Err(Check::BadSignature);
         }
         let n = signed.len();
         let link_id = signed[n - 7];
@@ -294,37 +313,33 @@ impl Signer {
         let ts = u64::from_le_bytes(ts);
         let stream = (frame[5], frame[6], link_id);
         match self.streams.get(&stream) {
-            Some(last) if ts <= *last => {
-                return Check::Replayed(format!(
-                    "timestamp {ts} is not newer than the last of stream sys {} comp {} \
-                     link {link_id} ({last})",
-                    stream.0, stream.1
-                ));
-            }
-            Some(_) => {}
+            Some(last) if ts <= *last => Err(Check::Replayed(format!(
+                "timestamp {ts} is not newer than the last of stream sys {} comp {} \
+                 link {link_id} ({last})",
+                stream.0, stream.1
+            ))),
+            Some(_) => Ok((stream, ts)),
             None => {
                 // A new stream must start near now: within a minute of the newest
                 // timestamp seen and of our own clock (pymavlink's rule).
                 let reference = self.newest_in.max(wall_timestamp()).max(self.sent);
                 if ts + NEW_STREAM_WINDOW < reference {
-                    return Check::Replayed(format!(
+                    return Err(Check::Replayed(format!(
                         "a new stream (sys {} comp {} link {link_id}) starting at timestamp \
                          {ts}, more than a minute before {reference}",
                         stream.0, stream.1
-                    ));
+                    )));
                 }
                 if self.streams.len() >= STREAMS_TRACKED {
-                    return Check::Replayed(format!(
+                    return Err(Check::Replayed(format!(
                         "a new stream (sys {} comp {} link {link_id}) beyond the \
                          {STREAMS_TRACKED} tracked",
                         stream.0, stream.1
-                    ));
+                    )));
                 }
+                Ok((stream, ts))
             }
         }
-        self.streams.insert(stream, ts);
-        self.newest_in = self.newest_in.max(ts);
-        Check::Verified
     }
 }
 
