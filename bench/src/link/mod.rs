@@ -24,6 +24,7 @@
 //! | `health` | SYS_STATUS, GPS_RAW_INT, HOME_POSITION, EXTENDED_SYS_STATE, AUTOPILOT_VERSION, PING |
 //! | `ftp` | MAVLink FTP, refused with NAKs the clients fall back on |
 //! | `telemetry`, `mode`, `mission`, `setpoint` | the message contents each job sends or decodes |
+//! | `signing` | MAVLink 2 signing: the key, signing what leaves, verifying what arrives |
 //! | `address`, `transport`, `codec` | where bytes go and how frames are cut |
 
 // Deprecated messages and frames (MISSION_ITEM, MISSION_REQUEST, SET_MODE,
