@@ -435,6 +435,13 @@ impl Cx<'_> {
                             }
                         },
                         timesync: b.timesync,
+                        // Resolved, not read: the run reads it (and names it when it
+                        // is bad). A scene unpacked from evidence has no key file (the
+                        // evidence never holds it) and must still load for reports.
+                        signing_key_file: b
+                            .signing_key_file
+                            .as_ref()
+                            .map(|p| self.base.join(p.v())),
                     }
                 }
             },
