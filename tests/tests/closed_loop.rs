@@ -275,8 +275,10 @@ fn a_flight_software_that_closes_and_reopens_the_line_is_served_again() {
     let o = run(&s, &cfg).expect("run");
     assert_eq!(o.reason, EndReason::Duration, "{o:#?}");
     assert!(o.device_stats.reconnects >= 1, "{:?}", o.device_stats);
-    // 20 Hz for the 2 s it was closed: about 40 frames of 15 bytes went nowhere.
-    assert!(o.device_stats.bytes_dropped >= 400, "{:?}", o.device_stats);
+    // 20 Hz for the 2 s it was closed: about 40 frames of 15 bytes went nowhere. At least
+    // half: on a loaded machine the pty shows the close to the pump a few frames late (the
+    // kernel still buffers those), which once left fewer than 400 bytes counted.
+    assert!(o.device_stats.bytes_dropped >= 300, "{:?}", o.device_stats);
     let log: Vec<&str> = o.fsw_output.iter().map(|l| l.text.as_str()).collect();
     let reopened = log
         .iter()
