@@ -7,9 +7,9 @@ use std::time::Duration;
 
 use skybench::scene::{Scene, load_str};
 use skybench_e2e::open_field_scene;
-use skybench_harness::runner::{
-    ClockChoice, ClockMode, EndReason, FswSpec, RunConfig, RunOutcome, run,
-};
+use skybench_harness::runner::{ClockChoice, ClockMode, EndReason, RunConfig, RunOutcome, run};
+
+use crate::support::test_fsw;
 
 fn scene(duration_s: f64) -> Scene {
     load_str(
@@ -20,20 +20,10 @@ fn scene(duration_s: f64) -> Scene {
     .expect("scene")
 }
 
-fn test_fsw(args: &str) -> Option<FswSpec> {
-    Some(FswSpec {
-        command: format!(
-            "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} {args}",
-            env!("CARGO_BIN_EXE_test_fsw")
-        ),
-        log: None,
-    })
-}
-
 fn with(clock: ClockChoice, args: &str) -> RunConfig {
     RunConfig {
         clock,
-        fsw: test_fsw(args),
+        fsw: Some(test_fsw(args)),
         ..RunConfig::default()
     }
 }

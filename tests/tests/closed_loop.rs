@@ -3,22 +3,13 @@
 
 use std::time::Duration;
 
-use skybench::scene::{Scene, load_str};
 use skybench_e2e::{open_field_scene, tower_ahead_scene};
 use skybench_harness::runner::{EndReason, FswSpec, RunConfig, RunOutcome, run};
 
-fn scene(text: &str) -> Scene {
-    load_str(text, "e2e", std::path::Path::new(".")).expect("scene")
-}
+use crate::support::{scene_text as scene, test_fsw};
 
 fn fsw(args: &str) -> Option<FswSpec> {
-    Some(FswSpec {
-        command: format!(
-            "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} {args}",
-            env!("CARGO_BIN_EXE_test_fsw")
-        ),
-        log: None,
-    })
+    Some(test_fsw(args))
 }
 
 fn lockstep(args: &str) -> RunConfig {

@@ -3,24 +3,15 @@
 //! the flight software rejected or clamped, and named in the outcome.
 
 use skybench::faults::FaultKind;
-use skybench::scene::{Scene, load_str};
 use skybench::wire::Direction;
 use skybench_e2e::{open_field_scene, tower_ahead_scene};
-use skybench_harness::runner::{EndReason, FswSpec, RunConfig, RunOutcome, run};
+use skybench_harness::runner::{EndReason, RunConfig, RunOutcome, run};
 
-fn scene(text: &str) -> Scene {
-    load_str(text, "e2e", std::path::Path::new(".")).expect("scene")
-}
+use crate::support::{scene_text as scene, test_fsw};
 
 fn cfg(args: &str) -> RunConfig {
     RunConfig {
-        fsw: Some(FswSpec {
-            command: format!(
-                "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} {args}",
-                env!("CARGO_BIN_EXE_test_fsw")
-            ),
-            log: None,
-        }),
+        fsw: Some(test_fsw(args)),
         raw_log: true,
         ..RunConfig::default()
     }

@@ -12,25 +12,17 @@ use mavlink::dialects::common::{
     COMMAND_LONG_DATA, MavCmd, MavFrame, MavMessage, PositionTargetTypemask,
     SET_POSITION_TARGET_LOCAL_NED_DATA, SYSTEM_TIME_DATA,
 };
-use skybench::scene::{Scene, load_str};
+use skybench::scene::Scene;
 use skybench_e2e::open_field_scene;
 use skybench_harness::runner::{
-    EndReason, FswSpec, Observer, Ready, RunConfig, RunOutcome, Status, run_observed,
+    EndReason, Observer, Ready, RunConfig, RunOutcome, Status, run_observed,
 };
 
-fn scene(text: &str) -> Scene {
-    load_str(text, "e2e", std::path::Path::new(".")).expect("scene")
-}
+use crate::support::{scene_text as scene, test_fsw};
 
 fn lockstep(args: &str) -> RunConfig {
     RunConfig {
-        fsw: Some(FswSpec {
-            command: format!(
-                "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} {args}",
-                env!("CARGO_BIN_EXE_test_fsw")
-            ),
-            log: None,
-        }),
+        fsw: Some(test_fsw(args)),
         raw_log: true,
         ..RunConfig::default()
     }

@@ -1,14 +1,32 @@
-//! Shared by the closed-loop `saa fly` tests: find the binary, fly a scene in
-//! lockstep, judge it with the harness's scorer, print a results-table row.
-//! Each test file passes its own log directory under `target/` (its `LOG_DIR`).
+//! Shared by the end-to-end tests: the test flight software's command line and
+//! scene text loading for the runner tests; for the closed-loop `saa fly` tests,
+//! find the binary, fly a scene in lockstep, judge it with the harness's scorer,
+//! print a results-table row. Each `saa` test file passes its own log directory
+//! under `target/` (its `LOG_DIR`).
 #![allow(dead_code)]
 
 use skybench::frames::{body_to_world, direction};
-use skybench::scene::{Scene, Vec3, load_file};
+use skybench::scene::{Scene, Vec3, load_file, load_str};
 use skybench_harness::runner::record::run_facts;
 use skybench_harness::runner::{ClockChoice, FswSpec, RunConfig, RunOutcome, run};
 use skybench_harness::score::{PoseSample, Score, Scorer, Verdict};
 use std::path::{Path, PathBuf};
+
+/// `test_fsw` with `args` after its line and link placeholders.
+pub fn test_fsw(args: &str) -> FswSpec {
+    FswSpec {
+        command: format!(
+            "{} --rs400 {{rs400}} --baud {{baud}} --mavlink {{mavlink}} {args}",
+            env!("CARGO_BIN_EXE_test_fsw")
+        ),
+        log: None,
+    }
+}
+
+/// A scene from its TOML text (relative paths against the working directory).
+pub fn scene_text(text: &str) -> Scene {
+    load_str(text, "e2e", Path::new(".")).expect("scene")
+}
 
 pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
