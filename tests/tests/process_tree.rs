@@ -9,7 +9,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use skybench::scene::{Scene, Terrain, Vec3, load_str};
@@ -20,21 +19,10 @@ use skybench_harness::score::{PoseSample, RunFacts, Scorer};
 
 const TEST_FSW: &str = env!("CARGO_BIN_EXE_test_fsw");
 
-/// `target/<profile>/skybench`, built (or found up to date) once per test binary:
-/// the e2e crate cannot name another package's binary, and a stale one would test old code.
+/// The bench's command line as a separate process: `skybench` built in this package
+/// (see `tests/Cargo.toml`), so it is always the code under test.
 fn skybench() -> &'static Path {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let st = Command::new(cargo)
-            .args(["build", "-p", "skybench-harness", "--bin", "skybench"])
-            .stdout(Stdio::null())
-            .status();
-        assert!(st.is_ok_and(|s| s.success()), "building skybench failed");
-        let bin = Path::new(TEST_FSW).with_file_name("skybench");
-        assert!(bin.is_file(), "{} missing", bin.display());
-        bin
-    })
+    Path::new(env!("CARGO_BIN_EXE_skybench-e2e-cli"))
 }
 
 /// A fresh directory for one test.

@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+use crate::runner::ClockChoice;
+use crate::suite::{self, Partition, SceneStatus, SuiteConfig};
+use crate::{output, signals};
 use anyhow::Context;
-use skybench_harness::runner::ClockChoice;
-use skybench_harness::suite::{self, Partition, SceneStatus, SuiteConfig};
-use skybench_harness::{output, signals};
 
 use super::clock::ClockArgs;
 use super::faults::FaultArgs;

@@ -3,9 +3,9 @@
 
 use std::time::Duration;
 
+use crate::runner::RunConfig;
 use skybench::scene::BenchSettings;
 use skybench::time::{ClockChoice, check_speed};
-use skybench_harness::runner::RunConfig;
 
 /// `--autopilot px4|ardupilot`: the autopilot the vehicle link poses as.
 pub fn parse_autopilot(s: &str) -> Result<skybench::link::Autopilot, String> {

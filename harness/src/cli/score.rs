@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use skybench_harness::report;
+use crate::report;
 
 /// Arguments of `skybench score`.
 #[derive(clap::Args)]
@@ -86,13 +86,12 @@ pub fn run(a: ScoreArgs) -> anyhow::Result<ExitCode> {
             "recorded_verdict": r.recorded,
             "score": r.scored.score,
         });
-        if let Err(e) = skybench_harness::output::write_atomic(
-            path,
-            (serde_json::to_string_pretty(&v)? + "\n").as_bytes(),
-        ) {
+        if let Err(e) =
+            crate::output::write_atomic(path, (serde_json::to_string_pretty(&v)? + "\n").as_bytes())
+        {
             println!("  json:       NOT written: {}", skybench::error_chain(&e));
             eprintln!("skybench: error: {}", skybench::error_chain(&e));
-            return Ok(ExitCode::from(skybench_harness::output::EXIT_OUTPUT));
+            return Ok(ExitCode::from(crate::output::EXIT_OUTPUT));
         }
     }
     println!(

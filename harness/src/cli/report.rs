@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use skybench_harness::{output, report};
+use crate::{output, report};
 
 /// Arguments of `skybench report`.
 #[derive(clap::Args)]

@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
+use crate::runner::record::fault_override_metadata;
 use skybench::scene::{Scene, SceneError, override_faults};
-use skybench_harness::runner::record::fault_override_metadata;
 
 /// Fault overrides on the command line (layered over each scene's `[faults]`).
 #[derive(clap::Args, Debug, Clone, Default)]

@@ -6,10 +6,10 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use crate::plot::{self, BeamLine, TopView};
 use anyhow::Context;
 use skybench::scene::{self, Scene};
 use skybench::sim::{self, SimOptions, SimSummary};
-use skybench_harness::plot::{self, BeamLine, TopView};
 
 /// Arguments of `skybench sim`.
 #[derive(clap::Args)]

@@ -8,13 +8,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use crate::runner::{self, ClockChoice, Observer, Ready, Recorded, Rs400Port, RunConfig, Status};
+use crate::signals;
 use anyhow::Context;
 use skybench::rs400::LinkState;
 use skybench::scene;
-use skybench_harness::runner::{
-    self, ClockChoice, Observer, Ready, Recorded, Rs400Port, RunConfig, Status,
-};
-use skybench_harness::signals;
 
 /// Arguments of `skybench serve`.
 #[derive(clap::Args)]
@@ -193,7 +191,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
                     "skybench: error: cannot record: {}",
                     skybench::error_chain(&e)
                 );
-                return Ok(ExitCode::from(skybench_harness::output::EXIT_OUTPUT));
+                return Ok(ExitCode::from(crate::output::EXIT_OUTPUT));
             }
         },
         None => None,
@@ -252,7 +250,7 @@ pub fn run(a: ServeArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::from(match outcome.exit_code() {
         130 => 130,
-        _ if !outputs_ok => skybench_harness::output::EXIT_OUTPUT,
+        _ if !outputs_ok => crate::output::EXIT_OUTPUT,
         c => c,
     }))
 }

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use skybench_harness::paper::{self, PaperOptions};
+use crate::paper::{self, PaperOptions};
 
 /// Arguments of `skybench paper`.
 #[derive(clap::Args)]

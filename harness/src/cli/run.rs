@@ -5,13 +5,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
+use crate::runner::{self, ClockDecision, FswSpec, Observer, Rs400Port, RunConfig, RunOutcome};
+use crate::{output, signals};
 use anyhow::Context;
 use skybench::scene;
 use skybench::time::ClockChoice;
-use skybench_harness::runner::{
-    self, ClockDecision, FswSpec, Observer, Rs400Port, RunConfig, RunOutcome,
-};
-use skybench_harness::{output, signals};
 
 use super::clock::ClockArgs;
 use super::faults::FaultArgs;
@@ -267,7 +265,7 @@ pub fn lock_record(record: Option<&Path>) -> Result<Option<output::OutputLock>, 
 pub fn conclude(
     record: Option<(&Path, runner::record::StreamRecorder<'_>)>,
     outcome: &RunOutcome,
-    judged: &Result<runner::record::Judged, skybench_harness::score::ScoreError>,
+    judged: &Result<runner::record::Judged, crate::score::ScoreError>,
     verdict: bool,
 ) -> bool {
     let finished = record.map(|(path, rec)| (path, rec.finish(outcome, judged)));
@@ -368,13 +366,13 @@ impl Observer for ClockConsole {
 
 /// Prints the verdict: pass/fail (with `note` on that line) and every failed criterion
 /// with value and threshold.
-fn print_verdict_noted(v: &skybench_harness::score::Verdict, note: &str) {
+fn print_verdict_noted(v: &crate::score::Verdict, note: &str) {
     println!(
         "  verdict:    {}{note}",
         match v.outcome {
-            skybench_harness::score::Outcome::Passed => "PASS",
-            skybench_harness::score::Outcome::Failed => "FAIL",
-            skybench_harness::score::Outcome::CouldNotRun => "COULD NOT RUN",
+            crate::score::Outcome::Passed => "PASS",
+            crate::score::Outcome::Failed => "FAIL",
+            crate::score::Outcome::CouldNotRun => "COULD NOT RUN",
         }
     );
     for c in v.failed() {
