@@ -6,7 +6,7 @@
 //! every one of the 37 sub-rays cast alone through rapier's query pipeline, and
 //! the candidate method (one fat traversal per shot, 4-wide triangle tests).
 //! Target: ≥ 250,000 candidate shots/s on one core. Run with
-//! `cargo bench -p skybench --bench beam -- --warm-up-time 1 --measurement-time 4`;
+//! `cargo bench -p skybench-benches --bench beam -- --warm-up-time 1 --measurement-time 4`;
 //! figures and how to compare on a noisy machine: `docs/beam-model.md`.
 
 use std::hint::black_box;

@@ -2,7 +2,7 @@
 //! baud: byte deviation from schedule p50/p99/max, effective baud, reader-side
 //! frame intervals), then criterion timings of encoding and decoding.
 //!
-//! `cargo bench -p skybench --bench rs400 -- --warm-up-time 1 --measurement-time 3`
+//! `cargo bench -p skybench-benches --bench rs400 -- --warm-up-time 1 --measurement-time 3`
 //! (`RS400_TIMING_S` sets the timing study's length, default 3 s).
 
 use std::hint::black_box;

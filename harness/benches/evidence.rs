@@ -1,6 +1,6 @@
 //! Evidence write throughput: a 10-minute run at 200 Hz (pose + clearance per tick).
 //!
-//! `cargo bench -p skybench-harness --bench evidence -- --warm-up-time 1 --measurement-time 3`
+//! `cargo bench -p skybench-benches --bench evidence -- --warm-up-time 1 --measurement-time 3`
 
 use std::hint::black_box;
 use std::time::Duration;

@@ -4,7 +4,7 @@
 //! The flight circles the terrain's centre at 300 m radius, 15 m/s, 55 m above
 //! the origin, 40–65 m above the ground (as the beam bench flies), with a
 //! gentle climb-and-sink so the clearance varies. Run with
-//! `cargo bench -p skybench-harness --bench score -- --warm-up-time 1 --measurement-time 3`.
+//! `cargo bench -p skybench-benches --bench score -- --warm-up-time 1 --measurement-time 3`.
 
 use std::hint::black_box;
 use std::path::PathBuf;

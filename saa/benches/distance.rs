@@ -2,7 +2,7 @@
 //! obstacles (seeded): full transforms of every metric, and one incremental
 //! Euclidean update against a full recompute of the same grid.
 //!
-//! Run: `cargo bench -p skybench-saa --bench distance -- --warm-up-time 1 --measurement-time 3`
+//! Run: `cargo bench -p skybench-benches --bench distance -- --warm-up-time 1 --measurement-time 3`
 //!
 //! The `cpu_1024` group measures this thread's on-CPU time
 //! (`CLOCK_THREAD_CPUTIME_ID`) instead of wall time: on a shared, busy
