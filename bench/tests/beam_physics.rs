@@ -317,7 +317,7 @@ fn echoes_group_like_sorted_ranges() {
                 }
             }
         }
-        let echo = beam.detect(&world, &bundle.rays, &hits);
+        let echo = beam.detect(&world, &beam.footprint_of(&bundle.rays, &hits));
         assert_eq!(echo.sub_ray_hits, sorted.len(), "case {case}");
         let Some(truth) = echo.truth else {
             assert!(

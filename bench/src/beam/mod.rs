@@ -7,11 +7,16 @@
 //! power w·ρ·|cos i|/R², groups the hits in range gates and reports the first
 //! group whose power crosses the threshold, with the range noise of the scene.
 //! Every constant and its source is in `docs/beam-model.md`.
+//!
+//! The two halves meet in one type: [`footprint`] casts the footprint and yields a
+//! [`Footprint`] (weighted samples that met a surface), [`detect`] turns a
+//! `Footprint` into an [`Echo`]. `Beam::fire` adds jitter and range noise around them.
 
+mod detect;
+mod footprint;
 mod geometry;
 
 use nalgebra::UnitQuaternion;
-use parry3d::query::Ray;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -23,10 +28,8 @@ pub use geometry::{
     sub_ray_layout,
 };
 
-use crate::frames;
 use crate::scene::{RangeNoise, Sensor, Vec3};
 use crate::world::World;
-use crate::world::query::cast_sub_rays;
 
 /// Errors of the beam model, naming the sensor field at fault.
 #[derive(Debug, thiserror::Error)]
@@ -100,6 +103,30 @@ pub struct ShotTruth {
     pub detected: bool,
 }
 
+/// One sample of a shot's footprint that met a surface: all the detector sees of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootprintHit {
+    /// Share of the transmitted power the sample stands for (a footprint's samples sum to 1).
+    pub weight: f64,
+    /// Distance along the sample's ray from its origin to the surface, metres.
+    pub range_m: f64,
+    /// Obstacle index.
+    pub obstacle: usize,
+    /// |cos| of the angle between the sample's ray and the surface normal.
+    pub cos_incidence: f64,
+    /// Where it met the surface, world NED.
+    pub point: Vec3,
+}
+
+/// What one shot's footprint met: the samples that hit, and how many were cast.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Footprint {
+    /// The samples that met a surface within the maximum range.
+    pub hits: Vec<FootprintHit>,
+    /// Samples cast (hit or not).
+    pub samples: usize,
+}
+
 /// The physical outcome of casting a beam: the echo and how many sub-rays hit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Echo {
@@ -126,16 +153,6 @@ pub struct Shot {
     pub sub_ray_hits: usize,
     /// Sub-rays cast.
     pub sub_rays: usize,
-}
-
-/// One sub-ray's share of a shot's returns.
-#[derive(Debug, Clone, Copy)]
-struct SubReturn {
-    sub_ray: usize,
-    range_m: f64,
-    obstacle: usize,
-    /// w·ρ·|cos i|/R².
-    power: f64,
 }
 
 /// The RS400 beam: layout, constants and the seeded noise stream of one shot sequence.
@@ -284,167 +301,6 @@ impl Beam {
             truth: echo.truth,
             sub_ray_hits: echo.sub_ray_hits,
             sub_rays: echo.sub_rays,
-        }
-    }
-
-    /// The sub-rays of a beam from `origin` along unit `dir` (world, glam f32) and
-    /// the bounds on their spread that the candidate cast relies on.
-    pub fn sub_rays(&self, origin: &Vec3, dir: &Vec3) -> Bundle {
-        let dir = dir.normalize();
-        let (e1, e2) = geometry::perpendicular_basis(&dir);
-        let half_a = 0.5 * self.sensor.aperture_m;
-        let half_tan = (0.5 * self.sensor.divergence_rad).tan();
-        let central = Ray::new(frames::to_glam(origin), frames::to_glam(&dir).normalize());
-        // The per-sub-ray arithmetic runs in f32 on SSE vectors around the f32 axis:
-        // the offsets are millimetres, far above f32's resolution of them.
-        let v3 = |v: Vec3| glam::Vec3A::from(frames::to_glam(&v));
-        let (o0, d0) = (glam::Vec3A::from(central.origin), v3(dir));
-        let (ra, rb) = (v3(e1 * half_a), v3(e2 * half_a));
-        let (ta, tb) = (v3(e2 * half_tan), v3(-e1 * half_tan));
-        // Squared spreads: the square root of the largest is the largest root, exactly.
-        let (mut offset_sq, mut tilt_sq) = (0.0f32, 0.0f32);
-        let rays: Vec<Ray> = self
-            .layout
-            .iter()
-            .zip(&self.dir_scale)
-            .map(|(s, &scale)| {
-                let (u, v) = (s.u as f32, s.v as f32);
-                // Origin offset radial, direction offset tangential: the skew rays'
-                // envelope is the hyperboloid d(R) = √(a² + (Rθ)²).
-                let o = o0 + ra * u + rb * v;
-                // |dir + tangential·tanθ| is the same for every shot: no square root here.
-                let d = (d0 + ta * u + tb * v) * scale;
-                let ray = Ray::new(o.into(), d.into());
-                offset_sq = offset_sq.max((ray.origin - central.origin).length_squared());
-                tilt_sq = tilt_sq.max((ray.dir - central.dir).length_squared());
-                ray
-            })
-            .collect();
-        let (offset, tilt) = (offset_sq.sqrt(), tilt_sq.sqrt());
-        let max_toi = self.sensor.max_range_m as f32;
-        // Slack for f32 rounding of the box tests (far above it at 360 m).
-        let reach = (offset + max_toi * tilt) * 1.01 + 1e-3 + max_toi * 1e-6;
-        Bundle {
-            rays,
-            central,
-            reach,
-            offset: offset * 1.01 + 1e-6,
-            tilt: tilt * 1.01 + 1e-7,
-        }
-    }
-
-    /// Casts the beam from `origin` along `dir` without jitter or noise: the physics of one shot.
-    pub fn cast(&self, world: &World, origin: &Vec3, dir: &Vec3) -> Echo {
-        let mut hits = Vec::with_capacity(self.layout.len());
-        let bundle = self.sub_rays(origin, dir);
-        cast_sub_rays(
-            world,
-            &bundle,
-            self.sensor.max_range_m as f32,
-            self.params.method,
-            &mut hits,
-        );
-        self.detect(world, &bundle.rays, &hits)
-    }
-
-    /// Groups sub-ray hits into echoes and applies the threshold.
-    ///
-    /// An echo is every remaining hit within `range_gate_m` of the nearest
-    /// remaining one (what a sort by range would group, found without sorting:
-    /// echoes come out nearest first, and each sums its hits in sub-ray order).
-    pub fn detect(&self, world: &World, rays: &[Ray], hits: &[Option<SubHit>]) -> Echo {
-        let returns: Vec<SubReturn> = hits
-            .iter()
-            .enumerate()
-            .filter_map(|(k, h)| {
-                let h = h.as_ref()?;
-                let w = self.layout.get(k)?.weight;
-                let rho = world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0);
-                let range_m = h.toi as f64;
-                let rp = range_m.max(MIN_POWER_RANGE_M);
-                Some(SubReturn {
-                    sub_ray: k,
-                    range_m,
-                    obstacle: h.obstacle,
-                    power: w * rho * h.cos_incidence as f64 / (rp * rp),
-                })
-            })
-            .collect();
-        let gate = self.params.range_gate_m;
-        let beyond = |r: f64, r0: Option<f64>| r0.is_none_or(|r0| r - r0 > gate);
-        let mut first: Option<ShotTruth> = None;
-        // Nearest range of the previous echo: hits beyond its gate are still unclaimed.
-        let mut previous: Option<f64> = None;
-        while let Some(r0) = returns
-            .iter()
-            .map(|h| h.range_m)
-            .filter(|&r| beyond(r, previous))
-            .min_by(f64::total_cmp)
-        {
-            let in_echo =
-                |h: &&SubReturn| beyond(h.range_m, previous) && !beyond(h.range_m, Some(r0));
-            let truth = self.echo_truth(world, rays, returns.iter().filter(in_echo));
-            if truth.detected {
-                first = Some(truth);
-                break;
-            }
-            first.get_or_insert(truth);
-            previous = Some(r0);
-        }
-        Echo {
-            truth: first,
-            sub_ray_hits: returns.len(),
-            sub_rays: self.layout.len(),
-        }
-    }
-
-    /// Truth of one echo from its sub-ray returns.
-    fn echo_truth<'a>(
-        &self,
-        world: &World,
-        rays: &[Ray],
-        echo: impl Iterator<Item = &'a SubReturn> + Clone,
-    ) -> ShotTruth {
-        let (power, count) = echo
-            .clone()
-            .fold((0.0, 0usize), |(p, n), h| (p + h.power, n + 1));
-        let mut range = 0.0;
-        let mut point = Vec3::zeros();
-        let mut per_obstacle: Vec<(usize, f64, f64)> = Vec::new(); // (obstacle, power, weight)
-        for h in echo {
-            // Zero-power hits (black targets, grazing) still locate the echo if all are zero.
-            let wgt = if power > 0.0 {
-                h.power / power
-            } else {
-                1.0 / count as f64
-            };
-            range += wgt * h.range_m;
-            if let Some(ray) = rays.get(h.sub_ray) {
-                point += frames::from_glam(ray.point_at(h.range_m as f32)) * wgt;
-            }
-            let w = self.layout.get(h.sub_ray).map_or(0.0, |s| s.weight);
-            match per_obstacle.iter_mut().find(|e| e.0 == h.obstacle) {
-                Some(e) => {
-                    e.1 += h.power;
-                    e.2 += w;
-                }
-                None => per_obstacle.push((h.obstacle, h.power, w)),
-            }
-        }
-        let (obstacle, _, coverage) = per_obstacle
-            .iter()
-            .copied()
-            .max_by(|a, b| a.1.total_cmp(&b.1).then(a.2.total_cmp(&b.2)))
-            .unwrap_or((usize::MAX, 0.0, 0.0));
-        let return_power = power / self.threshold;
-        ShotTruth {
-            range_m: range,
-            hit_point: point,
-            obstacle,
-            obstacle_name: world.obstacle_name(obstacle).unwrap_or("").to_string(),
-            coverage,
-            return_power,
-            detected: return_power >= 1.0,
         }
     }
 
