@@ -254,7 +254,7 @@ pub(crate) fn draw(a: &AStarResult, out: &Path) -> Result<Vec<PathBuf>, PaperErr
         match crate::plot::Format::of(p)? {
             crate::plot::Format::Svg => render(a, SVGBackend::new(p, size).into_drawing_area(), p),
             crate::plot::Format::Png => {
-                render(a, BitMapBackend::new(p, size).into_drawing_area(), p)
+                crate::plot::png_file(p, size, p, |b| render(a, b.into_drawing_area(), p))
             }
         }
     })

@@ -234,7 +234,7 @@ pub(crate) fn draw(c: &BezierCase, out: &Path, stem: &str) -> Result<Vec<PathBuf
         match crate::plot::Format::of(p)? {
             crate::plot::Format::Svg => render(c, SVGBackend::new(p, size).into_drawing_area(), p),
             crate::plot::Format::Png => {
-                render(c, BitMapBackend::new(p, size).into_drawing_area(), p)
+                crate::plot::png_file(p, size, p, |b| render(c, b.into_drawing_area(), p))
             }
         }
     })

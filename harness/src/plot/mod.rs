@@ -95,10 +95,36 @@ pub(crate) fn draw_picture(
         // Errors name `path`, the file the caller asked for, not the temporary one.
         |tmp| match format {
             Format::Svg => paint(picture, SVGBackend::new(tmp, size), path, format),
-            Format::Png => paint(picture, BitMapBackend::new(tmp, size), path, format),
+            Format::Png => png_file(tmp, size, path, |b| paint(picture, b, path, format)),
         },
         |e| draw_err(path, skybench::error_chain(&e)),
     )
+}
+
+/// Draws with `draw` on an in-memory RGB canvas of `size` (pixels) and writes it to
+/// `file` as PNG; `path` names the picture in errors.
+///
+/// The workspace's `image` encodes it: plotters' own PNG writer (its
+/// `bitmap_encoder` feature) would build a second, older `image` with its own PNG
+/// crate, half a minute of every clean build for the same bytes.
+pub(crate) fn png_file(
+    file: &Path,
+    size: (u32, u32),
+    path: &Path,
+    draw: impl FnOnce(BitMapBackend<'_>) -> Result<(), PlotError>,
+) -> Result<(), PlotError> {
+    let (w, h) = size;
+    let mut canvas = vec![0u8; w as usize * h as usize * 3];
+    draw(BitMapBackend::with_buffer(&mut canvas, size))?;
+    image::save_buffer_with_format(
+        file,
+        &canvas,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| draw_err(path, e))
 }
 
 fn paint<DB: DrawingBackend>(
