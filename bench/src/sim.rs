@@ -83,8 +83,10 @@ pub struct ShotRecord {
     pub obstacle: Option<String>,
     /// Fraction of the footprint on that obstacle, 0–1.
     pub coverage: Option<f64>,
-    /// The echo crossed the detection threshold.
+    /// The echo was detected.
     pub detected: bool,
+    /// The reported range is a false alarm (noise over the threshold, no echo).
+    pub false_alarm: bool,
     /// Beam origin (exit aperture), world NED.
     pub beam_origin: [f64; 3],
     /// Nominal beam direction, world NED unit vector.
@@ -138,9 +140,10 @@ impl ShotRecord {
             range_m: shot.reported_range_m,
             truth_range_m: truth.map(|t| t.range_m),
             hit_point: truth.map(|t| arr(&t.hit_point)),
-            obstacle: truth.map(|t| t.obstacle_name.clone()),
+            obstacle: truth.map(|t| t.obstacle_name.to_string()),
             coverage: truth.map(|t| t.coverage),
             detected: truth.is_some_and(|t| t.detected),
+            false_alarm: shot.false_alarm,
             beam_origin: arr(&shot.origin),
             beam_direction: arr(&shot.direction),
             sub_ray_hits: shot.sub_ray_hits,
@@ -331,6 +334,8 @@ pub struct SimSummary {
     pub no_target: u64,
     /// Shots whose beam met something that stayed under the detection threshold.
     pub undetected_contacts: u64,
+    /// Reported ranges that were false alarms (counted in `returns`, never per obstacle).
+    pub false_alarms: u64,
     /// The closest true range among detected echoes.
     pub closest: Option<Closest>,
     /// Reported returns per obstacle name.
@@ -366,6 +371,7 @@ pub fn run_open_loop(
         returns: 0,
         no_target: 0,
         undetected_contacts: 0,
+        false_alarms: 0,
         closest: None,
         hits_per_obstacle: BTreeMap::new(),
         waypoints_reached: Vec::new(),
@@ -381,12 +387,15 @@ pub fn run_open_loop(
         for (t_us, state, shot) in &adv.shots {
             let rec = ShotRecord::new(summary.shots, *t_us, state, shot);
             summary.shots += 1;
+            if shot.false_alarm {
+                summary.false_alarms += 1;
+            }
             match (&shot.reported_range_m, &shot.truth) {
-                (Some(_), Some(truth)) => {
+                (Some(_), Some(truth)) if truth.detected && !shot.false_alarm => {
                     summary.returns += 1;
                     *summary
                         .hits_per_obstacle
-                        .entry(truth.obstacle_name.clone())
+                        .entry(truth.obstacle_name.to_string())
                         .or_default() += 1;
                     if summary
                         .closest
@@ -395,12 +404,12 @@ pub fn run_open_loop(
                     {
                         summary.closest = Some(Closest {
                             range_m: truth.range_m,
-                            obstacle: truth.obstacle_name.clone(),
+                            obstacle: truth.obstacle_name.to_string(),
                             t_s: rec.t_s,
                         });
                     }
                 }
-                (Some(_), None) => summary.returns += 1,
+                (Some(_), _) => summary.returns += 1,
                 (None, truth) => {
                     summary.no_target += 1;
                     if truth.is_some() {

@@ -1,7 +1,7 @@
 //! The RS400 beam model: footprint, range statistics, maximum range, wires, edges, seeds.
 
 use crate::beam_support::*;
-use skybench::beam::{Beam, BeamParams, footprint_diameter_m};
+use skybench::beam::{Beam, BeamParams, Detection, footprint_diameter_m};
 use skybench::scene::*;
 use skybench::world::World;
 
@@ -21,6 +21,33 @@ fn steady(sensor: &Sensor) -> Beam {
             ..BeamParams::default()
         },
         5,
+    )
+    .unwrap()
+}
+
+/// A steady beam on the old deterministic step (for tests of the grouping itself).
+fn stepwise(sensor: &Sensor) -> Beam {
+    Beam::with_params(
+        sensor,
+        BeamParams {
+            pointing_jitter_rad: 0.0,
+            detection: Detection::Threshold,
+            ..BeamParams::default()
+        },
+        5,
+    )
+    .unwrap()
+}
+
+/// The default beam without false alarms (they would be the only randomness of a miss).
+fn quiet(sensor: &Sensor, seed: u64) -> Beam {
+    Beam::with_params(
+        sensor,
+        BeamParams {
+            false_alarm_rate: 0.0,
+            ..BeamParams::default()
+        },
+        seed,
     )
     .unwrap()
 }
@@ -92,24 +119,34 @@ fn nothing_is_reported_beyond_max_range() {
     let origin = Vec3::new(0.0, 0.0, -50.0);
     let far = world_of(vec![wall("far", 0.9, Vec3::new(365.5, 0.0, -50.0))]);
     let near = world_of(vec![wall("near", 0.9, Vec3::new(350.5, 0.0, -50.0))]);
-    let mut beam = Beam::new(&s, 3).unwrap();
-    for _ in 0..50 {
+    let mut beam = quiet(&s, 3);
+    let mut seen = 0;
+    for _ in 0..200 {
         let shot = beam.fire(&far, &origin, &north());
         assert_eq!(shot.reported_range_m, None);
         assert!(shot.truth.is_none(), "the cast stops at 360 m");
         let shot = beam.fire(&near, &origin, &north());
-        let r = shot.reported_range_m.expect("bright wall at 350 m");
-        assert!((r - 350.0).abs() <= 1.0 && r <= 360.0);
+        if let Some(r) = shot.reported_range_m {
+            assert!((r - 350.0).abs() <= 1.0 && r <= 360.0);
+            seen += 1;
+        }
     }
-    // A darker target reaches less far: ρ = 0.3 → 360·√(0.3/0.9) ≈ 207.8 m.
+    // P_d = 0.9 at 360 m, so ≈ 0.95 at 350 m (a probability now, not a certainty).
+    assert!(
+        (180..=200).contains(&seen),
+        "bright wall at 350 m: {seen}/200"
+    );
+    // A darker target reaches less far: ρ = 0.3 → 360·√(0.3/0.9) ≈ 207.8 m at P_d 0.9.
     assert!((beam.max_range_for(0.3) - 207.846).abs() < 0.01);
-    for (x, seen) in [(200.0, true), (215.0, false)] {
+    // Without a draw, `cast` reports the echo when P_d ≥ ½: ρ 0.3 reaches P_d ½ at ≈ 233 m.
+    for (x, seen) in [(200.0, true), (250.0, false)] {
         let w = world_of(vec![wall("grey", 0.3, Vec3::new(x + 0.5, 0.0, -50.0))]);
-        let shot = beam.fire(&w, &origin, &north());
-        assert_eq!(shot.reported_range_m.is_some(), seen, "grey wall at {x} m");
-        let truth = shot.truth.expect("the beam touched the wall");
-        assert_eq!(truth.detected, seen);
-        assert_eq!(truth.obstacle_name, "grey");
+        let truth = steady(&s)
+            .cast(&w, &origin, &Vec3::x())
+            .truth
+            .expect("the beam touched the wall");
+        assert_eq!(truth.detected, seen, "grey wall at {x} m: {truth:?}");
+        assert_eq!(&*truth.obstacle_name, "grey");
         assert!((truth.range_m - x).abs() < 0.01 && (truth.coverage - 1.0).abs() < 1e-9);
     }
 }
@@ -128,7 +165,7 @@ fn wire_probability(range: f64, shots: usize) -> f64 {
         Vec3::new(range, 0.0, -50.0),
     );
     let world = world_of(vec![wire]);
-    let mut beam = Beam::new(&s, 99).unwrap();
+    let mut beam = quiet(&s, 99);
     let seen = (0..shots)
         .filter(|_| {
             beam.fire(&world, &Vec3::new(0.0, 0.0, -50.0), &north())
@@ -178,20 +215,21 @@ fn beam_on_an_edge_sees_half_and_the_first_strong_echo_wins() {
     ]);
     let e = beam.cast(&bright, &origin, &Vec3::x());
     let t = e.truth.expect("edge seen");
-    assert!(t.detected && t.obstacle_name == "edge", "{t:?}");
+    assert!(t.detected && &*t.obstacle_name == "edge", "{t:?}");
     assert!((t.coverage - 0.5).abs() < 0.12, "coverage {}", t.coverage);
     assert!(
         (t.range_m - 150.0).abs() < 0.01,
         "range of the covered part: {}",
         t.range_m
     );
-    // Half coverage halves the power: detected out to ≈ 360·√0.5 ≈ 255 m, not at 280 m.
+    // Half coverage halves the power: P_d 0.9 out to ≈ 360·√0.5 ≈ 255 m, P_d ½ at
+    // ≈ 286 m (`cast` reports P_d ≥ ½ as detected): seen at 230 m, not at 300 m.
     let solo = |x: f64| {
         beam.cast(&world_of(vec![edge_box(0.9, x)]), &origin, &Vec3::x())
             .truth
             .expect("touched")
     };
-    assert!(solo(230.0).detected && !solo(280.0).detected);
+    assert!(solo(230.0).detected && !solo(300.0).detected);
     // A dark edge is below threshold; the bright wall behind (its other half) is reported.
     let dark = world_of(vec![
         edge_box(0.1, 150.0),
@@ -202,7 +240,7 @@ fn beam_on_an_edge_sees_half_and_the_first_strong_echo_wins() {
         .truth
         .expect("wall seen");
     assert!(
-        t.detected && t.obstacle_name == "behind" && (t.range_m - 170.0).abs() < 0.01,
+        t.detected && &*t.obstacle_name == "behind" && (t.range_m - 170.0).abs() < 0.01,
         "{t:?}"
     );
     assert!((t.coverage - 0.5).abs() < 0.12);
@@ -270,6 +308,8 @@ fn moving_obstacle_is_found_where_it_is_at_time_t() {
 
 /// Echo grouping without a sort gives what grouping the range-sorted hits gives:
 /// the same echo (nearest first, first detected wins), its range and its obstacle.
+/// On `Detection::Threshold`: the grouping is shared by both detectors, and the
+/// step's power-weighted range is what a sorted reference can recompute exactly.
 #[test]
 fn echoes_group_like_sorted_ranges() {
     use rand::{RngExt, SeedableRng};
@@ -278,7 +318,7 @@ fn echoes_group_like_sorted_ranges() {
         wall("bright", 0.9, Vec3::new(100.0, 0.0, -50.0)),
         wall("dark", 0.05, Vec3::new(200.0, 0.0, -50.0)),
     ]);
-    let beam = steady(&rs400());
+    let beam = stepwise(&rs400());
     let n = beam.layout().len();
     let bundle = beam.sub_rays(&Vec3::new(0.0, 0.0, -50.0), &Vec3::x());
     let gate = beam.params().range_gate_m;

@@ -1,117 +1,260 @@
-//! Detection: sub-ray hits become return power, echoes grouped in range gates,
-//! and the first echo over the threshold.
+//! Detection: footprint hits become return power, echoes grouped in range gates,
+//! each echo a pulse (stretched by its range spread) with a peak SNR and a P_d,
+//! timed by a leading-edge (constant-fraction) discriminator.
+//!
+//! Everything here works on fixed arrays: a shot allocates nothing until its truth
+//! is built, and that only clones the obstacle's shared name.
 
-use super::{Beam, Echo, Footprint, MIN_POWER_RANGE_M, ShotTruth};
+use super::{
+    Beam, CFD_FRACTION, Detection, Echo, EchoGroup, EchoGroups, Footprint, MIN_POWER_RANGE_M,
+    ShotTruth,
+};
 use crate::scene::Vec3;
 use crate::world::World;
 
-/// One footprint hit's share of a shot's returns.
-#[derive(Debug, Clone, Copy)]
-struct SubReturn {
-    range_m: f64,
+/// 2·√(2·ln 2): FWHM of a Gaussian over its standard deviation.
+const FWHM_PER_SIGMA: f64 = 2.354_820_045_030_949;
+/// Distinct obstacles tracked within one echo (further ones still add power).
+const MAX_SURFACES: usize = 4;
+
+/// Power moments of the hits of one surface (or a whole echo), ranges relative to
+/// the echo's nearest hit so that the variance keeps its digits.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
     obstacle: usize,
-    /// The hit's share of the transmitted power.
-    weight: f64,
-    /// Where it met the surface, world NED.
+    /// Σ x (energy relative to the reference echo).
+    energy: f64,
+    /// Σ x·d, Σ x·d² with d = range − nearest range of the echo.
+    first: f64,
+    second: f64,
+    /// Σ x·point.
     point: Vec3,
-    /// w·ρ·|cos i|/R².
-    power: f64,
+    /// The same unweighted, for echoes of zero power (black or grazing targets).
+    count: f64,
+    count_first: f64,
+    count_second: f64,
+    count_point: Vec3,
+    /// Σ footprint weight.
+    weight: f64,
+    /// Nearest and farthest d.
+    near: f64,
+    far: f64,
+}
+
+impl Moments {
+    fn new(obstacle: usize) -> Self {
+        Moments {
+            obstacle,
+            near: f64::INFINITY,
+            far: f64::NEG_INFINITY,
+            ..Default::default()
+        }
+    }
+
+    fn add(&mut self, x: f64, d: f64, point: &Vec3, weight: f64) {
+        self.energy += x;
+        self.first += x * d;
+        self.second += x * d * d;
+        self.point += point * x;
+        self.count += 1.0;
+        self.count_first += d;
+        self.count_second += d * d;
+        self.count_point += point;
+        self.weight += weight;
+        self.near = self.near.min(d);
+        self.far = self.far.max(d);
+    }
+
+    /// (mean d, variance of d, mean point), power-weighted (count-weighted at zero power).
+    fn stats(&self) -> (f64, f64, Vec3) {
+        let (n, s1, s2, p) = if self.energy > 0.0 {
+            (self.energy, self.first, self.second, self.point)
+        } else {
+            (
+                self.count.max(1.0),
+                self.count_first,
+                self.count_second,
+                self.count_point,
+            )
+        };
+        let mean = s1 / n;
+        (mean, (s2 / n - mean * mean).max(0.0), p / n)
+    }
 }
 
 impl Beam {
-    /// Groups the footprint's hits into echoes and applies the threshold.
-    ///
-    /// An echo is every remaining hit within `range_gate_m` of the nearest
-    /// remaining one (what a sort by range would group, found without sorting:
-    /// echoes come out nearest first, and each sums its hits in sub-ray order).
+    /// Groups the footprint's hits into echoes and detects them without a random
+    /// draw: the truth is the first echo at least as likely seen as not (P_d ≥ ½;
+    /// over the threshold for [`Detection::Threshold`]), else the nearest echo.
     pub fn detect(&self, world: &World, footprint: &Footprint) -> Echo {
-        let returns: Vec<SubReturn> = footprint
-            .hits
-            .iter()
-            .map(|h| {
-                let rho = world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0);
-                let rp = h.range_m.max(MIN_POWER_RANGE_M);
-                SubReturn {
-                    range_m: h.range_m,
-                    obstacle: h.obstacle,
-                    weight: h.weight,
-                    point: h.point,
-                    power: h.weight * rho * h.cos_incidence / (rp * rp),
-                }
-            })
-            .collect();
+        let groups = self.echo_groups(world, footprint);
+        let echoes = groups.as_slice();
+        let seen = echoes.iter().position(|g| g.p_detect >= 0.5);
+        let shown = seen.or((!echoes.is_empty()).then_some(0));
+        Echo {
+            truth: shown.map(|k| self.truth_of(world, &echoes[k], seen == Some(k))),
+            sub_ray_hits: footprint.hits.len(),
+            sub_rays: footprint.samples,
+            groups,
+        }
+    }
+
+    /// The echoes of a footprint, nearest first: an echo is every remaining hit
+    /// within `range_gate_m` of the nearest remaining one (what a sort by range would
+    /// group, found without sorting or allocating).
+    pub fn echo_groups(&self, world: &World, footprint: &Footprint) -> EchoGroups {
+        let hits = &footprint.hits;
         let gate = self.params.range_gate_m;
         let beyond = |r: f64, r0: Option<f64>| r0.is_none_or(|r0| r - r0 > gate);
-        let mut first: Option<ShotTruth> = None;
+        let mut groups = EchoGroups::default();
         // Nearest range of the previous echo: hits beyond its gate are still unclaimed.
         let mut previous: Option<f64> = None;
-        while let Some(r0) = returns
+        while let Some(r0) = hits
             .iter()
             .map(|h| h.range_m)
             .filter(|&r| beyond(r, previous))
             .min_by(f64::total_cmp)
         {
-            let in_echo =
-                |h: &&SubReturn| beyond(h.range_m, previous) && !beyond(h.range_m, Some(r0));
-            let truth = self.echo_truth(world, returns.iter().filter(in_echo));
-            if truth.detected {
-                first = Some(truth);
+            let mut total = Moments::new(usize::MAX);
+            let mut surfaces = [Moments::new(usize::MAX); MAX_SURFACES];
+            let mut n_surfaces = 0;
+            for h in hits {
+                if !(beyond(h.range_m, previous) && !beyond(h.range_m, Some(r0))) {
+                    continue;
+                }
+                let rho = world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0);
+                let rp = h.range_m.max(MIN_POWER_RANGE_M);
+                let x = h.weight * rho * h.cos_incidence / (rp * rp) / self.threshold;
+                let x = if x.is_finite() { x.max(0.0) } else { 0.0 };
+                let d = h.range_m - r0;
+                total.add(x, d, &h.point, h.weight);
+                let slot = match surfaces[..n_surfaces]
+                    .iter()
+                    .position(|s| s.obstacle == h.obstacle)
+                {
+                    Some(k) => Some(k),
+                    None if n_surfaces < MAX_SURFACES => {
+                        surfaces[n_surfaces] = Moments::new(h.obstacle);
+                        n_surfaces += 1;
+                        Some(n_surfaces - 1)
+                    }
+                    None => None,
+                };
+                if let Some(k) = slot {
+                    surfaces[k].add(x, d, &h.point, h.weight);
+                }
+            }
+            let group = match self.params.detection {
+                Detection::Probabilistic => self.pulse_echo(r0, &total, &surfaces[..n_surfaces]),
+                Detection::Threshold => self.step_echo(r0, &total, &surfaces[..n_surfaces]),
+            };
+            if !groups.push(group) {
                 break;
             }
-            first.get_or_insert(truth);
             previous = Some(r0);
         }
-        Echo {
-            truth: first,
-            sub_ray_hits: returns.len(),
-            sub_rays: footprint.samples,
+        groups
+    }
+
+    /// The echo as a pulse: the hits' pulses (Gaussian, FWHM = the gate, c·τ/2) summed.
+    /// By moments, the sum is a pulse of the same energy whose variance adds the
+    /// range spread's: σ² = σ_p² + s², so its peak falls by σ_p/σ. The discriminator
+    /// fires where the rising edge reaches `CFD_FRACTION` of the peak: on the nearest
+    /// surface whose own pulse reaches that level, else on the strongest.
+    fn pulse_echo(&self, r0: f64, total: &Moments, surfaces: &[Moments]) -> EchoGroup {
+        let sigma_p = self.params.range_gate_m / FWHM_PER_SIGMA;
+        let (_, var, _) = total.stats();
+        let peak_of = |energy: f64, var: f64| {
+            let sigma = (sigma_p * sigma_p + var).sqrt();
+            if sigma > 0.0 {
+                energy * sigma_p / sigma
+            } else {
+                energy
+            }
+        };
+        let peak = peak_of(total.energy, var);
+        // Half-width of the rising edge at the CFD level for a pulse of σ: the
+        // nominal pulse's part is calibrated out (walk correction), the stretch's stays.
+        let edge = (-2.0 * CFD_FRACTION.ln()).sqrt();
+        let timed = |s: &Moments| {
+            let (mean, var, _) = s.stats();
+            let stretch = (sigma_p * sigma_p + var).sqrt() - sigma_p;
+            // On the surface's own hits: a leading edge never lands between surfaces.
+            (mean - edge * stretch).clamp(s.near, s.far)
+        };
+        let strongest = surfaces.iter().max_by(|a, b| {
+            a.energy
+                .total_cmp(&b.energy)
+                .then(b.near.total_cmp(&a.near))
+        });
+        let chosen = surfaces
+            .iter()
+            .filter(|s| peak_of(s.energy, s.stats().1) >= CFD_FRACTION * peak && s.energy > 0.0)
+            .min_by(|a, b| timed(a).total_cmp(&timed(b)))
+            .or(strongest);
+        let snr = self.receiver.reference_snr * peak;
+        let p_detect = self.receiver.p_detect(snr);
+        match chosen {
+            Some(s) => EchoGroup {
+                range_m: r0 + timed(s),
+                hit_point: s.stats().2,
+                obstacle: s.obstacle,
+                coverage: s.weight,
+                return_power: total.energy,
+                spread_m: var.sqrt(),
+                snr,
+                p_detect,
+            },
+            // More surfaces than tracked and none of them kept: time the whole echo.
+            None => self.whole_echo(r0, total, snr, p_detect),
         }
     }
 
-    /// Truth of one echo from its sub-ray returns.
-    fn echo_truth<'a>(
-        &self,
-        world: &World,
-        echo: impl Iterator<Item = &'a SubReturn> + Clone,
-    ) -> ShotTruth {
-        let (power, count) = echo
-            .clone()
-            .fold((0.0, 0usize), |(p, n), h| (p + h.power, n + 1));
-        let mut range = 0.0;
-        let mut point = Vec3::zeros();
-        let mut per_obstacle: Vec<(usize, f64, f64)> = Vec::new(); // (obstacle, power, weight)
-        for h in echo {
-            // Zero-power hits (black targets, grazing) still locate the echo if all are zero.
-            let wgt = if power > 0.0 {
-                h.power / power
-            } else {
-                1.0 / count as f64
-            };
-            range += wgt * h.range_m;
-            point += h.point * wgt;
-            let w = h.weight;
-            match per_obstacle.iter_mut().find(|e| e.0 == h.obstacle) {
-                Some(e) => {
-                    e.1 += h.power;
-                    e.2 += w;
-                }
-                None => per_obstacle.push((h.obstacle, h.power, w)),
-            }
+    /// The old deterministic step: power-weighted mean range, detected iff the
+    /// echo's power reaches the reference's; the obstacle with most power names it.
+    fn step_echo(&self, r0: f64, total: &Moments, surfaces: &[Moments]) -> EchoGroup {
+        let snr = self.receiver.reference_snr * total.energy;
+        let p_detect = if total.energy >= 1.0 { 1.0 } else { 0.0 };
+        let mut g = self.whole_echo(r0, total, snr, p_detect);
+        if let Some(s) = surfaces.iter().max_by(|a, b| {
+            a.energy
+                .total_cmp(&b.energy)
+                .then(a.weight.total_cmp(&b.weight))
+        }) {
+            g.obstacle = s.obstacle;
+            g.coverage = s.weight;
         }
-        let (obstacle, _, coverage) = per_obstacle
-            .iter()
-            .copied()
-            .max_by(|a, b| a.1.total_cmp(&b.1).then(a.2.total_cmp(&b.2)))
-            .unwrap_or((usize::MAX, 0.0, 0.0));
-        let return_power = power / self.threshold;
-        ShotTruth {
-            range_m: range,
+        g
+    }
+
+    fn whole_echo(&self, r0: f64, total: &Moments, snr: f64, p_detect: f64) -> EchoGroup {
+        let (mean, var, point) = total.stats();
+        EchoGroup {
+            range_m: r0 + mean,
             hit_point: point,
-            obstacle,
-            obstacle_name: world.obstacle_name(obstacle).unwrap_or("").to_string(),
-            coverage,
-            return_power,
-            detected: return_power >= 1.0,
+            obstacle: usize::MAX,
+            coverage: 0.0,
+            return_power: total.energy,
+            spread_m: var.sqrt(),
+            snr,
+            p_detect,
+        }
+    }
+
+    /// The truth of one echo, named from the world's shared name table.
+    pub(super) fn truth_of(&self, world: &World, g: &EchoGroup, detected: bool) -> ShotTruth {
+        ShotTruth {
+            range_m: g.range_m,
+            hit_point: g.hit_point,
+            obstacle: g.obstacle,
+            obstacle_name: world
+                .obstacle_name_shared(g.obstacle)
+                .unwrap_or_else(|| "".into()),
+            coverage: g.coverage,
+            return_power: g.return_power,
+            snr: g.snr,
+            p_detect: g.p_detect,
+            detected,
         }
     }
 }

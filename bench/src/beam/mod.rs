@@ -4,8 +4,10 @@
 //! [`geometry::footprint_diameter_m`]) with `Sensor::sub_rays` skew sub-rays
 //! over a Gaussian profile, casts them all against the world
 //! ([`crate::world::query::cast_sub_rays`]), gives each hit a return
-//! power w·ρ·|cos i|/R², groups the hits in range gates and reports the first
-//! group whose power crosses the threshold, with the range noise of the scene.
+//! power w·ρ·|cos i|/R², groups the hits in range gates, turns each group into a
+//! (possibly stretched) pulse with a peak SNR, and detects it with the probability
+//! of a threshold receiver in Gaussian noise ([`receiver`]); the first detected
+//! echo (or an earlier false alarm) is reported, with range noise from its SNR.
 //! Every constant and its source is in `docs/beam-model.md`.
 //!
 //! The two halves meet in one type: [`footprint`] casts the footprint and yields a
@@ -15,14 +17,17 @@
 mod detect;
 mod footprint;
 mod geometry;
+pub mod receiver;
 
 use nalgebra::UnitQuaternion;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
+use std::sync::Arc;
 
 pub use crate::world::query::{Bundle, CastMethod, SubHit};
+pub use receiver::Receiver;
+
 pub use geometry::{
     SubRay, beam_ray, footprint_diameter_m, mount_direction_body, range_to_world_point,
     sub_ray_layout,
@@ -58,6 +63,36 @@ pub const RANGE_GATE_M: f64 = 1.5;
 pub const POINTING_JITTER_RAD: f64 = 1.0e-4;
 /// Ranges below this count as this in the 1/R² power law, metres (the receiver saturates).
 pub const MIN_POWER_RANGE_M: f64 = 1.0;
+/// P(detect) of the reference echo (ρ_ref filling the footprint, normal incidence)
+/// at `max_range_m` (ASSUMPTION: data sheets quote the maximum range at a detection
+/// probability; 0.9 is the usual figure for "reliably ranges to", and it keeps a
+/// bright target at 350 m detected in nine shots out of ten, not one in two).
+pub const PD_AT_MAX_RANGE: f64 = 0.9;
+/// Per-shot false-alarm probability the threshold is set for, and injected
+/// (ASSUMPTION: one phantom range in 10⁴ shots, ≈ one a quarter hour at 10 Hz;
+/// small pulsed receivers are designed for 10⁻⁴–10⁻⁶ and the RS400 publishes none).
+pub const FALSE_ALARM_RATE: f64 = 1.0e-4;
+/// Range-noise floor of a strong echo, metres (ASSUMPTION: timing-clock and
+/// walk-correction residue ≈ 0.3 ns; the data sheet gives only the ±1 m bound).
+pub const RANGE_SIGMA_FLOOR_M: f64 = 0.05;
+/// Constant fraction of the leading-edge discriminator: the echo is timed where its
+/// rising edge reaches half its peak (ASSUMPTION: the usual CFD/half-maximum choice).
+pub const CFD_FRACTION: f64 = 0.5;
+/// The most echoes (range groups) of one shot the detector considers, nearest first.
+pub const MAX_ECHOES: usize = 8;
+
+/// How an echo is declared detected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+pub enum Detection {
+    /// A threshold receiver in Gaussian noise: P_d = Φ(SNR − T), drawn per shot; the
+    /// echo is a stretched pulse timed by its leading edge (the default).
+    #[default]
+    Probabilistic,
+    /// The old deterministic step: detected iff the echo's power reaches the
+    /// reference power; its range is the power-weighted mean of its hits. Kept for
+    /// tests of the grouping itself.
+    Threshold,
+}
 
 /// Tunable constants of the beam model (defaults: the constants above).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -68,6 +103,15 @@ pub struct BeamParams {
     pub range_gate_m: f64,
     /// See [`POINTING_JITTER_RAD`].
     pub pointing_jitter_rad: f64,
+    /// How echoes are detected.
+    pub detection: Detection,
+    /// Per-shot probability of a false alarm injected by `fire` (the receiver's
+    /// threshold stays set for [`FALSE_ALARM_RATE`]; 0 switches false alarms off).
+    pub false_alarm_rate: f64,
+    /// See [`PD_AT_MAX_RANGE`].
+    pub pd_at_max_range: f64,
+    /// See [`RANGE_SIGMA_FLOOR_M`].
+    pub range_sigma_floor_m: f64,
     /// How the sub-rays are cast.
     #[serde(skip)]
     pub method: CastMethod,
@@ -79,6 +123,10 @@ impl Default for BeamParams {
             ref_reflectivity: REF_BRIGHT,
             range_gate_m: RANGE_GATE_M,
             pointing_jitter_rad: POINTING_JITTER_RAD,
+            detection: Detection::Probabilistic,
+            false_alarm_rate: FALSE_ALARM_RATE,
+            pd_at_max_range: PD_AT_MAX_RANGE,
+            range_sigma_floor_m: RANGE_SIGMA_FLOOR_M,
             method: CastMethod::Candidates,
         }
     }
@@ -87,20 +135,52 @@ impl Default for BeamParams {
 /// What the beam physically met in one shot (kept even when nothing was detected).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ShotTruth {
-    /// Power-weighted true range of the echo, metres.
+    /// True range of the surface the detector times, metres: the leading edge of the
+    /// echo's pulse, walk-corrected (probabilistic detection), or the power-weighted
+    /// mean range of the echo (threshold detection).
     pub range_m: f64,
-    /// Power-weighted mean hit point of the echo, world NED.
+    /// Power-weighted mean hit point of that surface within the echo, world NED.
     pub hit_point: Vec3,
-    /// Obstacle index returning most of the echo's power.
+    /// Obstacle index of that surface (threshold detection: the one with most power).
     pub obstacle: usize,
-    /// Its name.
-    pub obstacle_name: String,
+    /// Its name (shared with the world's name table: cloning it allocates nothing).
+    #[serde(serialize_with = "serialize_name")]
+    pub obstacle_name: Arc<str>,
     /// Fraction of the footprint's weight on that obstacle within the echo, 0–1.
     pub coverage: f64,
-    /// Echo power relative to the detection threshold (≥ 1 ⇒ detected).
+    /// Echo energy relative to the reference echo (ρ_ref filling the footprint at R_max).
     pub return_power: f64,
-    /// Whether this echo crossed the threshold.
+    /// Peak amplitude signal-to-noise ratio of the echo's (stretched) pulse.
+    pub snr: f64,
+    /// Probability that the receiver detects this echo, 0–1.
+    pub p_detect: f64,
+    /// Whether this echo was detected.
     pub detected: bool,
+}
+
+fn serialize_name<S: serde::Serializer>(name: &Arc<str>, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(name)
+}
+
+/// One echo (range group) of a footprint, as the detector sees it: no names, no heap.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EchoGroup {
+    /// Range the detector times, metres (see [`ShotTruth::range_m`]).
+    pub range_m: f64,
+    /// Power-weighted mean hit point of the timed surface, world NED.
+    pub hit_point: Vec3,
+    /// Obstacle index of the timed surface.
+    pub obstacle: usize,
+    /// Footprint weight on that obstacle within the echo.
+    pub coverage: f64,
+    /// Echo energy relative to the reference echo.
+    pub return_power: f64,
+    /// RMS range spread of the echo's hits (what stretches its pulse), metres.
+    pub spread_m: f64,
+    /// Peak SNR of the echo's pulse.
+    pub snr: f64,
+    /// P(detect) of the echo.
+    pub p_detect: f64,
 }
 
 /// One sample of a shot's footprint that met a surface: all the detector sees of it.
@@ -130,12 +210,42 @@ pub struct Footprint {
 /// The physical outcome of casting a beam: the echo and how many sub-rays hit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Echo {
-    /// The detected echo, or the nearest undetected one, or none if nothing was hit.
+    /// Without a random draw (`Beam::cast`): the first echo more likely seen than
+    /// not (P_d ≥ ½, or over threshold), else the nearest one, or none if nothing was hit.
     pub truth: Option<ShotTruth>,
     /// Sub-rays that hit anything within the maximum range.
     pub sub_ray_hits: usize,
     /// Sub-rays cast.
     pub sub_rays: usize,
+    /// Every echo of the footprint, nearest first (at most [`MAX_ECHOES`]).
+    #[serde(skip)]
+    pub groups: EchoGroups,
+}
+
+/// The echoes of one footprint in a fixed array (no allocation per shot).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EchoGroups {
+    items: [EchoGroup; MAX_ECHOES],
+    len: usize,
+}
+
+impl EchoGroups {
+    /// The echoes, nearest first.
+    pub fn as_slice(&self) -> &[EchoGroup] {
+        &self.items[..self.len]
+    }
+
+    /// Appends an echo; false (and nothing stored) when full.
+    fn push(&mut self, g: EchoGroup) -> bool {
+        match self.items.get_mut(self.len) {
+            Some(slot) => {
+                *slot = g;
+                self.len += 1;
+                true
+            }
+            None => false,
+        }
+    }
 }
 
 /// One measurement of the range finder with its truth.
@@ -147,8 +257,11 @@ pub struct Shot {
     pub direction: Vec3,
     /// What the device prints: metres with two decimals, or `None` (no target).
     pub reported_range_m: Option<f64>,
-    /// What the beam met.
+    /// What the beam met: the detected echo, else the nearest one touched.
     pub truth: Option<ShotTruth>,
+    /// The reported range is noise crossing the threshold, not an echo (the truth,
+    /// if any, is then an undetected echo or one beyond the phantom).
+    pub false_alarm: bool,
     /// Sub-rays that hit anything.
     pub sub_ray_hits: usize,
     /// Sub-rays cast.
@@ -164,8 +277,10 @@ pub struct Beam {
     /// 1/|dir + tangential·tan(θ/2)| per sub-ray (the tangential offset is ⟂ dir, of length ρ).
     dir_scale: Vec<f32>,
     rng: ChaCha8Rng,
-    /// Echo power (w·ρ·cos/R²) at the detection threshold.
+    /// Echo power (w·ρ·cos/R²) of the reference echo (the threshold of `Detection::Threshold`).
     threshold: f64,
+    /// Threshold, reference SNR and range-noise law of the receiver.
+    receiver: Receiver,
 }
 
 impl Beam {
@@ -213,6 +328,12 @@ impl Beam {
             (1..=4096).contains(&sensor.sub_rays),
             "must be 1–4096",
         )?;
+        check(
+            "sensor.rate_hz",
+            sensor.rate_hz,
+            sensor.rate_hz > 0.0,
+            "must be positive",
+        )?;
         if let RangeNoise::Gaussian { sigma_m } = sensor.noise {
             check(
                 "sensor.noise.sigma_m",
@@ -239,7 +360,36 @@ impl Beam {
             params.pointing_jitter_rad >= 0.0,
             "must be non-negative",
         )?;
+        check(
+            "false_alarm_rate",
+            params.false_alarm_rate,
+            (0.0..1.0).contains(&params.false_alarm_rate),
+            "must be in [0, 1)",
+        )?;
+        check(
+            "pd_at_max_range",
+            params.pd_at_max_range,
+            params.pd_at_max_range > 0.0 && params.pd_at_max_range < 1.0,
+            "must be in (0, 1)",
+        )?;
+        check(
+            "range_sigma_floor_m",
+            params.range_sigma_floor_m,
+            params.range_sigma_floor_m >= 0.0,
+            "must be non-negative",
+        )?;
         let threshold = params.ref_reflectivity / (sensor.max_range_m * sensor.max_range_m);
+        // Independent range cells in the listening window: (2·R_max/c) / τ, with the
+        // pulse width τ = 2·gate/c (the gate is c·τ/2), i.e. R_max / gate.
+        let cells = sensor.max_range_m / params.range_gate_m.max(1e-3);
+        // ±accuracy is 3σ of the weakest rated echo: the reference echo at R_max.
+        let receiver = Receiver::calibrate(
+            FALSE_ALARM_RATE,
+            cells,
+            params.pd_at_max_range,
+            sensor.accuracy_m / 3.0,
+            params.range_sigma_floor_m,
+        );
         let layout = sub_ray_layout(sensor.sub_rays);
         let half_tan = (0.5 * sensor.divergence_rad).tan();
         let dir_scale = layout
@@ -253,6 +403,7 @@ impl Beam {
             dir_scale,
             rng: ChaCha8Rng::seed_from_u64(seed),
             threshold,
+            receiver,
         })
     }
 
@@ -266,42 +417,89 @@ impl Beam {
         &self.params
     }
 
+    /// The receiver's calibration (threshold, reference SNR, range-noise law).
+    pub fn receiver(&self) -> &Receiver {
+        &self.receiver
+    }
+
     /// The sub-ray layout (weights sum to 1).
     pub fn layout(&self) -> &[SubRay] {
         &self.layout
     }
 
-    /// Fires one shot from a vehicle pose: pointing jitter, cast, detection, range noise.
-    /// Each shot draws exactly four numbers from the stream, hit or not.
+    /// Fires one shot from a vehicle pose: pointing jitter, cast, detection, false
+    /// alarm, range noise. Each shot draws exactly five uniforms from the stream, hit
+    /// or not: two for the jitter (Box–Muller), one for the detection of the echoes,
+    /// one for the false alarm, one for the range noise.
     pub fn fire(&mut self, world: &World, position: &Vec3, attitude: &UnitQuaternion<f64>) -> Shot {
         let (origin, direction) = beam_ray(position, attitude, &self.sensor);
-        let jx: f64 = StandardNormal.sample(&mut self.rng);
-        let jy: f64 = StandardNormal.sample(&mut self.rng);
-        let z: f64 = StandardNormal.sample(&mut self.rng);
-        let u: f64 = self.rng.random::<f64>();
+        let u: [f64; 5] = std::array::from_fn(|_| self.rng.random::<f64>());
+        // Box–Muller: two normals from two uniforms, a fixed cost in draws.
+        let radius = (-2.0 * (1.0 - u[0]).ln()).sqrt();
+        let (sin, cos) = (std::f64::consts::TAU * u[1]).sin_cos();
+        let (jx, jy) = (radius * cos, radius * sin);
         let (e1, e2) = geometry::perpendicular_basis(&direction);
         let sigma = self.params.pointing_jitter_rad;
         let aimed = (direction + (e1 * jx + e2 * jy) * sigma).normalize();
-        let echo = self.cast(world, &origin, &aimed);
+        let footprint = self.footprint(world, &origin, &aimed);
+        let groups = self.echo_groups(world, &footprint);
+        let echoes = groups.as_slice();
+        let detected = self.draw_detection(echoes, u[2]);
+        let max_r = self.sensor.max_range_m;
+        // Noise alone crosses the threshold at a uniform time of the window with
+        // probability P_fa; the receiver reports it if it comes before the echo.
+        let pfa = self.params.false_alarm_rate;
+        let phantom = (u[3] < pfa)
+            .then(|| max_r * u[3] / pfa)
+            .filter(|&r| detected.is_none_or(|k| r < echoes[k].range_m));
         let acc = self.sensor.accuracy_m;
-        let noise = match self.sensor.noise {
+        // Truncated half a print quantum inside ±accuracy: the printed error stays
+        // strictly inside the band after rounding to centimetres.
+        let band = (acc - 0.005).max(0.0);
+        let noise = |snr: f64| match self.sensor.noise {
             RangeNoise::None => 0.0,
-            RangeNoise::Gaussian { sigma_m } => (z * sigma_m).clamp(-acc, acc),
-            RangeNoise::Uniform => (2.0 * u - 1.0) * acc,
+            RangeNoise::Gaussian { sigma_m } => receiver::truncated_normal(sigma_m, band, u[4]),
+            RangeNoise::Uniform => (2.0 * u[4] - 1.0) * band,
+            RangeNoise::Signal => {
+                receiver::truncated_normal(self.receiver.range_sigma_m(snr), band, u[4])
+            }
         };
-        let reported_range_m = echo
-            .truth
-            .as_ref()
-            .filter(|t| t.detected)
-            .map(|t| quantise_cm((t.range_m + noise).clamp(0.0, self.sensor.max_range_m)));
+        let reported_range_m = match (phantom, detected) {
+            (Some(r), _) => Some(quantise_cm(r.clamp(0.0, max_r))),
+            (None, Some(k)) => {
+                let g = &echoes[k];
+                Some(quantise_cm((g.range_m + noise(g.snr)).clamp(0.0, max_r)))
+            }
+            (None, None) => None,
+        };
+        let shown = detected.or((!echoes.is_empty()).then_some(0));
+        let truth = shown.map(|k| self.truth_of(world, &echoes[k], detected == Some(k)));
         Shot {
             origin,
             direction,
             reported_range_m,
-            truth: echo.truth,
-            sub_ray_hits: echo.sub_ray_hits,
-            sub_rays: echo.sub_rays,
+            truth,
+            false_alarm: phantom.is_some(),
+            sub_ray_hits: footprint.hits.len(),
+            sub_rays: footprint.samples,
         }
+    }
+
+    /// Which echo (nearest first) the receiver detects, from one uniform `u`:
+    /// each echo is detected independently with its P_d, and the rescaled remainder
+    /// of `u` decides the next one (exact for independent echoes, one draw in all).
+    fn draw_detection(&self, echoes: &[EchoGroup], mut u: f64) -> Option<usize> {
+        for (k, g) in echoes.iter().enumerate() {
+            let p = g.p_detect;
+            if u < p {
+                return Some(k);
+            }
+            if p >= 1.0 {
+                return None;
+            }
+            u = ((u - p) / (1.0 - p)).clamp(0.0, 1.0);
+        }
+        None
     }
 
     /// Maximum detection range of a target of reflectivity `rho` filling the footprint at

@@ -707,8 +707,12 @@ impl Cx<'_> {
         };
         let accuracy_m = self.opt(&s.accuracy_m, "sensor.accuracy_m", 1.0, Self::pos)?;
         let noise = match &s.noise {
-            None => RangeNoise::Gaussian { sigma_m: 0.33 },
-            Some(n) => match n.v().model.unwrap_or(RawNoiseModel::Gaussian) {
+            None => RangeNoise::Signal,
+            Some(n) => match n.v().model.unwrap_or(if n.v().sigma_m.is_some() {
+                RawNoiseModel::Gaussian
+            } else {
+                RawNoiseModel::Signal
+            }) {
                 RawNoiseModel::Gaussian => RangeNoise::Gaussian {
                     sigma_m: self.opt(&n.v().sigma_m, "sensor.noise.sigma_m", 0.33, Self::pos)?,
                 },
@@ -719,10 +723,10 @@ impl Cx<'_> {
                             format!("sensor.noise.sigma_m applies only to model \"gaussian\", not {other:?}"),
                         ));
                     }
-                    if other == RawNoiseModel::None {
-                        RangeNoise::None
-                    } else {
-                        RangeNoise::Uniform
+                    match other {
+                        RawNoiseModel::None => RangeNoise::None,
+                        RawNoiseModel::Uniform => RangeNoise::Uniform,
+                        _ => RangeNoise::Signal,
                     }
                 }
             },

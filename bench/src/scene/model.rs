@@ -123,6 +123,9 @@ pub enum RangeNoise {
     },
     /// Uniform in ±accuracy.
     Uniform,
+    /// From the echo's signal-to-noise ratio: σ_R = √(σ₀² + (k/SNR)²), truncated at
+    /// the accuracy bound (the receiver model of `docs/beam-model.md`; the default).
+    Signal,
 }
 
 /// The laser range finder (Opti-Logic RS400 by default).

@@ -175,7 +175,7 @@ pub struct RawSensor {
     pub accuracy_m: Option<Sp<f64>>,
     /// Maximum range, metres (> 0). Default 360.
     pub max_range_m: Option<Sp<f64>>,
-    /// Range error model. Default gaussian, sigma 0.33 m.
+    /// Range error model. Default "signal" (σ from the echo's SNR, 0.33 m at the rated maximum range).
     pub noise: Option<Sp<RawNoise>>,
     /// Serial line. Default 9600 8N1.
     pub line: Option<RawLine>,
@@ -191,13 +191,15 @@ pub enum RawNoiseModel {
     Gaussian,
     /// Uniform in ±accuracy.
     Uniform,
+    /// From the echo's signal-to-noise ratio (the receiver model), truncated at the accuracy bound.
+    Signal,
 }
 
 /// Range error model.
 #[derive(Debug, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RawNoise {
-    /// Model. Default "gaussian".
+    /// Model. Default "gaussian" when `sigma_m` is given, else "signal".
     pub model: Option<RawNoiseModel>,
     /// Standard deviation for "gaussian", metres (> 0). Default 0.33 (±1 m ≈ 3σ).
     pub sigma_m: Option<Sp<f64>>,

@@ -122,7 +122,8 @@ enum Holder {
 /// One obstacle as built.
 #[derive(Debug, Clone)]
 struct Entry {
-    name: String,
+    /// Shared, so that a shot's truth names its obstacle without allocating.
+    name: std::sync::Arc<str>,
     reflectivity: f64,
     collider: ColliderHandle,
     holder: Holder,
@@ -287,7 +288,7 @@ impl World {
             }
         };
         self.entries.push(Entry {
-            name: ob.name.clone(),
+            name: ob.name.as_str().into(),
             reflectivity: ob.reflectivity,
             collider,
             holder,
@@ -301,7 +302,7 @@ impl World {
         let co = ColliderBuilder::new(shape).user_data(index as u128).build();
         let collider = self.colliders.insert(co);
         self.entries.push(Entry {
-            name: t.name.clone(),
+            name: t.name.as_str().into(),
             reflectivity: t.reflectivity,
             collider,
             holder: Holder::Static,
@@ -357,7 +358,12 @@ impl World {
 
     /// Name of obstacle `idx`, if it exists.
     pub fn obstacle_name(&self, idx: usize) -> Option<&str> {
-        self.entries.get(idx).map(|e| e.name.as_str())
+        self.entries.get(idx).map(|e| &*e.name)
+    }
+
+    /// Name of obstacle `idx` as a shared string (a clone is a reference count).
+    pub fn obstacle_name_shared(&self, idx: usize) -> Option<std::sync::Arc<str>> {
+        self.entries.get(idx).map(|e| e.name.clone())
     }
 
     /// Reflectivity of obstacle `idx`, if it exists.
