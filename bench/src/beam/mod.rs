@@ -473,7 +473,10 @@ impl Beam {
             (None, None) => None,
         };
         let shown = detected.or((!echoes.is_empty()).then_some(0));
-        let truth = shown.map(|k| self.truth_of(world, &echoes[k], detected == Some(k)));
+        // A phantom before the echo is what the first-return receiver reports: the
+        // echo behind it was not (so a false alarm never carries a detected truth).
+        let reported = detected.filter(|_| phantom.is_none());
+        let truth = shown.map(|k| self.truth_of(world, &echoes[k], reported == Some(k)));
         Shot {
             origin,
             direction,
