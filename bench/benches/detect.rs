@@ -1,0 +1,86 @@
+//! Criterion bench: the detector alone (`Beam::detect` and `Beam::echo_groups`) on
+//! footprints cast beforehand over the 1,002,528-triangle terrain of `beam.rs`
+//! (a vehicle circling 40–65 m up, beam 10° down, 37 sub-rays, ≈ 37 hits a shot at
+//! ≈ 200–300 m). Target: well under 150 ns a footprint, so that `Beam::fire` can
+//! reach 1 M shots/s with the cast. Run with
+//! `cargo bench -p skybench-benches --bench detect -- --warm-up-time 1 --measurement-time 4`.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use nalgebra::UnitQuaternion;
+use skybench::beam::{Beam, Footprint};
+use skybench::frames::body_to_world;
+use skybench::scene::Vec3;
+use skybench::world::World;
+
+#[path = "../tests/beam_support/mod.rs"]
+mod beam_support;
+
+/// Samples per side: 2·708² = 1,002,528 triangles (as in `beam.rs`).
+const SIDE: usize = 709;
+/// Sample spacing, metres.
+const STEP: f64 = 1.5;
+
+/// The flight of `beam.rs`: a 300 m-radius circle at 15 m/s, 100 shots a second.
+fn poses(n: usize) -> Vec<(Vec3, UnitQuaternion<f64>)> {
+    let centre = 0.5 * (SIDE - 1) as f64 * STEP;
+    let (radius, speed) = (300.0, 15.0);
+    (0..n)
+        .map(|i| {
+            let phi = speed / radius * (i as f64 * 0.01);
+            let pos = Vec3::new(
+                centre + radius * phi.cos(),
+                centre + radius * phi.sin(),
+                -55.0,
+            );
+            (
+                pos,
+                body_to_world(phi + std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+            )
+        })
+        .collect()
+}
+
+fn bench_detect(c: &mut Criterion) {
+    let mut sensor = beam_support::rs400();
+    sensor.mount_alpha_rad = -10f64.to_radians();
+    let terrain = beam_support::noisy_terrain(SIDE, STEP, 3);
+    let scene = beam_support::scene(vec![], Some(terrain));
+    let world =
+        World::build_with_meshes(&scene, &|_| Err("no meshes".into())).expect("terrain world");
+    let beam = Beam::new(&sensor, 1).expect("beam");
+    let footprints: Vec<Footprint> = poses(4000)
+        .iter()
+        .map(|(p, q)| {
+            let (o, d) = skybench::beam::beam_ray(p, q, beam.sensor());
+            beam.footprint(&world, &o, &d)
+        })
+        .collect();
+    let hits: usize = footprints.iter().map(|f| f.hits.len()).sum();
+    eprintln!(
+        "{} footprints, {:.1} hits each",
+        footprints.len(),
+        hits as f64 / footprints.len() as f64
+    );
+    let mut g = c.benchmark_group("detect");
+    g.throughput(Throughput::Elements(1));
+    let mut i = 0usize;
+    g.bench_function("echo_groups", |b| {
+        b.iter(|| {
+            i = (i + 1) % footprints.len();
+            black_box(beam.echo_groups(&world, &footprints[i]))
+        })
+    });
+    let mut i = 0usize;
+    g.bench_function("detect", |b| {
+        b.iter(|| {
+            i = (i + 1) % footprints.len();
+            black_box(beam.detect(&world, &footprints[i]))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_detect);
+criterion_main!(benches);
