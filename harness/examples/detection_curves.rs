@@ -3,7 +3,8 @@
 //! receiver model beside seeded simulated shots (the same comparison as
 //! `bench/tests/beam_detection.rs`, which asserts it within 2 %).
 //!
-//! `cargo run -p skybench-harness --example detection_curves -- docs/img`
+//! `cargo run -p skybench-harness --example detection_curves -- docs/img [png]`
+//! (`png`: PNG files instead of SVG, to look at without a browser).
 
 use std::path::PathBuf;
 
@@ -115,6 +116,7 @@ fn wire_model(diameter: f64, range: f64) -> f64 {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "docs/img".into()));
+    let ext = std::env::args().nth(2).unwrap_or_else(|| "svg".into());
     std::fs::create_dir_all(&dir)?;
     let steady = beam(false, 1);
     let mut walls = DetectionPlot {
@@ -147,7 +149,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             simulated,
         });
     }
-    draw_detection_plot(&walls, &dir.join("detection-walls.svg"))?;
+    draw_detection_plot(&walls, &dir.join(format!("detection-walls.{ext}")))?;
     let mut wires = DetectionPlot {
         title: format!("RS400 wires, ρ 0.5, jittered beam ({SHOTS} shots a point)"),
         curves: Vec::new(),
@@ -173,9 +175,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             simulated,
         });
     }
-    draw_detection_plot(&wires, &dir.join("detection-wires.svg"))?;
+    draw_detection_plot(&wires, &dir.join(format!("detection-wires.{ext}")))?;
     println!(
-        "wrote {}/detection-walls.svg and detection-wires.svg",
+        "wrote {}/detection-walls.{ext} and detection-wires.{ext}",
         dir.display()
     );
     Ok(())

@@ -99,7 +99,8 @@ impl Picture for DetectionPlot {
                 .label(format!("{} (simulated)", c.label))
                 .legend(move |(x, y)| Cross::new((x + 10, y), 4, colour.stroke_width(1)));
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, path)
+        // Lower left: the curves are all near 1 at short range, so nothing hides there.
+        draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, path)
     }
 }
 
