@@ -17,23 +17,24 @@ const FWHM_PER_SIGMA: f64 = 2.354_820_045_030_949;
 /// Distinct obstacles tracked within one echo (further ones still add power).
 const MAX_SURFACES: usize = 4;
 
+/// Location weight added to every hit's power, so that an echo of zero power
+/// (black or grazing targets) is located by its plain mean: far below any real
+/// power (≥ 1e-12 of the reference for anything a receiver could see), far above
+/// underflow even squared with millimetre offsets.
+const TINY: f64 = 1e-200;
+
 /// Power moments of the hits of one surface (or a whole echo), ranges relative to
 /// the echo's nearest hit so that the variance keeps its digits.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct Moments {
     obstacle: usize,
     /// Σ x (energy relative to the reference echo).
     energy: f64,
-    /// Σ x·d, Σ x·d² with d = range − nearest range of the echo.
+    /// Σ l, Σ l·d, Σ l·d² and Σ l·point with l = x + TINY, d = range − nearest range.
+    sum: f64,
     first: f64,
     second: f64,
-    /// Σ x·point.
     point: Vec3,
-    /// The same unweighted, for echoes of zero power (black or grazing targets).
-    count: f64,
-    count_first: f64,
-    count_second: f64,
-    count_point: Vec3,
     /// Σ footprint weight.
     weight: f64,
     /// Nearest and farthest d.
@@ -45,40 +46,39 @@ impl Moments {
     fn new(obstacle: usize) -> Self {
         Moments {
             obstacle,
+            energy: 0.0,
+            sum: 0.0,
+            first: 0.0,
+            second: 0.0,
+            point: Vec3::zeros(),
+            weight: 0.0,
             near: f64::INFINITY,
             far: f64::NEG_INFINITY,
-            ..Default::default()
         }
     }
 
+    #[inline]
     fn add(&mut self, x: f64, d: f64, point: &Vec3, weight: f64) {
+        let l = x + TINY;
         self.energy += x;
-        self.first += x * d;
-        self.second += x * d * d;
-        self.point += point * x;
-        self.count += 1.0;
-        self.count_first += d;
-        self.count_second += d * d;
-        self.count_point += point;
+        self.sum += l;
+        self.first += l * d;
+        self.second += l * d * d;
+        self.point += point * l;
         self.weight += weight;
         self.near = self.near.min(d);
         self.far = self.far.max(d);
     }
 
-    /// (mean d, variance of d, mean point), power-weighted (count-weighted at zero power).
+    /// (mean d, variance of d, mean point), power-weighted.
     fn stats(&self) -> (f64, f64, Vec3) {
-        let (n, s1, s2, p) = if self.energy > 0.0 {
-            (self.energy, self.first, self.second, self.point)
-        } else {
-            (
-                self.count.max(1.0),
-                self.count_first,
-                self.count_second,
-                self.count_point,
-            )
-        };
-        let mean = s1 / n;
-        (mean, (s2 / n - mean * mean).max(0.0), p / n)
+        let n = if self.sum > 0.0 { self.sum } else { 1.0 };
+        let mean = self.first / n;
+        (
+            mean,
+            (self.second / n - mean * mean).max(0.0),
+            self.point / n,
+        )
     }
 }
 
