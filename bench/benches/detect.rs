@@ -6,6 +6,9 @@
 //! `cargo bench -p skybench-benches --bench detect -- --warm-up-time 1 --measurement-time 4`.
 
 use std::hint::black_box;
+use std::time::Duration;
+
+use nix::time::{ClockId, clock_gettime};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::UnitQuaternion;
@@ -50,19 +53,40 @@ fn bench_detect(c: &mut Criterion) {
     let world =
         World::build_with_meshes(&scene, &|_| Err("no meshes".into())).expect("terrain world");
     let beam = Beam::new(&sensor, 1).expect("beam");
-    let footprints: Vec<Footprint> = poses(4000)
+    // A few footprints from along the whole flight: in `Beam::fire` the footprint
+    // was just written, so it is in cache; thousands of them would measure memory.
+    let footprints: Vec<Footprint> = poses(20_000)
         .iter()
+        .step_by(1000)
         .map(|(p, q)| {
             let (o, d) = skybench::beam::beam_ray(p, q, beam.sensor());
             beam.footprint(&world, &o, &d)
         })
         .collect();
     let hits: usize = footprints.iter().map(|f| f.hits.len()).sum();
+    let echoes: usize = footprints
+        .iter()
+        .map(|f| beam.echo_groups(&world, f).as_slice().len())
+        .sum();
     eprintln!(
-        "{} footprints, {:.1} hits each",
+        "{} footprints, {:.1} hits and {:.2} echoes each",
         footprints.len(),
-        hits as f64 / footprints.len() as f64
+        hits as f64 / footprints.len() as f64,
+        echoes as f64 / footprints.len() as f64
     );
+    // Thread CPU time as well as criterion's wall time: on a shared, busy machine
+    // the wall clock counts the other jobs' time slices too.
+    let thread_cpu =
+        || clock_gettime(ClockId::CLOCK_THREAD_CPUTIME_ID).map_or(Duration::ZERO, Duration::from);
+    for pass in 0..3 {
+        let n = 400_000;
+        let t0 = thread_cpu();
+        for k in 0..n {
+            black_box(beam.detect(&world, &footprints[k % footprints.len()]));
+        }
+        let ns = (thread_cpu() - t0).as_nanos() as f64 / n as f64;
+        eprintln!("pass {pass}: detect {ns:.0} ns of thread CPU time a footprint");
+    }
     let mut g = c.benchmark_group("detect");
     g.throughput(Throughput::Elements(1));
     let mut i = 0usize;

@@ -481,3 +481,39 @@ fn bad_detector_parameters_are_refused_by_name() {
         }
     }
 }
+
+#[test]
+fn scene_noise_defaults_to_the_signal_model_and_explicit_choices_keep_their_meaning() {
+    let load = |sensor: &str| {
+        let text = format!(
+            "name = \"n\"\nduration_s = 1\n[vehicle]\nposition_m = [0, 0, -50]\n{sensor}\n\
+             [[mission.waypoints]]\nposition_m = [100, 0, -50]\n"
+        );
+        skybench::scene::load_str(&text, "n.toml", std::path::Path::new("."))
+            .map(|s| s.sensor.noise)
+            .map_err(|e| e.to_string())
+    };
+    assert_eq!(load(""), Ok(RangeNoise::Signal));
+    assert_eq!(
+        load("[sensor.noise]\nmodel = \"signal\""),
+        Ok(RangeNoise::Signal)
+    );
+    assert_eq!(
+        load("[sensor.noise]\nsigma_m = 0.2"),
+        Ok(RangeNoise::Gaussian { sigma_m: 0.2 })
+    );
+    assert_eq!(
+        load("[sensor.noise]\nmodel = \"gaussian\""),
+        Ok(RangeNoise::Gaussian { sigma_m: 0.33 })
+    );
+    assert_eq!(
+        load("[sensor.noise]\nmodel = \"uniform\""),
+        Ok(RangeNoise::Uniform)
+    );
+    assert_eq!(
+        load("[sensor.noise]\nmodel = \"none\""),
+        Ok(RangeNoise::None)
+    );
+    let err = load("[sensor.noise]\nmodel = \"signal\"\nsigma_m = 0.2").unwrap_err();
+    assert!(err.contains("sensor.noise.sigma_m"), "{err}");
+}

@@ -40,6 +40,8 @@ struct Moments {
     /// Nearest and farthest d.
     near: f64,
     far: f64,
+    /// Hits summed.
+    count: u32,
 }
 
 impl Moments {
@@ -54,6 +56,7 @@ impl Moments {
             weight: 0.0,
             near: f64::INFINITY,
             far: f64::NEG_INFINITY,
+            count: 0,
         }
     }
 
@@ -68,6 +71,19 @@ impl Moments {
         self.weight += weight;
         self.near = self.near.min(d);
         self.far = self.far.max(d);
+        self.count += 1;
+    }
+
+    fn merge(&mut self, o: &Moments) {
+        self.energy += o.energy;
+        self.sum += o.sum;
+        self.first += o.first;
+        self.second += o.second;
+        self.point += o.point;
+        self.weight += o.weight;
+        self.near = self.near.min(o.near);
+        self.far = self.far.max(o.far);
+        self.count += o.count;
     }
 
     /// (mean d, variance of d, mean point), power-weighted.
@@ -101,52 +117,79 @@ impl Beam {
 
     /// The echoes of a footprint, nearest first: an echo is every remaining hit
     /// within `range_gate_m` of the nearest remaining one (what a sort by range would
-    /// group, found without sorting or allocating).
+    /// group, found without sorting or allocating). One pass finds the nearest hit;
+    /// then one pass per echo both sums it and finds the next echo's nearest hit.
     pub fn echo_groups(&self, world: &World, footprint: &Footprint) -> EchoGroups {
         let hits = &footprint.hits;
         let gate = self.params.range_gate_m;
+        let inv_reference = 1.0 / self.threshold;
+        // The same comparison as a sort-and-cut grouping (`r - r0 <= gate` joins).
         let beyond = |r: f64, r0: Option<f64>| r0.is_none_or(|r0| r - r0 > gate);
         let mut groups = EchoGroups::default();
         // Nearest range of the previous echo: hits beyond its gate are still unclaimed.
         let mut previous: Option<f64> = None;
-        while let Some(r0) = hits
-            .iter()
-            .map(|h| h.range_m)
-            .filter(|&r| beyond(r, previous))
-            .min_by(f64::total_cmp)
-        {
-            let mut total = Moments::new(usize::MAX);
+        let mut next = hits.iter().map(|h| h.range_m).min_by(f64::total_cmp);
+        // The last obstacle seen and its reflectivity: neighbouring sub-rays mostly agree.
+        let mut last = (usize::MAX, 0.0);
+        while let Some(r0) = next {
             let mut surfaces = [Moments::new(usize::MAX); MAX_SURFACES];
+            // Hits of obstacles beyond the tracked ones still add to the echo.
+            let mut others = Moments::new(usize::MAX);
             let mut n_surfaces = 0;
+            // The surface being summed stays in registers until the obstacle changes.
+            let mut current = Moments::new(usize::MAX);
+            let mut flush = |m: &Moments| {
+                if m.count == 0 {
+                    return;
+                }
+                match surfaces[..n_surfaces]
+                    .iter_mut()
+                    .find(|s| s.obstacle == m.obstacle)
+                {
+                    Some(s) => s.merge(m),
+                    None if n_surfaces < MAX_SURFACES => {
+                        surfaces[n_surfaces] = *m;
+                        n_surfaces += 1;
+                    }
+                    None => others.merge(m),
+                }
+            };
+            next = None;
             for h in hits {
-                if !(beyond(h.range_m, previous) && !beyond(h.range_m, Some(r0))) {
+                let r = h.range_m;
+                if !beyond(r, previous) {
                     continue;
                 }
-                let rho = world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0);
-                let rp = h.range_m.max(MIN_POWER_RANGE_M);
-                let x = h.weight * rho * h.cos_incidence / (rp * rp) / self.threshold;
-                let x = if x.is_finite() { x.max(0.0) } else { 0.0 };
-                let d = h.range_m - r0;
-                total.add(x, d, &h.point, h.weight);
-                let slot = match surfaces[..n_surfaces]
-                    .iter()
-                    .position(|s| s.obstacle == h.obstacle)
-                {
-                    Some(k) => Some(k),
-                    None if n_surfaces < MAX_SURFACES => {
-                        surfaces[n_surfaces] = Moments::new(h.obstacle);
-                        n_surfaces += 1;
-                        Some(n_surfaces - 1)
+                if beyond(r, Some(r0)) {
+                    if next.is_none_or(|n: f64| r.total_cmp(&n).is_lt()) {
+                        next = Some(r);
                     }
-                    None => None,
-                };
-                if let Some(k) = slot {
-                    surfaces[k].add(x, d, &h.point, h.weight);
+                    continue;
                 }
+                if h.obstacle != last.0 {
+                    last = (
+                        h.obstacle,
+                        world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0),
+                    );
+                }
+                if h.obstacle != current.obstacle {
+                    flush(&current);
+                    current = Moments::new(h.obstacle);
+                }
+                let rp = r.max(MIN_POWER_RANGE_M);
+                // `max` maps a NaN (a degenerate normal) to zero power.
+                let x = (h.weight * last.1 * h.cos_incidence * inv_reference / (rp * rp)).max(0.0);
+                current.add(x, r - r0, &h.point, h.weight);
+            }
+            flush(&current);
+            let surfaces = &surfaces[..n_surfaces];
+            let mut total = others;
+            for s in surfaces {
+                total.merge(s);
             }
             let group = match self.params.detection {
-                Detection::Probabilistic => self.pulse_echo(r0, &total, &surfaces[..n_surfaces]),
-                Detection::Threshold => self.step_echo(r0, &total, &surfaces[..n_surfaces]),
+                Detection::Probabilistic => self.pulse_echo(r0, &total, surfaces),
+                Detection::Threshold => self.step_echo(r0, &total, surfaces),
             };
             if !groups.push(group) {
                 break;

@@ -505,8 +505,9 @@ impl Beam {
         None
     }
 
-    /// Maximum detection range of a target of reflectivity `rho` filling the footprint at
-    /// normal incidence: R_max·√(ρ/ρ_ref), never beyond R_max.
+    /// Range at which a target of reflectivity `rho` filling the footprint at normal
+    /// incidence is detected with P_d = `pd_at_max_range` (0.9): R_max·√(ρ/ρ_ref),
+    /// never beyond R_max (the P_d ½ range is √(SNR_ref/T) ≈ 1.12 times farther).
     pub fn max_range_for(&self, rho: f64) -> f64 {
         (self.sensor.max_range_m * (rho.max(0.0) / self.params.ref_reflectivity).sqrt())
             .min(self.sensor.max_range_m)

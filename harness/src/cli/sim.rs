@@ -109,8 +109,8 @@ pub fn top_view(scene: &Scene, summary: &SimSummary, beams: Vec<BeamLine>) -> To
 fn print_summary(scene: &Scene, s: &SimSummary) {
     println!("scene {} — {:.1} s simulated", scene.name, s.duration_s);
     println!(
-        "shots {}   returns {}   no-target {}   (of which {} met something too faint to detect)",
-        s.shots, s.returns, s.no_target, s.undetected_contacts
+        "shots {}   returns {} (of which {} false alarms)   no-target {}   (of which {} met something too faint to detect)",
+        s.shots, s.returns, s.false_alarms, s.no_target, s.undetected_contacts
     );
     match &s.closest {
         Some(c) => println!(
