@@ -18,6 +18,7 @@ mod airframe_autopilot;
 mod airframe_kinematics;
 mod bad_input;
 mod beam_cast;
+mod beam_convergence;
 mod beam_geometry;
 mod beam_physics;
 mod fault_overrides;

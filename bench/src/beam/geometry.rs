@@ -37,39 +37,134 @@ pub fn range_to_world_point(
     origin + dir * range_m
 }
 
+/// Footprint diameter of the RS400 at [`RS400_FOOTPRINT_RANGE_M`], metres (TAB. 1: 5 × 5 cm at 100 m).
+pub const RS400_FOOTPRINT_M: f64 = 0.05;
+/// The range TAB. 1's footprint is given at, metres.
+pub const RS400_FOOTPRINT_RANGE_M: f64 = 100.0;
+/// Default beam diameter at the exit aperture, metres (ASSUMPTION: not published;
+/// 5 mm is the collimated beam of a small 905 nm pulsed-diode module, and it keeps
+/// the near field from collapsing to a point).
+pub const RS400_APERTURE_M: f64 = 0.005;
+/// Default full divergence, milliradians: the angle θ for which
+/// d(100 m) = √(a² + (100 m·θ)²) = 5.00 cm with a = [`RS400_APERTURE_M`], i.e.
+/// [`divergence_for_footprint`]`(0.05, 100, 0.005)` = 0.497 494 mrad
+/// (`default_divergence_gives_tab1_footprint` checks the literal).
+pub const RS400_DIVERGENCE_MRAD: f64 = 0.497_493_718_553_310_2;
+
+/// Full divergence θ (radians) giving footprint diameter `diameter_m` at `range_m`
+/// from an exit aperture `aperture_m`: the inverse of [`footprint_diameter_m`]
+/// (2·atan(√(d² − a²)/(2R)); NaN when d < a or R ≤ 0).
+pub fn divergence_for_footprint(diameter_m: f64, range_m: f64, aperture_m: f64) -> f64 {
+    let spread = (diameter_m * diameter_m - aperture_m * aperture_m).sqrt();
+    if range_m > 0.0 {
+        2.0 * (spread / (2.0 * range_m)).atan()
+    } else {
+        f64::NAN
+    }
+}
+
 /// Footprint diameter at range R: d(R) = √(a² + (R·θ)²), a = exit aperture, θ = full divergence.
 ///
-/// The beam leaves the aperture at diameter a and its far field is the 0.5 mrad
-/// cone of TAB. 1; the hyperbolic form joins both smoothly (a Gaussian beam's
-/// waist law) and keeps the TAB. 1 numbers: with a = 5 mm, d(100 m) = 5.02 cm,
-/// d(360 m) = 18.01 cm. θ here is 2·tan(θ/2) — identical to θ at 0.5 mrad.
+/// The beam leaves the aperture at diameter a and its far field is the cone of
+/// TAB. 1; the hyperbolic form joins both smoothly (a Gaussian beam's waist law).
+/// The defaults ([`RS400_APERTURE_M`], [`RS400_DIVERGENCE_MRAD`]) give exactly
+/// TAB. 1's 5.00 cm at 100 m, and 18.0 cm at 360 m. θ here is 2·tan(θ/2).
 pub fn footprint_diameter_m(sensor: &Sensor, range_m: f64) -> f64 {
     let spread = 2.0 * (sensor.divergence_rad * 0.5).tan() * range_m;
     (sensor.aperture_m * sensor.aperture_m + spread * spread).sqrt()
 }
 
-/// One sample of the footprint: its place on the unit disc and its share of the beam power.
+/// One sample of the footprint: its place on the unit disc, the cell of the disc
+/// it stands for, and that cell's share of the beam power.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SubRay {
     /// Radius on the unit footprint disc, 0–1 (1 = the 1/e² edge).
     pub rho: f64,
     /// Angle on the disc, radians.
     pub phi: f64,
-    /// Share of the transmitted power; all weights of a layout sum to 1.
+    /// Share of the transmitted power: the Gaussian's integral over the cell;
+    /// all weights of a layout sum to 1.
     pub weight: f64,
     /// ρ·cos φ (precomputed: a shot needs no trigonometry).
     pub u: f64,
     /// ρ·sin φ.
     pub v: f64,
+    /// The cell: radii `rho_in..rho_out` and angles `phi_from..phi_to` of the unit disc.
+    pub rho_in: f64,
+    /// Outer radius of the cell.
+    pub rho_out: f64,
+    /// First angle of the cell, radians.
+    pub phi_from: f64,
+    /// Last angle of the cell, radians.
+    pub phi_to: f64,
+}
+
+/// ∫∫ exp(−2ρ²) ρ dρ dφ over the polar cell: the Gaussian profile's power in it,
+/// exactly (the 1/e² radius is ρ = 1).
+fn gaussian_mass(rho_in: f64, rho_out: f64, phi_from: f64, phi_to: f64) -> f64 {
+    0.25 * ((-2.0 * rho_in * rho_in).exp() - (-2.0 * rho_out * rho_out).exp()) * (phi_to - phi_from)
+}
+
+impl SubRay {
+    /// The sample at the middle of a polar cell, weighted by the cell's Gaussian mass
+    /// (not yet normalised).
+    fn of_cell(rho_in: f64, rho_out: f64, phi_from: f64, phi_to: f64) -> SubRay {
+        // The centre cell (a full disc) keeps its sample on the axis.
+        let full = phi_to - phi_from >= std::f64::consts::TAU - 1e-12 && rho_in == 0.0;
+        let rho = if full { 0.0 } else { 0.5 * (rho_in + rho_out) };
+        let phi = if full { 0.0 } else { 0.5 * (phi_from + phi_to) };
+        SubRay {
+            rho,
+            phi,
+            weight: gaussian_mass(rho_in, rho_out, phi_from, phi_to),
+            u: rho * phi.cos(),
+            v: rho * phi.sin(),
+            rho_in,
+            rho_out,
+            phi_from,
+            phi_to,
+        }
+    }
+
+    /// Splits the cell into about `split`² sub-cells (`split` radial bands, each
+    /// cut into near-square pieces), their weights summing to this sample's weight.
+    pub fn refine(&self, split: usize) -> Vec<SubRay> {
+        let split = split.max(1);
+        let dr = (self.rho_out - self.rho_in) / split as f64;
+        let mut out = Vec::new();
+        for i in 0..split {
+            let (r0, r1) = (
+                self.rho_in + dr * i as f64,
+                self.rho_in + dr * (i + 1) as f64,
+            );
+            let arc = 0.5 * (r0 + r1) * (self.phi_to - self.phi_from);
+            let pieces = ((arc / dr).round() as usize).clamp(1, 16 * split);
+            let dphi = (self.phi_to - self.phi_from) / pieces as f64;
+            for j in 0..pieces {
+                let (p0, p1) = (
+                    self.phi_from + dphi * j as f64,
+                    self.phi_from + dphi * (j + 1) as f64,
+                );
+                out.push(SubRay::of_cell(r0, r1, p0, p1));
+            }
+        }
+        let mass: f64 = out.iter().map(|s| s.weight).sum();
+        let scale = if mass > 0.0 { self.weight / mass } else { 0.0 };
+        for s in &mut out {
+            s.weight *= scale;
+        }
+        out
+    }
 }
 
 /// Deterministic layout of `n` sub-rays (at least 1): a centre ray plus hexagonal
 /// rings of 6k rays (1, 7, 19, 37, 61… fill whole rings; other counts leave the
-/// outer ring partial), Gaussian weights w ∝ exp(−2ρ²)·(area the sample stands for).
-///
-/// Ring k of K sits at ρ = k/(K + ½) and stands for the annulus out to (k + ½)/(K + ½),
-/// so the outer samples represent the disc up to its 1/e² edge.
+/// outer ring partial). Each sample stands for a polar cell of the unit disc
+/// (ring k of K spans ρ = (k − ½)/(K + ½) … (k + ½)/(K + ½), cut into equal sectors
+/// around its samples) and weighs the Gaussian profile's exact mass in that cell
+/// (ASSUMPTION: Gaussian, TAB. 1 footprint = 1/e² diameter, truncated there).
 pub fn sub_ray_layout(n: usize) -> Vec<SubRay> {
+    use std::f64::consts::TAU;
     let n = n.max(1);
     let mut rings = 0usize;
     while 1 + 3 * rings * (rings + 1) < n {
@@ -77,14 +172,7 @@ pub fn sub_ray_layout(n: usize) -> Vec<SubRay> {
     }
     let scale = rings as f64 + 0.5;
     let mut out = Vec::with_capacity(n);
-    // Centre: a disc of radius ½ (in ring units).
-    out.push(SubRay {
-        rho: 0.0,
-        phi: 0.0,
-        weight: std::f64::consts::PI * 0.25,
-        u: 0.0,
-        v: 0.0,
-    });
+    out.push(SubRay::of_cell(0.0, 0.5 / scale, 0.0, TAU));
     let mut left = n - 1;
     for k in 1..=rings {
         let count = (6 * k).min(left);
@@ -92,23 +180,18 @@ pub fn sub_ray_layout(n: usize) -> Vec<SubRay> {
             break;
         }
         left -= count;
-        let rho = k as f64 / scale;
-        // Annulus (k − ½ .. k + ½) has area 2πk (ring units).
-        let area_each = 2.0 * std::f64::consts::PI * k as f64 / count as f64;
-        let intensity = (-2.0 * rho * rho).exp();
+        let (r0, r1) = ((k as f64 - 0.5) / scale, (k as f64 + 0.5) / scale);
         // Odd rings are rotated by half a step so rays do not line up radially.
         let offset = if k % 2 == 1 { 0.5 } else { 0.0 };
+        let step = TAU / count as f64;
         for j in 0..count {
-            let phi = std::f64::consts::TAU * (j as f64 + offset) / count as f64;
-            out.push(SubRay {
-                rho,
-                phi,
-                weight: intensity * area_each,
-                u: rho * phi.cos(),
-                v: rho * phi.sin(),
-            });
+            let phi = step * (j as f64 + offset);
+            // The sample sits in the middle of its cell: radius k/(K + ½), angle φ.
+            out.push(SubRay::of_cell(r0, r1, phi - 0.5 * step, phi + 0.5 * step));
         }
     }
+    // The cells tile the unit disc (a partial outer ring has fewer, wider
+    // sectors), so the masses sum to the truncated Gaussian's: normalise to 1.
     let total: f64 = out.iter().map(|s| s.weight).sum();
     for s in &mut out {
         s.weight /= total;

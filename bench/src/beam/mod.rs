@@ -24,8 +24,9 @@ use serde::Serialize;
 
 pub use crate::world::query::{Bundle, CastMethod, SubHit};
 pub use geometry::{
-    SubRay, beam_ray, footprint_diameter_m, mount_direction_body, range_to_world_point,
-    sub_ray_layout,
+    RS400_APERTURE_M, RS400_DIVERGENCE_MRAD, RS400_FOOTPRINT_M, RS400_FOOTPRINT_RANGE_M, SubRay,
+    beam_ray, divergence_for_footprint, footprint_diameter_m, mount_direction_body,
+    range_to_world_point, sub_ray_layout,
 };
 
 use crate::scene::{RangeNoise, Sensor, Vec3};
@@ -71,6 +72,9 @@ pub struct BeamParams {
     /// How the sub-rays are cast.
     #[serde(skip)]
     pub method: CastMethod,
+    /// Sub-samples per side of a refined footprint cell (0: no refinement); see
+    /// [`footprint::REFINE_SPLIT`].
+    pub refine_split: usize,
 }
 
 impl Default for BeamParams {
@@ -80,6 +84,7 @@ impl Default for BeamParams {
             range_gate_m: RANGE_GATE_M,
             pointing_jitter_rad: POINTING_JITTER_RAD,
             method: CastMethod::Candidates,
+            refine_split: footprint::REFINE_SPLIT,
         }
     }
 }
@@ -163,6 +168,8 @@ pub struct Beam {
     layout: Vec<SubRay>,
     /// 1/|dir + tangential·tan(θ/2)| per sub-ray (the tangential offset is ⟂ dir, of length ρ).
     dir_scale: Vec<f32>,
+    /// How the footprint's cells are refined near silhouettes.
+    refinement: footprint::Refinement,
     rng: ChaCha8Rng,
     /// Echo power (w·ρ·cos/R²) at the detection threshold.
     threshold: f64,
@@ -244,13 +251,21 @@ impl Beam {
         let half_tan = (0.5 * sensor.divergence_rad).tan();
         let dir_scale = layout
             .iter()
-            .map(|s| (1.0 / (1.0 + (s.rho * half_tan).powi(2)).sqrt()) as f32)
+            .map(|s| footprint::dir_scale(s.rho, half_tan))
             .collect();
+        check(
+            "refine_split",
+            params.refine_split as f64,
+            params.refine_split <= footprint::MAX_REFINE_SPLIT,
+            "must be at most 32",
+        )?;
+        let refinement = footprint::Refinement::new(&layout, half_tan, params.refine_split);
         Ok(Beam {
             sensor: sensor.clone(),
             params,
             layout,
             dir_scale,
+            refinement,
             rng: ChaCha8Rng::seed_from_u64(seed),
             threshold,
         })

@@ -790,7 +790,8 @@ impl Cx<'_> {
             divergence_rad: self.below(
                 &s.divergence_mrad,
                 "sensor.divergence_mrad",
-                0.5,
+                // TAB. 1's 5 cm at 100 m with the default aperture (see the constant).
+                crate::beam::RS400_DIVERGENCE_MRAD,
                 Self::pos,
                 MAX_DIVERGENCE_MRAD,
                 "mrad (the beam model's cone)",
@@ -798,7 +799,8 @@ impl Cx<'_> {
             aperture_m: self.below(
                 &s.aperture_m,
                 "sensor.aperture_m",
-                0.02,
+                // ASSUMPTION (not published): see the constant.
+                crate::beam::RS400_APERTURE_M,
                 Self::nonneg,
                 MAX_APERTURE_M,
                 "m",

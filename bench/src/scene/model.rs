@@ -136,9 +136,10 @@ pub struct Sensor {
     pub mount_beta_rad: f64,
     /// Lever arm from the vehicle reference point to the exit aperture, body FRD, metres.
     pub lever_arm_m: Vec3,
-    /// Full divergence angle of the beam, radians (0.5 mrad: 5 cm at 100 m).
+    /// Full divergence angle of the beam, radians (default 0.4975 mrad: with the
+    /// default 5 mm aperture, TAB. 1's 5 cm at 100 m).
     pub divergence_rad: f64,
-    /// Diameter of the beam at the exit aperture, metres.
+    /// Diameter of the beam at the exit aperture, metres (default 5 mm, ASSUMPTION).
     pub aperture_m: f64,
     /// Number of sub-rays sampling the footprint.
     pub sub_rays: usize,

@@ -165,9 +165,11 @@ pub struct RawSensor {
     pub mount_beta_deg: Option<Sp<f64>>,
     /// Lever arm reference point → exit aperture, body FRD, metres. Default [0, 0, 0].
     pub lever_arm_m: Option<Sp<[f64; 3]>>,
-    /// Full beam divergence, milliradians (> 0). Default 0.5 (5 cm at 100 m).
+    /// Full beam divergence, milliradians (> 0). Default 0.4975: with the default
+    /// aperture, TAB. 1's 5.00 cm at 100 m (`skybench::beam::RS400_DIVERGENCE_MRAD`).
     pub divergence_mrad: Option<Sp<f64>>,
-    /// Beam diameter at the exit aperture, metres (≥ 0). Default 0.02 (assumed; not published).
+    /// Beam diameter at the exit aperture, metres (≥ 0). Default 0.005 (ASSUMPTION:
+    /// not published; `skybench::beam::RS400_APERTURE_M`).
     pub aperture_m: Option<Sp<f64>>,
     /// Sub-rays sampling the footprint (≥ 1). Default 37.
     pub sub_rays: Option<Sp<u32>>,

@@ -4,31 +4,16 @@
 use std::path::PathBuf;
 
 use nalgebra::UnitQuaternion;
-use skybench::rs400::{Parity, Profile, SerialLine};
 use skybench::scene::*;
 
-/// The Opti-Logic RS400 per TAB. 1: 0.5 mrad, ±1 m, 360 m; 37 sub-rays, 5 mm aperture (assumed).
+/// The Opti-Logic RS400 exactly as a scene gets it by default (TAB. 1: 5 cm at
+/// 100 m, ±1 m, 360 m; 37 sub-rays, 5 mm aperture assumed): the sensor of a scene
+/// file without a `[sensor]` table, so tests measure what scenes run.
 pub fn rs400() -> Sensor {
-    Sensor {
-        rate_hz: 10.0,
-        mount_alpha_rad: 0.0,
-        mount_beta_rad: 0.0,
-        lever_arm_m: Vec3::zeros(),
-        divergence_rad: 0.5e-3,
-        aperture_m: 0.005,
-        sub_rays: 37,
-        accuracy_m: 1.0,
-        max_range_m: 360.0,
-        noise: RangeNoise::Gaussian { sigma_m: 0.3 },
-        line: SerialLine {
-            baud: 9600,
-            data_bits: 8,
-            parity: Parity::None,
-            stop_bits: 1,
-            profile: None,
-        },
-        protocol: Profile::builtin(),
-    }
+    const MINIMAL: &str = "name = \"rs400\"\nduration_s = 1\n[vehicle]\nposition_m = [0, 0, -50]\n[[mission.waypoints]]\nposition_m = [500, 0, -50]\n";
+    load_str(MINIMAL, "rs400.toml", std::path::Path::new("."))
+        .expect("the minimal scene loads")
+        .sensor
 }
 
 /// A static obstacle.

@@ -15,7 +15,10 @@ mod ground;
 mod hull;
 mod ray;
 
-pub use beam::{Bundle, CastMethod, SubHit, cast_sub_rays};
+pub use beam::{
+    Bundle, CastMethod, NearPrimitive, NearShape, SubHit, cast_sub_rays, primitives_near,
+    segment_distance,
+};
 pub use clearance::{HullClearance, ObstaclePaths, QueryError, Separation, Unsupported};
 pub use contact::ContactTest;
 pub use ground::{Below, GROUND_NAME, Ground};

@@ -26,7 +26,10 @@ use parry3d::query::Ray;
 use super::ray::hit_normal;
 use crate::world::World;
 
+mod near;
 mod triangle;
+
+pub use near::{NearPrimitive, NearShape, primitives_near, segment_distance};
 
 use triangle::{LANES, RayQuad, beam_misses_triangle, quad_triangle_toi};
 
