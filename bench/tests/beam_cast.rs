@@ -209,3 +209,84 @@ fn candidates_equal_per_sub_ray_casts() {
     assert!(wire_hits > 500, "wire sub-ray hits {wire_hits}");
     assert!(mixed > 100, "split footprints {mixed}");
 }
+
+/// The refined footprint (coarse cells plus the sub-samples of the cells that
+/// straddle a silhouette) is the same whichever way its rays are cast.
+#[test]
+fn refined_footprints_are_method_independent() {
+    let world = test_world();
+    let sensor = rs400();
+    let beam = |method| {
+        Beam::with_params(
+            &sensor,
+            BeamParams {
+                method,
+                ..BeamParams::default()
+            },
+            1,
+        )
+        .unwrap()
+    };
+    let (fast, slow) = (beam(CastMethod::Candidates), beam(CastMethod::PerSubRay));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
+    let (mut refined, mut wire) = (0, 0);
+    for i in 0..600 {
+        let origin = Vec3::new(
+            rng.random_range(-50.0..250.0),
+            rng.random_range(-50.0..250.0),
+            rng.random_range(-80.0..-20.0),
+        );
+        // Half the shots at the wire, half at the box's vertical edge.
+        let target = if i % 2 == 0 {
+            Vec3::new(
+                100.0 + rng.random_range(-0.03..0.03),
+                rng.random_range(30.0..170.0),
+                -35.0 + rng.random_range(-0.05..0.05),
+            )
+        } else {
+            Vec3::new(
+                145.0,
+                52.0 + rng.random_range(-0.05..0.05),
+                rng.random_range(-29.0..-1.0),
+            )
+        };
+        let dir = (target - origin).normalize();
+        let (f, s) = (
+            fast.footprint(&world, &origin, &dir),
+            slow.footprint(&world, &origin, &dir),
+        );
+        assert_eq!(f.samples, s.samples, "shot {i}");
+        assert_eq!(f.hits.len(), s.hits.len(), "shot {i}");
+        for (a, b) in f.hits.iter().zip(&s.hits) {
+            assert_eq!((a.obstacle, a.weight), (b.obstacle, b.weight), "shot {i}");
+            assert_eq!(a.range_m.to_bits(), b.range_m.to_bits(), "shot {i}");
+            assert!((a.cos_incidence - b.cos_incidence).abs() < 2e-3, "shot {i}");
+        }
+        let total: f64 = f.hits.iter().map(|h| h.weight).sum();
+        assert!(total <= 1.0 + 1e-9, "shot {i}: weight {total}");
+        if f.samples > beam(CastMethod::Candidates).layout().len() {
+            refined += 1;
+        }
+        wire += usize::from(f.hits.iter().any(|h| h.obstacle == 4));
+    }
+    assert!(refined > 300 && wire > 50, "refined {refined}, wire {wire}");
+}
+
+/// Non-finite or absurd beams see nothing and never panic.
+#[test]
+fn footprint_of_bad_input_is_empty() {
+    let world = test_world();
+    let beam = Beam::new(&rs400(), 1).unwrap();
+    let at = Vec3::new(0.0, 0.0, -30.0);
+    for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        for (o, d) in [
+            (Vec3::new(v, 0.0, -30.0), Vec3::x()),
+            (Vec3::new(1e300, 0.0, v), Vec3::x()),
+            (at, Vec3::new(v, 1.0, 0.0)),
+            (at, Vec3::zeros()),
+        ] {
+            let f = beam.footprint(&world, &o, &d);
+            assert!(f.hits.is_empty(), "{o:?} {d:?}: {:?}", f.hits);
+        }
+    }
+}

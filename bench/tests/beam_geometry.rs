@@ -2,7 +2,10 @@
 
 use crate::beam_support::*;
 use nalgebra::UnitQuaternion;
-use skybench::beam::{beam_ray, range_to_world_point};
+use skybench::beam::{
+    RS400_APERTURE_M, RS400_DIVERGENCE_MRAD, RS400_FOOTPRINT_M, RS400_FOOTPRINT_RANGE_M, beam_ray,
+    divergence_for_footprint, footprint_diameter_m, range_to_world_point, sub_ray_layout,
+};
 use skybench::frames::body_to_world;
 use skybench::scene::Vec3;
 
@@ -45,4 +48,71 @@ fn eq6_when_mounted_along_the_axis() {
         );
         assert!((p - eq6).norm() < 1e-9, "χ {chi}, γ {gamma}: {p} vs {eq6}");
     }
+}
+
+#[test]
+fn default_footprint_is_tab1_5_cm_at_100_m() {
+    // The scene default sensor (what every scene without a [sensor] table gets).
+    let s = rs400();
+    assert_eq!(s.aperture_m, RS400_APERTURE_M);
+    assert!((s.divergence_rad - RS400_DIVERGENCE_MRAD * 1e-3).abs() < 1e-15);
+    let d100 = footprint_diameter_m(&s, RS400_FOOTPRINT_RANGE_M);
+    assert!((d100 - RS400_FOOTPRINT_M).abs() < 1e-9, "d(100 m) = {d100}");
+    // The literal is the inverse formula's value.
+    let theta =
+        divergence_for_footprint(RS400_FOOTPRINT_M, RS400_FOOTPRINT_RANGE_M, RS400_APERTURE_M);
+    assert!(
+        (theta - RS400_DIVERGENCE_MRAD * 1e-3).abs() < 1e-15,
+        "{theta}"
+    );
+    // Far field: 18.0 cm at 360 m; near field: the aperture.
+    let d360 = footprint_diameter_m(&s, 360.0);
+    assert!((d360 - 0.17917).abs() < 1e-4, "d(360 m) = {d360}");
+    assert_eq!(footprint_diameter_m(&s, 0.0), RS400_APERTURE_M);
+    // Bad inputs give NaN, not a panic.
+    assert!(divergence_for_footprint(0.001, 100.0, 0.005).is_nan());
+    assert!(divergence_for_footprint(0.05, 0.0, 0.005).is_nan());
+    assert!(divergence_for_footprint(f64::NAN, 100.0, 0.005).is_nan());
+}
+
+#[test]
+fn layout_cells_tile_the_disc_and_refine_exactly() {
+    for n in [1, 7, 19, 37, 50, 61, 4096] {
+        let layout = sub_ray_layout(n);
+        assert_eq!(layout.len(), n);
+        let sum: f64 = layout.iter().map(|s| s.weight).sum();
+        assert!((sum - 1.0).abs() < 1e-12, "n {n}: {sum}");
+        // Cells tile the unit disc: their areas sum to π.
+        let area: f64 = layout
+            .iter()
+            .map(|s| 0.5 * (s.rho_out.powi(2) - s.rho_in.powi(2)) * (s.phi_to - s.phi_from))
+            .sum();
+        assert!(
+            (area - std::f64::consts::PI).abs() < 1e-9,
+            "n {n}: area {area}"
+        );
+        for s in &layout {
+            // Each sample lies in its own cell.
+            assert!(
+                s.rho >= s.rho_in - 1e-12 && s.rho <= s.rho_out + 1e-12,
+                "{s:?}"
+            );
+            let fine = s.refine(8);
+            let w: f64 = fine.iter().map(|f| f.weight).sum();
+            assert!(
+                (w - s.weight).abs() < 1e-12 * s.weight,
+                "{s:?}: refined weight {w}"
+            );
+            assert!(fine.len() >= 8, "{} sub-samples", fine.len());
+            for f in &fine {
+                assert!(f.rho_in >= s.rho_in - 1e-12 && f.rho_out <= s.rho_out + 1e-12);
+                assert!(f.phi_from >= s.phi_from - 1e-12 && f.phi_to <= s.phi_to + 1e-12);
+            }
+        }
+    }
+    // The Gaussian weights are exact cell masses: the centre cell of 37 holds
+    // (1 − e^(−2·(1/7)²)) / (1 − e^(−2)) of the beam.
+    let centre = sub_ray_layout(37)[0].weight;
+    let expect = (1.0 - (-2.0f64 / 49.0).exp()) / (1.0 - (-2.0f64).exp());
+    assert!((centre - expect).abs() < 1e-12, "{centre} vs {expect}");
 }

@@ -339,7 +339,22 @@ impl Beam {
     ) {
         let refine = &self.refinement;
         let max_toi = self.sensor.max_range_m as f32;
-        for (k, nbs) in refine.neighbours.iter().enumerate() {
+        // Most footprints lie on one surface: every sample on one obstacle within
+        // one depth step needs no neighbour comparison.
+        let uniform = match sc.hits.first() {
+            Some(Some(first)) => {
+                let (mut lo, mut hi) = (first.toi, first.toi);
+                sc.hits.iter().all(|h| {
+                    h.is_some_and(|h| {
+                        (lo, hi) = (lo.min(h.toi), hi.max(h.toi));
+                        h.obstacle == first.obstacle
+                    })
+                }) && hi - lo <= DEPTH_STEP_M
+            }
+            Some(None) => sc.hits.iter().all(Option::is_none),
+            None => true,
+        };
+        for (k, nbs) in refine.neighbours.iter().enumerate().filter(|_| !uniform) {
             let Some(h) = sc.hits.get(k) else { continue };
             if nbs
                 .iter()

@@ -49,7 +49,7 @@ pub const RS400_APERTURE_M: f64 = 0.005;
 /// d(100 m) = √(a² + (100 m·θ)²) = 5.00 cm with a = [`RS400_APERTURE_M`], i.e.
 /// [`divergence_for_footprint`]`(0.05, 100, 0.005)` = 0.497 494 mrad
 /// (`default_divergence_gives_tab1_footprint` checks the literal).
-pub const RS400_DIVERGENCE_MRAD: f64 = 0.497_493_718_553_310_2;
+pub const RS400_DIVERGENCE_MRAD: f64 = 0.497_493_708_292_502_4;
 
 /// Full divergence θ (radians) giving footprint diameter `diameter_m` at `range_m`
 /// from an exit aperture `aperture_m`: the inverse of [`footprint_diameter_m`]

@@ -7,7 +7,7 @@ use parry3d::shape::Shape;
 
 use crate::frames;
 use crate::scene::Vec3;
-use crate::world::{World, within_bounds};
+use crate::world::World;
 
 /// One ray hit in the world (f64 NED at the API).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,7 +53,12 @@ impl World {
 /// [`MAX_COORD_M`](crate::world::MAX_COORD_M), a finite direction, a finite non-negative range. Ray casts
 /// against cylinders and cones run parry's GJK, which asserts on infinities.
 pub(super) fn ray_within_bounds(ray: &Ray, max_toi: f32) -> bool {
-    within_bounds(&frames::from_glam(ray.origin))
+    // In f32, as `within_bounds` would judge it: 1e7 is exact in f32 and every
+    // f32 converts to f64 exactly, so the comparison is the same (and the beam
+    // checks dozens of sub-rays per shot).
+    const MAX: f32 = crate::world::MAX_COORD_M as f32;
+    ray.origin.is_finite()
+        && ray.origin.abs().max_element() <= MAX
         && ray.dir.is_finite()
         && max_toi.is_finite()
         && max_toi >= 0.0

@@ -346,8 +346,10 @@ fn candidates_with(
     );
     let best = best.into_inner();
     out.clear();
-    // Footprints mostly land on one or two triangles: reuse the last normal.
+    // Footprints mostly land on one or two triangles: reuse the last normal, and
+    // the last collider's lookup.
     let mut last_normal: Option<(u32, u32, Vector)> = None;
+    let mut last_leaf: Option<(u32, usize, &rapier3d::geometry::Collider)> = None;
     let lanes = best.iter().flat_map(|b| {
         (0..LANES).map(move |l| (b.toi.get(l), b.collider.get(l), b.triangle.get(l)))
     });
@@ -361,9 +363,18 @@ fn candidates_with(
             out.push(None);
             continue;
         }
-        let Some((obstacle, co)) = world.leaf(collider) else {
-            out.push(None);
-            continue;
+        let (obstacle, co) = match last_leaf {
+            Some((c, obstacle, co)) if c == collider => (obstacle, co),
+            _ => match world.leaf(collider) {
+                Some((obstacle, co)) => {
+                    last_leaf = Some((collider, obstacle, co));
+                    (obstacle, co)
+                }
+                None => {
+                    out.push(None);
+                    continue;
+                }
+            },
         };
         let cos_incidence = match last_normal {
             Some((c, t, n)) if c == collider && t == triangle => n.dot(ray.dir).abs(),
