@@ -1,20 +1,23 @@
 //! Criterion bench: RS400 beam shots per second over a 1,002,528-triangle terrain.
 //!
-//! Three numbers side by side, all on the same shots (a vehicle circling 40–65 m
-//! above a noisy 709 × 709-sample terrain, beam 10° down, so nearly every beam
-//! hits at ≈ 200–300 m): one parry ray per shot (the central ray alone),
-//! every one of the 37 sub-rays cast alone through rapier's query pipeline, and
-//! the candidate method (one fat traversal per shot, 4-wide triangle tests).
-//! Target: ≥ 250,000 candidate shots/s on one core. Run with
+//! Side by side, all on the same shots (a vehicle circling 40–65 m above a noisy
+//! 709 × 709-sample terrain, beam 10° down, so nearly every beam hits at
+//! ≈ 200–300 m), with the default sensor (37 cells, refined where the footprint
+//! straddles a silhouette): one parry ray per shot (the central ray alone), every
+//! one of the 37 sub-rays cast alone through rapier's query pipeline, the
+//! footprint alone (`Beam::footprint_into`: one fat traversal per shot, 4-wide
+//! triangle tests, refinement), a whole shot (footprint + detection) and
+//! `Beam::fire` (jitter + shot + noise). Issue 14's target: `fire` ≥ 1,000,000
+//! shots/s on one core. Run with
 //! `cargo bench -p skybench-benches --bench beam -- --warm-up-time 1 --measurement-time 4`;
-//! figures and how to compare on a noisy machine: `docs/beam-model.md`.
+//! figures and how to compare on a noisy machine: `docs/beam-model.md` ("Throughput").
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::UnitQuaternion;
 use parry3d::query::{Ray, RayCast};
-use skybench::beam::{Beam, BeamParams, CastMethod};
+use skybench::beam::{Beam, BeamParams, CastMethod, Footprint};
 use skybench::frames::{body_to_world, to_glam};
 use skybench::scene::Vec3;
 use skybench::world::World;
@@ -100,6 +103,17 @@ fn bench_beam(c: &mut Criterion) {
         "shots touching terrain: {:.0} %",
         100.0 * hit as f64 / (shots.len() / 50) as f64
     );
+    // How many footprints straddle a silhouette or a depth step (and are refined).
+    let refined = shots
+        .iter()
+        .step_by(10)
+        .filter(|(o, d)| fast.footprint(&world, o, d).samples > fast.layout().len())
+        .count();
+    eprintln!(
+        "refined footprints: {:.2} % ({refined} of {})",
+        100.0 * refined as f64 / (shots.len() / 10) as f64,
+        shots.len() / 10
+    );
 
     let mut g = c.benchmark_group("beam");
     g.throughput(Throughput::Elements(1));
@@ -118,6 +132,16 @@ fn bench_beam(c: &mut Criterion) {
             i = (i + 1) % shots.len();
             let (o, d) = &shots[i];
             black_box(slow.cast(&world, o, d))
+        })
+    });
+    let mut i = 0usize;
+    let mut footprint = Footprint::default();
+    g.bench_function("footprint_candidates", |b| {
+        b.iter(|| {
+            i = (i + 1) % shots.len();
+            let (o, d) = &shots[i];
+            fast.footprint_into(&world, o, d, &mut footprint);
+            black_box(footprint.hits.len())
         })
     });
     let mut i = 0usize;

@@ -20,15 +20,18 @@ const SHOTS: usize = 400;
 
 /// The beam under test: the scene default sensor and constants.
 fn model() -> Beam {
-    let split = std::env::var("SKYBENCH_REFINE")
+    // SKYBENCH_REFINE=n overrides `refine_split` (0: no refinement), to measure
+    // what the refinement buys (docs/beam-model.md, "Thin wires").
+    let defaults = BeamParams::default();
+    let refine_split = std::env::var("SKYBENCH_REFINE")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(8);
+        .unwrap_or(defaults.refine_split);
     Beam::with_params(
         &rs400(),
         BeamParams {
-            refine_split: split,
-            ..BeamParams::default()
+            refine_split,
+            ..defaults
         },
         7,
     )

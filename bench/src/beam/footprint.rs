@@ -4,11 +4,12 @@
 //!
 //! Each sample of the layout stands for a cell of the footprint disc (see
 //! [`super::geometry::sub_ray_layout`]). A cell is *refined* — replaced by about
-//! `refine_split`² sub-samples that split its weight exactly — when its sample
-//! disagrees with a neighbour's (hit against miss, another obstacle, a depth step),
-//! when a wire or mast may cross it (tested against the capsule or cylinder axis,
-//! so a wire that slips between the samples is still found), or, near any other
-//! primitive, when a probe on the footprint's rim disagrees with it. Everything
+//! s² sub-samples that split its weight exactly — when a wire or mast may cross
+//! it (tested against the capsule or cylinder axis, so a wire that slips between
+//! the samples is still found; s = `refine_split`), and, more coarsely
+//! (s = [`REFINE_EDGE_SPLIT`]), when its sample disagrees with a neighbour's (hit
+//! against miss, another obstacle, a depth step) or, near any other primitive,
+//! with a probe on the footprint's rim. Everything
 //! else keeps one sample per cell, so a footprint on open terrain costs what it
 //! did. `docs/beam-model.md` ("Thin wires") gives the convergence this buys.
 
@@ -25,31 +26,39 @@ use crate::world::query::{
     Bundle, NearPrimitive, NearShape, SubHit, cast_sub_rays, primitives_near, segment_distance,
 };
 
-/// Default refinement: a refined cell of the 37-sample layout becomes ≈ 8 × 8
-/// sub-samples, so a fully refined footprint has ≈ 2400 samples, the density of
-/// the 4096-sample reference (ASSUMPTION, set by the convergence measured in
-/// `tests/beam_convergence.rs`; layouts with more samples split less, as
-/// `refine_split`·√(37/n) rounded up).
-pub const REFINE_SPLIT: usize = 8;
+/// Default refinement of a cell a wire or mast may cross: ≈ 6 × 6 sub-samples of
+/// the 37-sample layout (ASSUMPTION, set by the convergence measured in
+/// `tests/beam_convergence.rs`: 4 still passes it, 3 does not; layouts with more
+/// samples split less, as s·√(37/n) rounded up).
+pub const REFINE_SPLIT: usize = 6;
+/// Refinement of a cell on an edge or a depth step: ≈ 4 × 4 sub-samples
+/// (ASSUMPTION, measured the same way: edges pass with 3, fail with 2; a straight
+/// edge averages its sampling error along its length, a wire does not). Capped
+/// by `refine_split`.
+pub const REFINE_EDGE_SPLIT: usize = 4;
 /// Largest `refine_split` accepted (memory: the sub-samples are laid out once per beam).
 pub const MAX_REFINE_SPLIT: usize = 32;
 /// Neighbouring samples on the same obstacle whose ranges differ by more than this
-/// straddle a depth step, metres (ASSUMPTION: well above the ≈ 0.1–0.3 m a smooth
-/// surface spreads between neighbours even at 80–85° incidence at 360 m).
-pub const DEPTH_STEP_M: f32 = 1.0;
+/// straddle a depth step, metres (ASSUMPTION: the 1.5 m range gate, c·τ/2 of a
+/// ~10 ns pulse: surfaces closer than that return one echo, whose power and
+/// range the coarse samples already weigh to first order; well above the
+/// ≈ 0.1–0.3 m a smooth surface spreads between neighbours at 80–85° incidence).
+pub const DEPTH_STEP_M: f32 = 1.5;
 
 /// The refinement of a layout: neighbours, cell sizes, sub-samples and rim probes.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Refinement {
-    /// 0 when refinement is off (or the layout is already fine).
-    split: usize,
+    /// Sub-samples per side at each level (edge, wire); 0 when refinement is off
+    /// (or the layout is already fine).
+    split: [usize; 2],
     /// Indices of each cell's neighbouring cells.
     neighbours: Vec<Vec<u32>>,
     /// Largest distance from a cell's sample to any point of the cell, unit disc.
     reach: Vec<f32>,
-    /// Each cell's sub-samples (weights sum to the cell's) and their direction scales.
-    fine: Vec<Vec<SubRay>>,
-    fine_scale: Vec<Vec<f32>>,
+    /// Each cell's sub-samples at each level (weights sum to the cell's) and their
+    /// direction scales.
+    fine: [Vec<Vec<SubRay>>; 2],
+    fine_scale: [Vec<Vec<f32>>; 2],
     /// Weightless samples on the footprint's rim, and the outer cells each borders.
     probes: Vec<SubRay>,
     probe_scale: Vec<f32>,
@@ -65,8 +74,10 @@ impl Refinement {
     /// The refinement of `layout` for a beam of half-angle tangent `half_tan`.
     pub(super) fn new(layout: &[SubRay], half_tan: f64, split: usize) -> Refinement {
         let n = layout.len().max(1);
-        let split = (split.min(MAX_REFINE_SPLIT) as f64 * (37.0 / n as f64).sqrt()).ceil() as usize;
-        if split <= 1 {
+        let scaled =
+            |s: usize| (s.min(MAX_REFINE_SPLIT) as f64 * (37.0 / n as f64).sqrt()).ceil() as usize;
+        let split = [scaled(split.min(REFINE_EDGE_SPLIT)), scaled(split)];
+        if split[1] <= 1 {
             return Refinement::default();
         }
         // Sample spacing on the unit disc: the centre cell's diameter, 1/(K + ½).
@@ -102,11 +113,13 @@ impl Refinement {
                 (far * 1.05) as f32
             })
             .collect();
-        let fine: Vec<Vec<SubRay>> = layout.iter().map(|c| c.refine(split)).collect();
-        let fine_scale = fine
-            .iter()
-            .map(|f| f.iter().map(|s| dir_scale(s.rho, half_tan)).collect())
-            .collect();
+        let fine = split.map(|s| layout.iter().map(|c| c.refine(s)).collect::<Vec<_>>());
+        let fine_scale = fine.each_ref().map(|level| {
+            level
+                .iter()
+                .map(|f| f.iter().map(|s| dir_scale(s.rho, half_tan)).collect())
+                .collect()
+        });
         // Rim probes: the middle and the first corner of every outer cell.
         let outer: Vec<usize> = (0..layout.len())
             .filter(|&i| layout[i].rho_out > 0.999 && layout[i].rho_in > 0.0)
@@ -148,9 +161,9 @@ impl Refinement {
         }
     }
 
-    /// Sub-samples per refined cell, about split² (0: refinement off).
-    pub(super) fn split(&self) -> usize {
-        self.split
+    /// Whether any cell can be refined.
+    pub(super) fn enabled(&self) -> bool {
+        self.split[1] > 1
     }
 }
 
@@ -168,7 +181,8 @@ fn differ(a: &Option<SubHit>, b: &Option<SubHit>) -> bool {
 struct Scratch {
     rays: Vec<Ray>,
     hits: Vec<Option<SubHit>>,
-    flags: Vec<bool>,
+    /// Per cell: 0 keep, 1 refine as an edge, 2 refine as a wire.
+    flags: Vec<u8>,
     near: Vec<NearPrimitive>,
     probe_rays: Vec<Ray>,
     probe_hits: Vec<Option<SubHit>>,
@@ -180,6 +194,7 @@ struct Scratch {
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::default();
+    static FOOTPRINT: RefCell<Footprint> = RefCell::default();
 }
 
 impl Beam {
@@ -240,8 +255,11 @@ impl Beam {
 
     /// Casts the beam from `origin` along `dir` without jitter or noise: the physics of one shot.
     pub fn cast(&self, world: &World, origin: &Vec3, dir: &Vec3) -> Echo {
-        let footprint = self.footprint(world, origin, dir);
-        self.detect(world, &footprint)
+        // One footprint buffer per thread, reused: a shot allocates no footprint.
+        FOOTPRINT.with_borrow_mut(|footprint| {
+            self.footprint_into(world, origin, dir, footprint);
+            self.detect(world, footprint)
+        })
     }
 
     /// What the footprint of a beam from `origin` along `dir` meets: every sample's
@@ -279,8 +297,8 @@ impl Beam {
         cast_sub_rays(world, &bundle, max_toi, method, &mut sc.hits);
         let refine = &self.refinement;
         sc.flags.clear();
-        sc.flags.resize(self.layout.len(), false);
-        if refine.split() > 0 {
+        sc.flags.resize(self.layout.len(), 0);
+        if refine.enabled() {
             self.flag_cells(world, origin, dir, &bundle, sc);
         }
         let mut samples = 0;
@@ -291,7 +309,7 @@ impl Beam {
             .zip(&self.layout)
             .enumerate()
         {
-            if sc.flags.get(k).copied().unwrap_or(false) {
+            if sc.flags.get(k).is_some_and(|&f| f > 0) {
                 continue;
             }
             samples += 1;
@@ -299,11 +317,14 @@ impl Beam {
                 out.hits.push(hit_of(ray, h, s.weight));
             }
         }
-        if sc.flags.iter().any(|&f| f) {
+        if sc.flags.iter().any(|&f| f > 0) {
             sc.fine.clear();
             sc.fine_scale.clear();
-            for (k, _) in sc.flags.iter().enumerate().filter(|(_, f)| **f) {
-                if let (Some(f), Some(s)) = (refine.fine.get(k), refine.fine_scale.get(k)) {
+            for (k, &level) in sc.flags.iter().enumerate().filter(|(_, f)| **f > 0) {
+                let level = usize::from(level - 1);
+                if let (Some(f), Some(s)) =
+                    (refine.fine[level].get(k), refine.fine_scale[level].get(k))
+                {
                     sc.fine.extend_from_slice(f);
                     sc.fine_scale.extend_from_slice(s);
                 }
@@ -361,7 +382,7 @@ impl Beam {
                 .any(|&j| sc.hits.get(j as usize).is_some_and(|g| differ(h, g)))
                 && let Some(f) = sc.flags.get_mut(k)
             {
-                *f = true;
+                *f = (*f).max(1);
             }
         }
         primitives_near(world, bundle, max_toi, &mut sc.near);
@@ -401,7 +422,7 @@ impl Beam {
                 let end_gap = t.min(1.0 - t) * length;
                 let inside = dist + spread <= radius && (!flat_ends || end_gap > spread);
                 if touches && !inside {
-                    *flag = true;
+                    *flag = 2;
                 }
             }
         }
@@ -426,7 +447,7 @@ impl Beam {
                     if sc.hits.get(c).is_some_and(|g| differ(h, g))
                         && let Some(f) = sc.flags.get_mut(c)
                     {
-                        *f = true;
+                        *f = (*f).max(1);
                     }
                 }
             }
