@@ -4,7 +4,8 @@
 //! 709 × 709-sample terrain, beam 10° down, so nearly every beam hits at
 //! ≈ 200–300 m), with the default sensor (37 cells, refined where the footprint
 //! straddles a silhouette): one parry ray per shot (the central ray alone), every
-//! one of the 37 sub-rays cast alone through rapier's query pipeline, the
+//! one of the 37 sub-rays cast alone through rapier's query pipeline (no
+//! refinement), the 37 cells' candidate cast without refinement, the
 //! footprint alone (`Beam::footprint_into`: one fat traversal per shot, 4-wide
 //! triangle tests, refinement), a whole shot (footprint + detection) and
 //! `Beam::fire` (jitter + shot + noise). Issue 14's target: `fire` ≥ 1,000,000
@@ -77,10 +78,22 @@ fn bench_beam(c: &mut Criterion) {
         1,
     )
     .expect("beam");
+    // The baselines of issue 14: the 37 sub-rays one by one, and the candidate
+    // cast of the 37 cells without refinement.
     let slow = Beam::with_params(
         &sensor,
         BeamParams {
             method: CastMethod::PerSubRay,
+            refine_split: 0,
+            ..BeamParams::default()
+        },
+        1,
+    )
+    .expect("beam");
+    let plain = Beam::with_params(
+        &sensor,
+        BeamParams {
+            refine_split: 0,
             ..BeamParams::default()
         },
         1,
@@ -136,6 +149,15 @@ fn bench_beam(c: &mut Criterion) {
     });
     let mut i = 0usize;
     let mut footprint = Footprint::default();
+    g.bench_function("footprint_unrefined", |b| {
+        b.iter(|| {
+            i = (i + 1) % shots.len();
+            let (o, d) = &shots[i];
+            plain.footprint_into(&world, o, d, &mut footprint);
+            black_box(footprint.hits.len())
+        })
+    });
+    let mut i = 0usize;
     g.bench_function("footprint_candidates", |b| {
         b.iter(|| {
             i = (i + 1) % shots.len();
