@@ -1,6 +1,6 @@
 //! Thin targets converge: the default beam (37 samples, cells refined where the
 //! footprint straddles a silhouette) against a 4096-sample reference, for wires
-//! of 3–25 mm and box edges at 20–360 m.
+//! of 3–25 mm and box edges at 20–360 m, and a mast's edge.
 //!
 //! Both beams fire the same seeded shots (same jitter, same noise draws), from a
 //! grid of lateral offsets across the target, so P(detect) lies between 0 and 1
@@ -218,6 +218,40 @@ fn box_edges_converge_to_the_reference() {
                 &mut failures,
             );
         }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// A vertical mast (parry cylinder, 0.4 m radius, ρ 0.3) whose silhouette edge the
+/// ensemble straddles: refined by the segment test as a wire is, but thick.
+fn mast_world(range: f64) -> World {
+    let mast = obstacle(
+        "mast",
+        0.3,
+        ObstacleShape::Cylinder {
+            radius_m: 0.4,
+            half_height_m: 30.0,
+        },
+        Vec3::new(range + 0.4, 0.4, -30.0),
+    );
+    World::build(&scene(vec![mast], None)).unwrap()
+}
+
+#[test]
+fn mast_edges_converge_to_the_reference() {
+    println!(
+        "| target | range m | P model | P ref | mean R model | mean R ref | weight model | weight ref |"
+    );
+    let mut failures = Vec::new();
+    for range in [50.0, 100.0] {
+        let half = footprint_diameter_m(&rs400(), range) * 0.6;
+        compare(
+            "mast edge",
+            range,
+            &mast_world(range),
+            (half, Vec3::y()),
+            &mut failures,
+        );
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
