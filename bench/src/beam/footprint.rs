@@ -26,8 +26,8 @@ use crate::world::query::{Bundle, NearPrimitive, SubHit, cast_sub_rays};
 
 mod refine;
 
+pub(super) use refine::Refinement;
 pub use refine::{MAX_REFINE_SPLIT, REFINE_SPLIT};
-pub(super) use refine::{Refinement, dir_scale};
 
 /// Buffers reused from shot to shot (a shot allocates nothing once they have grown).
 #[derive(Debug, Default)]

@@ -251,7 +251,7 @@ impl Beam {
         let half_tan = (0.5 * sensor.divergence_rad).tan();
         let dir_scale = layout
             .iter()
-            .map(|s| footprint::dir_scale(s.rho, half_tan))
+            .map(|s| (1.0 / (1.0 + (s.rho * half_tan).powi(2)).sqrt()) as f32)
             .collect();
         check(
             "refine_split",

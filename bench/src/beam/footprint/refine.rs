@@ -53,7 +53,7 @@ pub(in crate::beam) struct Refinement {
 }
 
 /// 1/|dir + tangential·tan(θ/2)| of a sample at radius ρ (the tangential offset is ⟂ dir).
-pub(in crate::beam) fn dir_scale(rho: f64, half_tan: f64) -> f32 {
+fn dir_scale(rho: f64, half_tan: f64) -> f32 {
     (1.0 / (1.0 + (rho * half_tan).powi(2)).sqrt()) as f32
 }
 
