@@ -29,8 +29,9 @@ pub use crate::world::query::{Bundle, CastMethod, SubHit};
 pub use receiver::Receiver;
 
 pub use geometry::{
-    SubRay, beam_ray, footprint_diameter_m, mount_direction_body, range_to_world_point,
-    sub_ray_layout,
+    RS400_APERTURE_M, RS400_DIVERGENCE_MRAD, RS400_FOOTPRINT_M, RS400_FOOTPRINT_RANGE_M, SubRay,
+    beam_ray, divergence_for_footprint, footprint_diameter_m, mount_direction_body,
+    range_to_world_point, sub_ray_layout,
 };
 
 use crate::scene::{RangeNoise, Sensor, Vec3};
@@ -115,6 +116,9 @@ pub struct BeamParams {
     /// How the sub-rays are cast.
     #[serde(skip)]
     pub method: CastMethod,
+    /// Sub-samples per side of a refined footprint cell (0: no refinement); see
+    /// [`footprint::REFINE_SPLIT`].
+    pub refine_split: usize,
 }
 
 impl Default for BeamParams {
@@ -128,6 +132,7 @@ impl Default for BeamParams {
             pd_at_max_range: PD_AT_MAX_RANGE,
             range_sigma_floor_m: RANGE_SIGMA_FLOOR_M,
             method: CastMethod::Candidates,
+            refine_split: footprint::REFINE_SPLIT,
         }
     }
 }
@@ -276,6 +281,8 @@ pub struct Beam {
     layout: Vec<SubRay>,
     /// 1/|dir + tangential·tan(θ/2)| per sub-ray (the tangential offset is ⟂ dir, of length ρ).
     dir_scale: Vec<f32>,
+    /// How the footprint's cells are refined near silhouettes.
+    refinement: footprint::Refinement,
     rng: ChaCha8Rng,
     /// Echo power (w·ρ·cos/R²) of the reference echo (the threshold of `Detection::Threshold`).
     threshold: f64,
@@ -396,11 +403,19 @@ impl Beam {
             .iter()
             .map(|s| (1.0 / (1.0 + (s.rho * half_tan).powi(2)).sqrt()) as f32)
             .collect();
+        check(
+            "refine_split",
+            params.refine_split as f64,
+            params.refine_split <= footprint::MAX_REFINE_SPLIT,
+            "must be at most 32",
+        )?;
+        let refinement = footprint::Refinement::new(&layout, half_tan, params.refine_split);
         Ok(Beam {
             sensor: sensor.clone(),
             params,
             layout,
             dir_scale,
+            refinement,
             rng: ChaCha8Rng::seed_from_u64(seed),
             threshold,
             receiver,
