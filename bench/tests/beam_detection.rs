@@ -102,43 +102,6 @@ fn wall_detection_probability_matches_the_analytic_curve() {
     assert!((wall_pd(0.9, 360.0) - 0.9).abs() < 1e-9);
 }
 
-/// The analytic P_d of a wire for a jittered beam: the footprint's power on the wire
-/// as a function of the tilt across it (the coverage integral of the footprint the
-/// bench casts), averaged over the jitter's normal density by quadrature.
-///
-/// The sub-ray pattern's orientation follows `perpendicular_basis` of the aimed
-/// direction: for a beam along x it takes the world y axis as helper when the
-/// jitter's y tilt is the smaller one (probability 2Φ(|z|) − 1 given a z tilt of
-/// z·σ), else the z axis, which turns the hexagonal pattern by 90°. Both are
-/// integrated with their weights.
-fn wire_pd(beam: &Beam, world: &World) -> f64 {
-    let (t, snr_ref) = calibration();
-    // The jitter of the shots being predicted (the steady beam casts without any).
-    let sigma = BeamParams::default().pointing_jitter_rad;
-    let pd = |dir: Vec3| {
-        let fp = beam.footprint(world, &origin(), &dir.normalize());
-        let power: f64 = fp
-            .hits
-            .iter()
-            .map(|h| h.weight * 0.5 * h.cos_incidence / (h.range_m * h.range_m))
-            .sum();
-        normal_cdf(snr_ref * power / (0.9 / (360.0 * 360.0)) - t)
-    };
-    let n = 801;
-    let (mut num, mut den) = (0.0, 0.0);
-    for k in 0..n {
-        let z = -6.0 + 12.0 * k as f64 / (n - 1) as f64;
-        let w = (-0.5 * z * z).exp();
-        let small_y = 2.0 * normal_cdf(z.abs()) - 1.0;
-        // A y tilt along the wire moves the footprint along it: only the pattern turns.
-        let p_small = pd(Vec3::new(1.0, 0.0, z * sigma));
-        let p_large = pd(Vec3::new(1.0, (z.abs() + 1.0) * sigma, z * sigma));
-        num += w * (small_y * p_small + (1.0 - small_y) * p_large);
-        den += w;
-    }
-    num / den
-}
-
 #[test]
 fn wire_detection_probability_matches_the_footprint_integral() {
     let shots = 6000;
@@ -156,7 +119,7 @@ fn wire_detection_probability_matches_the_footprint_integral() {
             );
             let world = world_of(vec![wire]);
             let steady = Beam::with_params(&sensor(), params(false, 0.0), 1).unwrap();
-            let model = wire_pd(&steady, &world);
+            let model = wire_pd_model(&steady, &world, &origin(), 0.5, calibration(), 801);
             let sim = simulated_pd(&world, 7 + k, shots);
             eprintln!("wire {diameter} m at {r} m: simulated {sim:.4}, analytic {model:.4}");
             assert!(

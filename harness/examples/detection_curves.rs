@@ -84,34 +84,19 @@ fn wire(diameter: f64, range: f64) -> World {
 }
 
 /// The wire's P_d: the cast footprint's power on it against the tilt across it,
-/// averaged over the pointing jitter (both orientations of the sub-ray pattern,
-/// see `wire_pd` in `bench/tests/beam_detection.rs`).
+/// averaged over the pointing jitter ([`beam_support::wire_pd_model`], which
+/// `bench/tests/beam_detection.rs` checks against simulation).
 fn wire_model(diameter: f64, range: f64) -> f64 {
     let steady = beam(false, 1);
-    let world = wire(diameter, range);
-    let sigma = BeamParams::default().pointing_jitter_rad;
-    let reference = 0.9 / (360.0 * 360.0);
-    let pd = |dir: Vec3| {
-        let fp = steady.footprint(&world, &origin(), &dir.normalize());
-        let power: f64 = fp
-            .hits
-            .iter()
-            .map(|h| h.weight * 0.5 * h.cos_incidence / (h.range_m * h.range_m))
-            .sum();
-        pd_of(&steady, power / reference)
-    };
-    let n = 401;
-    let (mut num, mut den) = (0.0, 0.0);
-    for k in 0..n {
-        let z = -6.0 + 12.0 * k as f64 / (n - 1) as f64;
-        let w = (-0.5 * z * z).exp();
-        let small_y = 2.0 * normal_cdf(z.abs()) - 1.0;
-        let a = pd(Vec3::new(1.0, 0.0, z * sigma));
-        let b = pd(Vec3::new(1.0, (z.abs() + 1.0) * sigma, z * sigma));
-        num += w * (small_y * a + (1.0 - small_y) * b);
-        den += w;
-    }
-    num / den
+    let rx = steady.receiver();
+    beam_support::wire_pd_model(
+        &steady,
+        &wire(diameter, range),
+        &origin(),
+        0.5,
+        (rx.threshold_snr, rx.reference_snr),
+        401,
+    )
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -106,3 +106,50 @@ pub fn noisy_terrain(n: usize, step: f64, seed: u64) -> Terrain {
         file: None,
     }
 }
+
+/// The analytic P(detect) of a jittered beam on a ρ = `rho` wire across it: the power
+/// that the steady beam's cast footprint puts on the wire, as a function of the tilt
+/// across it (the footprint's coverage integral), through P_d = Φ(SNR − T), averaged
+/// over the pointing jitter's normal density by a `points`-point quadrature.
+///
+/// `steady` casts without jitter from `origin` along +x; `threshold_snr` (T) and
+/// `reference_snr` are the receiver's. The sub-ray pattern's orientation follows
+/// `perpendicular_basis` of the aimed direction: for a beam along x it takes the world
+/// y axis as helper when the jitter's y tilt is the smaller one (probability
+/// 2Φ(|z|) − 1 given a z tilt of z·σ), else the z axis, which turns the hexagonal
+/// pattern by 90°. Both are integrated with their weights.
+pub fn wire_pd_model(
+    steady: &skybench::beam::Beam,
+    world: &skybench::world::World,
+    origin: &Vec3,
+    rho: f64,
+    (threshold_snr, reference_snr): (f64, f64),
+    points: usize,
+) -> f64 {
+    use skybench::beam::receiver::normal_cdf;
+    // The jitter of the shots being predicted (the steady beam casts without any).
+    let sigma = skybench::beam::BeamParams::default().pointing_jitter_rad;
+    let reference_power = skybench::beam::REF_BRIGHT / (360.0 * 360.0);
+    let pd = |dir: Vec3| {
+        let fp = steady.footprint(world, origin, &dir.normalize());
+        let power: f64 = fp
+            .hits
+            .iter()
+            .map(|h| h.weight * rho * h.cos_incidence / (h.range_m * h.range_m))
+            .sum();
+        normal_cdf(reference_snr * power / reference_power - threshold_snr)
+    };
+    let n = points.max(2);
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in 0..n {
+        let z = -6.0 + 12.0 * k as f64 / (n - 1) as f64;
+        let w = (-0.5 * z * z).exp();
+        let small_y = 2.0 * normal_cdf(z.abs()) - 1.0;
+        // A y tilt along the wire moves the footprint along it: only the pattern turns.
+        let p_small = pd(Vec3::new(1.0, 0.0, z * sigma));
+        let p_large = pd(Vec3::new(1.0, (z.abs() + 1.0) * sigma, z * sigma));
+        num += w * (small_y * p_small + (1.0 - small_y) * p_large);
+        den += w;
+    }
+    num / den
+}
