@@ -14,9 +14,11 @@
 //! figures and how to compare on a noisy machine: `docs/beam-model.md` ("Throughput").
 
 use std::hint::black_box;
+use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::UnitQuaternion;
+use nix::time::{ClockId, clock_gettime};
 use parry3d::query::{Ray, RayCast};
 use skybench::beam::{Beam, BeamParams, CastMethod, Footprint};
 use skybench::frames::{body_to_world, to_glam};
@@ -128,6 +130,8 @@ fn bench_beam(c: &mut Criterion) {
         shots.len() / 10
     );
 
+    thread_cpu_passes(&world, mesh, &shots, &plain, &fast, &sensor);
+
     let mut g = c.benchmark_group("beam");
     g.throughput(Throughput::Elements(1));
     let mut i = 0usize;
@@ -185,6 +189,76 @@ fn bench_beam(c: &mut Criterion) {
         })
     });
     g.finish();
+}
+
+/// Whole passes over the flight timed in thread CPU time, the fastest of five kept:
+/// on the shared two-core machine criterion's wall clock also counts the other
+/// jobs' time slices, so A/B comparisons use these lines (and their ratio to the
+/// single ray of the same run).
+fn thread_cpu_passes(
+    world: &World,
+    mesh: &parry3d::shape::TriMesh,
+    shots: &[(Vec3, Vec3)],
+    plain: &Beam,
+    fast: &Beam,
+    sensor: &skybench::scene::Sensor,
+) {
+    let thread_cpu =
+        || clock_gettime(ClockId::CLOCK_THREAD_CPUTIME_ID).map_or(Duration::ZERO, Duration::from);
+    let best_of = |f: &mut dyn FnMut()| {
+        (0..5)
+            .map(|_| {
+                let t0 = thread_cpu();
+                f();
+                (thread_cpu() - t0).as_nanos() as f64 / shots.len() as f64
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let ray = best_of(&mut || {
+        for (o, d) in shots {
+            let ray = Ray::new(to_glam(o), to_glam(d));
+            black_box(mesh.cast_local_ray(&ray, 360.0, true));
+        }
+    });
+    let mut footprint = Footprint::default();
+    let unrefined = best_of(&mut || {
+        for (o, d) in shots {
+            plain.footprint_into(world, o, d, &mut footprint);
+            black_box(footprint.hits.len());
+        }
+    });
+    let refined = best_of(&mut || {
+        for (o, d) in shots {
+            fast.footprint_into(world, o, d, &mut footprint);
+            black_box(footprint.hits.len());
+        }
+    });
+    let shot = best_of(&mut || {
+        for (o, d) in shots {
+            black_box(fast.cast(world, o, d));
+        }
+    });
+    let path = poses(shots.len());
+    let mut beam = Beam::new(sensor, 7).expect("beam");
+    let fire = best_of(&mut || {
+        for (p, q) in &path {
+            black_box(beam.fire(world, p, q));
+        }
+    });
+    eprintln!("thread CPU, fastest of 5 passes over {} shots:", shots.len());
+    for (what, ns) in [
+        ("single parry ray", ray),
+        ("footprint, unrefined", unrefined),
+        ("footprint, default", refined),
+        ("shot (Beam::cast)", shot),
+        ("Beam::fire", fire),
+    ] {
+        eprintln!(
+            "  {what:22} {ns:7.0} ns  {:6.0} k/s  {:5.2} single rays",
+            1e6 / ns,
+            ns / ray
+        );
+    }
 }
 
 criterion_group!(benches, bench_beam);
