@@ -290,3 +290,84 @@ fn footprint_of_bad_input_is_empty() {
         }
     }
 }
+
+/// The bench's case, where the cast must be fast: a beam grazing rough terrain
+/// from 40–65 m up, 10–25° down, out to the full 360 m. 10 000 refined footprints
+/// cast both ways agree: obstacle, weight and sample count exactly, range bit for
+/// bit but for a ray through an edge two triangles share (one f32 step apart).
+#[test]
+fn grazing_terrain_footprints_match_per_sub_ray() {
+    let s = scene(vec![], Some(noisy_terrain(481, 1.5, 3)));
+    let world = World::build_with_meshes(&s, &|_| Err("no meshes".into())).expect("terrain");
+    let sensor = rs400();
+    let beam = |method| {
+        Beam::with_params(
+            &sensor,
+            BeamParams {
+                method,
+                ..BeamParams::default()
+            },
+            1,
+        )
+        .unwrap()
+    };
+    let (fast, slow) = (beam(CastMethod::Candidates), beam(CastMethod::PerSubRay));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(44);
+    let (mut hits, mut refined, mut partial) = (0usize, 0, 0);
+    let (mut off, mut max_ulps) = (0usize, 0u64);
+    for i in 0..10_000 {
+        let origin = Vec3::new(
+            rng.random_range(300.0..420.0),
+            rng.random_range(300.0..420.0),
+            -rng.random_range(40.0..65.0),
+        );
+        let (heading, down) = (
+            rng.random_range(0.0..std::f64::consts::TAU),
+            rng.random_range(10f64..25.0).to_radians(),
+        );
+        let dir = Vec3::new(
+            heading.cos() * down.cos(),
+            heading.sin() * down.cos(),
+            down.sin(),
+        );
+        let (f, s) = (
+            fast.footprint(&world, &origin, &dir),
+            slow.footprint(&world, &origin, &dir),
+        );
+        assert_eq!(f.samples, s.samples, "shot {i}");
+        assert_eq!(f.hits.len(), s.hits.len(), "shot {i}");
+        for (a, b) in f.hits.iter().zip(&s.hits) {
+            assert_eq!((a.obstacle, a.weight), (b.obstacle, b.weight), "shot {i}");
+            // Ranges are parry's f32 times of impact: count the rays that differ,
+            // and by how many f32 steps.
+            let ulps = ((a.range_m as f32).to_bits() as i64 - (b.range_m as f32).to_bits() as i64)
+                .unsigned_abs();
+            max_ulps = max_ulps.max(ulps);
+            off += usize::from(ulps > 0);
+            // A range a step apart is a ray on the edge two triangles share, each
+            // method keeping the other triangle (and its normal).
+            assert!(
+                ulps > 0 || (a.cos_incidence - b.cos_incidence).abs() < 2e-3,
+                "shot {i}"
+            );
+        }
+        hits += f.hits.len();
+        refined += usize::from(f.samples > fast.layout().len());
+        partial += usize::from(!f.hits.is_empty() && f.hits.len() < f.samples);
+    }
+    eprintln!(
+        "grazing terrain: {hits} hits, {refined} refined, {partial} partial footprints, \
+         {off} ranges off by up to {max_ulps} f32 steps"
+    );
+    // Mostly terrain hits, with refined (ridge) footprints among them.
+    assert!(hits > 250_000, "hits {hits}");
+    assert!(refined > 100, "refined {refined}");
+    // Measured on main before the speed work and after it: 1 range in 404 910,
+    // one f32 step (shot 1314: a ray through a shared edge). Parry's per-ray cast
+    // prunes the second triangle's box by its own rounded entry, the candidate
+    // cast does not; both are the surface to 3e-5 m.
+    assert!(
+        max_ulps <= 1 && off <= 5,
+        "{off} ranges off, by up to {max_ulps} steps"
+    );
+}
