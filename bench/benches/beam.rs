@@ -245,7 +245,10 @@ fn thread_cpu_passes(
             black_box(beam.fire(world, p, q));
         }
     });
-    eprintln!("thread CPU, fastest of 5 passes over {} shots:", shots.len());
+    eprintln!(
+        "thread CPU, fastest of 5 passes over {} shots:",
+        shots.len()
+    );
     for (what, ns) in [
         ("single parry ray", ray),
         ("footprint, unrefined", unrefined),

@@ -89,8 +89,19 @@ impl Beam {
             // |dir + tangential·tanθ| is the same for every shot: no square root here.
             let d = (d0 + ta * u + tb * v) * scale;
             let ray = Ray::new(o.into(), d.into());
-            offset_sq = offset_sq.max((ray.origin - central.origin).length_squared());
-            tilt_sq = tilt_sq.max((ray.dir - central.dir).length_squared());
+            // A plain comparison (one `maxss`) instead of `f32::max`'s NaN handling,
+            // which was a three-instruction chain through the loop. Same value: a NaN
+            // is skipped either way (and a NaN ray is refused by the cast anyway).
+            let (o2, d2) = (
+                (ray.origin - central.origin).length_squared(),
+                (ray.dir - central.dir).length_squared(),
+            );
+            if o2 > offset_sq {
+                offset_sq = o2;
+            }
+            if d2 > tilt_sq {
+                tilt_sq = d2;
+            }
             ray
         }));
         let (offset, tilt) = (offset_sq.sqrt(), tilt_sq.sqrt());
@@ -118,7 +129,11 @@ impl Beam {
     /// What the footprint of a beam from `origin` along `dir` meets: every sample's
     /// hit, with the cells that straddle a silhouette refined.
     pub fn footprint(&self, world: &World, origin: &Vec3, dir: &Vec3) -> Footprint {
-        let mut out = Footprint::default();
+        // Room for every coarse cell at once: one allocation a shot, not one per doubling.
+        let mut out = Footprint {
+            hits: Vec::with_capacity(self.layout.len()),
+            samples: 0,
+        };
         self.footprint_into(world, origin, dir, &mut out);
         out
     }
@@ -155,6 +170,8 @@ impl Beam {
             self.flag_cells(world, origin, dir, &bundle, sc);
         }
         let mut samples = 0;
+        // Room for every hit up front: the pushes below never reallocate.
+        out.hits.reserve(bundle.rays.len());
         for (k, ((ray, hit), s)) in bundle
             .rays
             .iter()
@@ -189,6 +206,7 @@ impl Beam {
             );
             cast_sub_rays(world, &fine, max_toi, method, &mut sc.fine_hits);
             samples += fine.rays.len();
+            out.hits.reserve(fine.rays.len());
             for ((ray, hit), s) in fine.rays.iter().zip(&sc.fine_hits).zip(&sc.fine) {
                 if let Some(h) = hit {
                     out.hits.push(hit_of(ray, h, s.weight));

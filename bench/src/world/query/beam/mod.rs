@@ -192,6 +192,45 @@ thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::default();
 }
 
+/// World normals of the last few (collider, triangle) pairs met, replaced round
+/// robin: the same computation as without it, done once per triangle a shot.
+#[derive(Default)]
+struct NormalCache {
+    keys: [(u32, u32); NORMAL_SLOTS],
+    normals: [Vector; NORMAL_SLOTS],
+    filled: usize,
+    next: usize,
+}
+
+/// Triangles a footprint's normals are kept for (≈ 2 per terrain footprint; the
+/// refined ones along a ridge meet a few more).
+const NORMAL_SLOTS: usize = 4;
+
+impl NormalCache {
+    #[inline]
+    fn get(&self, collider: u32, triangle: u32) -> Option<Vector> {
+        self.keys
+            .iter()
+            .zip(&self.normals)
+            .take(self.filled)
+            .find(|(k, _)| **k == (collider, triangle))
+            .map(|(_, n)| *n)
+    }
+
+    #[inline]
+    fn put(&mut self, collider: u32, triangle: u32, normal: Vector) {
+        if let (Some(k), Some(n)) = (
+            self.keys.get_mut(self.next),
+            self.normals.get_mut(self.next),
+        ) {
+            *k = (collider, triangle);
+            *n = normal;
+        }
+        self.filled = (self.filled + 1).min(NORMAL_SLOTS);
+        self.next = (self.next + 1) % NORMAL_SLOTS;
+    }
+}
+
 /// The largest best time of impact: nothing entered after it can change a result.
 fn bound_of(best: &[BestQuad]) -> f32 {
     best.iter()
@@ -346,18 +385,19 @@ fn candidates_with(
     );
     let best = best.into_inner();
     out.clear();
-    // Footprints mostly land on one or two triangles: reuse the last normal, and
-    // the last collider's lookup.
-    let mut last_normal: Option<(u32, u32, Vector)> = None;
+    out.reserve(rays.len());
+    // Footprints mostly land on a few triangles, their rays interleaved ring by
+    // ring: keep the last few normals (a one-entry cache recomputed a normal at
+    // every switch between two triangles), and the last collider's lookup.
+    let mut normals = NormalCache::default();
     let mut last_leaf: Option<(u32, usize, &rapier3d::geometry::Collider)> = None;
     let lanes = best.iter().flat_map(|b| {
-        (0..LANES).map(move |l| (b.toi.get(l), b.collider.get(l), b.triangle.get(l)))
+        b.toi
+            .iter()
+            .zip(b.collider.iter().zip(&b.triangle))
+            .map(|(t, (c, tr))| (*t, *c, *tr))
     });
-    for (ray, lane) in rays.iter().zip(lanes) {
-        let (Some(&toi), Some(&collider), Some(&triangle)) = lane else {
-            out.push(None);
-            continue;
-        };
+    for (ray, (toi, collider, triangle)) in rays.iter().zip(lanes) {
         // Parry's composite cast keeps a hit only strictly before max_toi.
         if collider == u32::MAX || toi >= max_toi {
             out.push(None);
@@ -376,14 +416,14 @@ fn candidates_with(
                 }
             },
         };
-        let cos_incidence = match last_normal {
-            Some((c, t, n)) if c == collider && t == triangle => n.dot(ray.dir).abs(),
-            _ => match co.shape().as_trimesh() {
+        let cos_incidence = match normals.get(collider, triangle) {
+            Some(n) => n.dot(ray.dir).abs(),
+            None => match co.shape().as_trimesh() {
                 Some(mesh) if triangle != u32::MAX => {
                     let tri = mesh.triangle(triangle);
                     let n = (tri.b - tri.a).cross(tri.c - tri.a).normalize_or_zero();
                     let world_n = co.position().rotation * n;
-                    last_normal = Some((collider, triangle, world_n));
+                    normals.put(collider, triangle, world_n);
                     world_n.dot(ray.dir).abs()
                 }
                 _ => hit_normal(co.shape(), co.position(), ray, toi)
