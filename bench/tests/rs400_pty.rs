@@ -125,11 +125,11 @@ fn scripted_sequence_arrives_exactly() {
     assert_eq!(dec.garbage_bytes(), 0);
     assert_eq!(stats.device.bytes_dropped, 0);
     assert_eq!(stats.device.host_commands, 2);
+    // Paced, and never faster than the line: a burst would overrun a real UART. How
+    // much slower a loaded machine makes it is a timing, for the rs400 bench to
+    // measure, not for a test to bound (under load it fell to 8925 baud).
     let baud = stats.pacer.effective_baud().unwrap_or(0.0);
-    assert!(
-        (baud - 9600.0).abs() / 9600.0 < 0.05,
-        "effective baud {baud}"
-    );
+    assert!(baud > 0.0 && baud <= 9600.0 * 1.05, "effective baud {baud}");
 }
 
 #[test]
