@@ -17,44 +17,19 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use nalgebra::UnitQuaternion;
 use nix::time::{ClockId, clock_gettime};
 use parry3d::query::{Ray, RayCast};
 use skybench::beam::{Beam, BeamParams, CastMethod, Footprint};
-use skybench::frames::{body_to_world, to_glam};
+use skybench::frames::to_glam;
 use skybench::scene::Vec3;
 use skybench::world::World;
 
 #[path = "../tests/beam_support/mod.rs"]
 mod beam_support;
 
-/// Samples per side: 2·708² = 1,002,528 triangles.
-const SIDE: usize = 709;
-/// Sample spacing, metres.
-const STEP: f64 = 1.5;
-
-/// Vehicle poses along the flight, in scan order: a 300 m-radius circle round the
-/// terrain's centre at 15 m/s, 100 shots a second, 40–65 m above the ground.
-fn poses(n: usize) -> Vec<(Vec3, UnitQuaternion<f64>)> {
-    let centre = 0.5 * (SIDE - 1) as f64 * STEP;
-    let (radius, speed) = (300.0, 15.0);
-    (0..n)
-        .map(|i| {
-            let t = i as f64 * 0.01;
-            let phi = speed / radius * t;
-            let pos = Vec3::new(
-                centre + radius * phi.cos(),
-                centre + radius * phi.sin(),
-                -55.0,
-            );
-            // Clockwise seen from above: the course is the radius angle + 90°.
-            (
-                pos,
-                body_to_world(phi + std::f64::consts::FRAC_PI_2, 0.0, 0.0),
-            )
-        })
-        .collect()
-}
+use beam_support::{
+    BENCH_TERRAIN_SIDE as SIDE, BENCH_TERRAIN_STEP as STEP, bench_flight_poses as poses,
+};
 
 /// Beam origins and directions for the poses.
 fn flight(beam: &Beam, n: usize) -> Vec<(Vec3, Vec3)> {

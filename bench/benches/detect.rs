@@ -11,39 +11,15 @@ use std::time::Duration;
 use nix::time::{ClockId, clock_gettime};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use nalgebra::UnitQuaternion;
 use skybench::beam::{Beam, Footprint};
-use skybench::frames::body_to_world;
-use skybench::scene::Vec3;
 use skybench::world::World;
 
 #[path = "../tests/beam_support/mod.rs"]
 mod beam_support;
 
-/// Samples per side: 2·708² = 1,002,528 triangles (as in `beam.rs`).
-const SIDE: usize = 709;
-/// Sample spacing, metres.
-const STEP: f64 = 1.5;
-
-/// The flight of `beam.rs`: a 300 m-radius circle at 15 m/s, 100 shots a second.
-fn poses(n: usize) -> Vec<(Vec3, UnitQuaternion<f64>)> {
-    let centre = 0.5 * (SIDE - 1) as f64 * STEP;
-    let (radius, speed) = (300.0, 15.0);
-    (0..n)
-        .map(|i| {
-            let phi = speed / radius * (i as f64 * 0.01);
-            let pos = Vec3::new(
-                centre + radius * phi.cos(),
-                centre + radius * phi.sin(),
-                -55.0,
-            );
-            (
-                pos,
-                body_to_world(phi + std::f64::consts::FRAC_PI_2, 0.0, 0.0),
-            )
-        })
-        .collect()
-}
+use beam_support::{
+    BENCH_TERRAIN_SIDE as SIDE, BENCH_TERRAIN_STEP as STEP, bench_flight_poses as poses,
+};
 
 fn bench_detect(c: &mut Criterion) {
     let mut sensor = beam_support::rs400();

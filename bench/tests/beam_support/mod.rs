@@ -153,3 +153,31 @@ pub fn wire_pd_model(
     }
     num / den
 }
+
+/// Samples per side of the benches' terrain: 2·708² = 1,002,528 triangles.
+pub const BENCH_TERRAIN_SIDE: usize = 709;
+/// Sample spacing of the benches' terrain, metres.
+pub const BENCH_TERRAIN_STEP: f64 = 1.5;
+
+/// The benches' flight over their terrain, in scan order: a 300 m-radius circle round
+/// the terrain's centre at 15 m/s, 100 shots a second, 55 m above datum.
+pub fn bench_flight_poses(n: usize) -> Vec<(Vec3, UnitQuaternion<f64>)> {
+    let centre = 0.5 * (BENCH_TERRAIN_SIDE - 1) as f64 * BENCH_TERRAIN_STEP;
+    let (radius, speed) = (300.0, 15.0);
+    (0..n)
+        .map(|i| {
+            let t = i as f64 * 0.01;
+            let phi = speed / radius * t;
+            let pos = Vec3::new(
+                centre + radius * phi.cos(),
+                centre + radius * phi.sin(),
+                -55.0,
+            );
+            // Clockwise seen from above: the course is the radius angle + 90°.
+            (
+                pos,
+                skybench::frames::body_to_world(phi + std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+            )
+        })
+        .collect()
+}
