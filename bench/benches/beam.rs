@@ -27,9 +27,7 @@ use skybench::world::World;
 #[path = "../tests/beam_support/mod.rs"]
 mod beam_support;
 
-use beam_support::{
-    BENCH_TERRAIN_SIDE as SIDE, BENCH_TERRAIN_STEP as STEP, bench_flight_poses as poses,
-};
+use beam_support::bench_flight_poses as poses;
 
 /// Beam origins and directions for the poses.
 fn flight(beam: &Beam, n: usize) -> Vec<(Vec3, Vec3)> {
@@ -40,12 +38,7 @@ fn flight(beam: &Beam, n: usize) -> Vec<(Vec3, Vec3)> {
 }
 
 fn bench_beam(c: &mut Criterion) {
-    let mut sensor = beam_support::rs400();
-    sensor.mount_alpha_rad = -10f64.to_radians();
-    let terrain = beam_support::noisy_terrain(SIDE, STEP, 3);
-    let scene = beam_support::scene(vec![], Some(terrain));
-    let world =
-        World::build_with_meshes(&scene, &|_| Err("no meshes".into())).expect("terrain world");
+    let (sensor, world) = beam_support::bench_terrain();
     let fast = Beam::with_params(
         &sensor,
         BeamParams {

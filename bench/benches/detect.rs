@@ -12,22 +12,14 @@ use nix::time::{ClockId, clock_gettime};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use skybench::beam::{Beam, Footprint};
-use skybench::world::World;
 
 #[path = "../tests/beam_support/mod.rs"]
 mod beam_support;
 
-use beam_support::{
-    BENCH_TERRAIN_SIDE as SIDE, BENCH_TERRAIN_STEP as STEP, bench_flight_poses as poses,
-};
+use beam_support::bench_flight_poses as poses;
 
 fn bench_detect(c: &mut Criterion) {
-    let mut sensor = beam_support::rs400();
-    sensor.mount_alpha_rad = -10f64.to_radians();
-    let terrain = beam_support::noisy_terrain(SIDE, STEP, 3);
-    let scene = beam_support::scene(vec![], Some(terrain));
-    let world =
-        World::build_with_meshes(&scene, &|_| Err("no meshes".into())).expect("terrain world");
+    let (sensor, world) = beam_support::bench_terrain();
     let beam = Beam::new(&sensor, 1).expect("beam");
     // A few footprints from along the whole flight: in `Beam::fire` the footprint
     // was just written, so it is in cache; thousands of them would measure memory.

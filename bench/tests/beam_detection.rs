@@ -107,17 +107,7 @@ fn wire_detection_probability_matches_the_footprint_integral() {
     let shots = 6000;
     for diameter in [0.006, 0.012, 0.025] {
         for (k, r) in (1..=13).map(|k| (k, 20.0 * k as f64 + 20.0)) {
-            let wire = obstacle(
-                "wire",
-                0.5,
-                ObstacleShape::Wire {
-                    from_m: Vec3::new(0.0, -50.0, 0.0),
-                    to_m: Vec3::new(0.0, 50.0, 0.0),
-                    diameter_m: diameter,
-                },
-                Vec3::new(r, 0.0, -50.0),
-            );
-            let world = world_of(vec![wire]);
+            let world = world_of(vec![crossing_wire(diameter, r)]);
             let steady = Beam::with_params(&sensor(), params(false, 0.0), 1).unwrap();
             let model = wire_pd_model(&steady, &world, &origin(), 0.5, calibration(), 801);
             let sim = simulated_pd(&world, 7 + k, shots);

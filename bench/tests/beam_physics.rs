@@ -154,17 +154,7 @@ fn nothing_is_reported_beyond_max_range() {
 /// Detection probability of a 12 mm wire crossing the beam at `range`, beam aimed at its axis.
 fn wire_probability(range: f64, shots: usize) -> f64 {
     let s = rs400();
-    let wire = obstacle(
-        "wire",
-        0.5,
-        ObstacleShape::Wire {
-            from_m: Vec3::new(0.0, -50.0, 0.0),
-            to_m: Vec3::new(0.0, 50.0, 0.0),
-            diameter_m: 0.012,
-        },
-        Vec3::new(range, 0.0, -50.0),
-    );
-    let world = world_of(vec![wire]);
+    let world = world_of(vec![crossing_wire(0.012, range)]);
     let mut beam = quiet(&s, 99);
     let seen = (0..shots)
         .filter(|_| {

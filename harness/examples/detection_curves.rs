@@ -71,16 +71,7 @@ fn pd_of(b: &Beam, e: f64) -> f64 {
 }
 
 fn wire(diameter: f64, range: f64) -> World {
-    world_of(vec![beam_support::obstacle(
-        "wire",
-        0.5,
-        ObstacleShape::Wire {
-            from_m: Vec3::new(0.0, -50.0, 0.0),
-            to_m: Vec3::new(0.0, 50.0, 0.0),
-            diameter_m: diameter,
-        },
-        Vec3::new(range, 0.0, -50.0),
-    )])
+    world_of(vec![beam_support::crossing_wire(diameter, range)])
 }
 
 /// The wire's P_d: the cast footprint's power on it against the tilt across it,

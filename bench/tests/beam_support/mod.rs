@@ -181,3 +181,31 @@ pub fn bench_flight_poses(n: usize) -> Vec<(Vec3, UnitQuaternion<f64>)> {
         })
         .collect()
 }
+
+/// A 100 m wire of `diameter` and ρ 0.5, east–west across a beam that looks north
+/// from (0, 0, −50 m), `range` m ahead: the thin target of the wire tests and curves.
+pub fn crossing_wire(diameter: f64, range: f64) -> Obstacle {
+    obstacle(
+        "wire",
+        0.5,
+        ObstacleShape::Wire {
+            from_m: Vec3::new(0.0, -50.0, 0.0),
+            to_m: Vec3::new(0.0, 50.0, 0.0),
+            diameter_m: diameter,
+        },
+        Vec3::new(range, 0.0, -50.0),
+    )
+}
+
+/// The benches' sensor (the RS400, 10° down) and world (the 1,002,528-triangle
+/// noisy terrain that [`bench_flight_poses`] circles).
+pub fn bench_terrain() -> (Sensor, skybench::world::World) {
+    let mut sensor = rs400();
+    sensor.mount_alpha_rad = -10f64.to_radians();
+    let terrain = noisy_terrain(BENCH_TERRAIN_SIDE, BENCH_TERRAIN_STEP, 3);
+    let world = skybench::world::World::build_with_meshes(&scene(vec![], Some(terrain)), &|_| {
+        Err("no meshes".into())
+    })
+    .expect("terrain world");
+    (sensor, world)
+}
