@@ -210,15 +210,11 @@ fn candidates_equal_per_sub_ray_casts() {
     assert!(mixed > 100, "split footprints {mixed}");
 }
 
-/// The refined footprint (coarse cells plus the sub-samples of the cells that
-/// straddle a silhouette) is the same whichever way its rays are cast.
-#[test]
-fn refined_footprints_are_method_independent() {
-    let world = test_world();
-    let sensor = rs400();
+/// The default beam of `sensor` twice: casting by candidates, and every ray alone.
+fn both_methods(sensor: &Sensor) -> (Beam, Beam) {
     let beam = |method| {
         Beam::with_params(
-            &sensor,
+            sensor,
             BeamParams {
                 method,
                 ..BeamParams::default()
@@ -227,7 +223,16 @@ fn refined_footprints_are_method_independent() {
         )
         .unwrap()
     };
-    let (fast, slow) = (beam(CastMethod::Candidates), beam(CastMethod::PerSubRay));
+    (beam(CastMethod::Candidates), beam(CastMethod::PerSubRay))
+}
+
+/// The refined footprint (coarse cells plus the sub-samples of the cells that
+/// straddle a silhouette) is the same whichever way its rays are cast.
+#[test]
+fn refined_footprints_are_method_independent() {
+    let world = test_world();
+    let sensor = rs400();
+    let (fast, slow) = both_methods(&sensor);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
     let (mut refined, mut wire) = (0, 0);
     for i in 0..600 {
@@ -264,7 +269,7 @@ fn refined_footprints_are_method_independent() {
         }
         let total: f64 = f.hits.iter().map(|h| h.weight).sum();
         assert!(total <= 1.0 + 1e-9, "shot {i}: weight {total}");
-        if f.samples > beam(CastMethod::Candidates).layout().len() {
+        if f.samples > fast.layout().len() {
             refined += 1;
         }
         wire += usize::from(f.hits.iter().any(|h| h.obstacle == 4));
@@ -300,18 +305,7 @@ fn grazing_terrain_footprints_match_per_sub_ray() {
     let s = scene(vec![], Some(noisy_terrain(481, 1.5, 3)));
     let world = World::build_with_meshes(&s, &|_| Err("no meshes".into())).expect("terrain");
     let sensor = rs400();
-    let beam = |method| {
-        Beam::with_params(
-            &sensor,
-            BeamParams {
-                method,
-                ..BeamParams::default()
-            },
-            1,
-        )
-        .unwrap()
-    };
-    let (fast, slow) = (beam(CastMethod::Candidates), beam(CastMethod::PerSubRay));
+    let (fast, slow) = both_methods(&sensor);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(44);
     let (mut hits, mut refined, mut partial) = (0usize, 0, 0);
     let (mut off, mut max_ulps) = (0usize, 0u64);
