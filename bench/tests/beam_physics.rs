@@ -64,7 +64,7 @@ fn footprint_is_5_cm_at_100_m_and_18_cm_at_360_m() {
     let beam = steady(&s);
     let origin = Vec3::new(0.0, 0.0, -50.0);
     let bundle = beam.sub_rays(&origin, &Vec3::x());
-    let (rays, central) = (&bundle.rays, bundle.central);
+    let (rays, central): (Vec<_>, _) = (bundle.rays().collect(), bundle.central);
     for r in [100.0f32, 360.0] {
         let c = central.point_at(r);
         let spread = rays
@@ -311,6 +311,7 @@ fn echoes_group_like_sorted_ranges() {
     let beam = stepwise(&rs400());
     let n = beam.layout().len();
     let bundle = beam.sub_rays(&Vec3::new(0.0, 0.0, -50.0), &Vec3::x());
+    let rays: Vec<_> = bundle.rays().collect();
     let gate = beam.params().range_gate_m;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let (mut multi_echo, mut second_wins) = (0, 0);
@@ -347,7 +348,7 @@ fn echoes_group_like_sorted_ranges() {
                 }
             }
         }
-        let echo = beam.detect(&world, &beam.footprint_of(&bundle.rays, &hits));
+        let echo = beam.detect(&world, &beam.footprint_of(&rays, &hits));
         assert_eq!(echo.sub_ray_hits, sorted.len(), "case {case}");
         let Some(truth) = echo.truth else {
             assert!(

@@ -15,34 +15,105 @@
 
 use std::cell::RefCell;
 
-use glam::Vec3A;
+use glam::{Vec3A, Vec4};
 use parry3d::query::Ray;
 
 use super::{Beam, Echo, Footprint, FootprintHit, SubRay, geometry};
 use crate::frames;
 use crate::scene::Vec3;
 use crate::world::World;
-use crate::world::query::{Bundle, NearPrimitive, SubHit, cast_sub_rays};
+use crate::world::query::{Bundle, LANES, NearPrimitive, RayQuad, SubHit, SubHits, cast_bundle};
 
 mod refine;
 
 pub(super) use refine::Refinement;
 pub use refine::{MAX_REFINE_SPLIT, REFINE_SPLIT};
 
+/// Samples of the footprint disc as the bundle is built from them, one lane per
+/// sample: place (u, v) on the unit disc, direction scale and power weight.
+/// Sealed (padded to whole quads) before use: padding lanes have scale 0, so
+/// their rays have a zero direction and hit nothing, and weight 0.
+#[derive(Debug, Clone, Default)]
+pub(super) struct SampleQuads {
+    u: Vec<f32>,
+    v: Vec<f32>,
+    scale: Vec<f32>,
+    weight: Vec<f64>,
+    /// Samples (padding excluded).
+    len: usize,
+    /// Largest ρ of the samples (what bounds the bundle's spread).
+    rho_max: f32,
+}
+
+impl SampleQuads {
+    /// The samples `samples` with direction scales `scales`, sealed.
+    pub(super) fn new(samples: &[SubRay], scales: &[f32]) -> SampleQuads {
+        let mut q = SampleQuads::unsealed(samples, scales);
+        q.seal();
+        q
+    }
+
+    /// The samples without padding, to be appended to others with [`SampleQuads::extend`].
+    pub(super) fn unsealed(samples: &[SubRay], scales: &[f32]) -> SampleQuads {
+        let n = samples.len().min(scales.len());
+        let samples = &samples[..n];
+        SampleQuads {
+            u: samples.iter().map(|s| s.u as f32).collect(),
+            v: samples.iter().map(|s| s.v as f32).collect(),
+            scale: scales[..n].to_vec(),
+            weight: samples.iter().map(|s| s.weight).collect(),
+            len: n,
+            rho_max: samples.iter().map(|s| s.rho as f32).fold(0.0, f32::max),
+        }
+    }
+
+    pub(super) fn clear(&mut self) {
+        self.u.clear();
+        self.v.clear();
+        self.scale.clear();
+        self.weight.clear();
+        self.len = 0;
+        self.rho_max = 0.0;
+    }
+
+    /// Appends the samples of an unsealed `other` (to this unsealed set).
+    pub(super) fn extend(&mut self, other: &SampleQuads) {
+        let n = other.len;
+        self.u.extend_from_slice(&other.u[..n]);
+        self.v.extend_from_slice(&other.v[..n]);
+        self.scale.extend_from_slice(&other.scale[..n]);
+        self.weight.extend_from_slice(&other.weight[..n]);
+        self.len += n;
+        self.rho_max = self.rho_max.max(other.rho_max);
+    }
+
+    /// Pads the lanes to whole quads with inert samples.
+    pub(super) fn seal(&mut self) {
+        let lanes = self.len.div_ceil(LANES) * LANES;
+        self.u.resize(lanes, 0.0);
+        self.v.resize(lanes, 0.0);
+        self.scale.resize(lanes, 0.0);
+        self.weight.resize(lanes, 0.0);
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.len
+    }
+}
+
 /// Buffers reused from shot to shot (a shot allocates nothing once they have grown).
 #[derive(Debug, Default)]
 pub(super) struct Scratch {
-    rays: Vec<Ray>,
-    hits: Vec<Option<SubHit>>,
+    quads: Vec<RayQuad>,
+    hits: SubHits,
     /// Per cell: 0 keep, 1 refine as an edge, 2 refine as a wire.
     flags: Vec<u8>,
     near: Vec<NearPrimitive>,
-    probe_rays: Vec<Ray>,
-    probe_hits: Vec<Option<SubHit>>,
-    fine: Vec<SubRay>,
-    fine_scale: Vec<f32>,
-    fine_rays: Vec<Ray>,
-    fine_hits: Vec<Option<SubHit>>,
+    probe_quads: Vec<RayQuad>,
+    probe_hits: SubHits,
+    fine_samples: SampleQuads,
+    fine_quads: Vec<RayQuad>,
+    fine_hits: SubHits,
 }
 
 thread_local! {
@@ -50,71 +121,77 @@ thread_local! {
     static FOOTPRINT: RefCell<Footprint> = RefCell::default();
 }
 
+/// Runs `f` on this thread's footprint buffer (a shot allocates no footprint).
+pub(super) fn with_footprint<R>(f: impl FnOnce(&mut Footprint) -> R) -> R {
+    FOOTPRINT.with_borrow_mut(f)
+}
+
 impl Beam {
     /// The sub-rays of a beam from `origin` along unit `dir` (world, glam f32) and
     /// the bounds on their spread that the candidate cast relies on.
     pub fn sub_rays(&self, origin: &Vec3, dir: &Vec3) -> Bundle {
-        self.bundle_of(&self.layout, &self.dir_scale, origin, dir, Vec::new())
+        self.bundle_of(&self.samples, origin, dir, Vec::new())
     }
 
-    /// The rays of `samples` (direction scales `scales`) for a beam from `origin`
-    /// along `dir`, built in `rays` (cleared and reused).
-    fn bundle_of(
+    /// The rays of `samples` for a beam from `origin` along `dir`, packed in `quads`
+    /// (cleared and reused).
+    pub(super) fn bundle_of(
         &self,
-        samples: &[SubRay],
-        scales: &[f32],
+        samples: &SampleQuads,
         origin: &Vec3,
         dir: &Vec3,
-        mut rays: Vec<Ray>,
+        mut quads: Vec<RayQuad>,
     ) -> Bundle {
         let dir = dir.normalize();
         let (e1, e2) = geometry::perpendicular_basis(&dir);
         let half_a = 0.5 * self.sensor.aperture_m;
         let half_tan = (0.5 * self.sensor.divergence_rad).tan();
         let central = Ray::new(frames::to_glam(origin), frames::to_glam(&dir).normalize());
-        // The per-sub-ray arithmetic runs in f32 on SSE vectors around the f32 axis:
+        // The per-sub-ray arithmetic runs in f32 on SSE lanes around the f32 axis:
         // the offsets are millimetres, far above f32's resolution of them.
         let v3 = |v: Vec3| Vec3A::from(frames::to_glam(&v));
         let (o0, d0) = (Vec3A::from(central.origin), v3(dir));
         let (ra, rb) = (v3(e1 * half_a), v3(e2 * half_a));
         let (ta, tb) = (v3(e2 * half_tan), v3(-e1 * half_tan));
-        // Squared spreads: the square root of the largest is the largest root, exactly.
-        let (mut offset_sq, mut tilt_sq) = (0.0f32, 0.0f32);
-        rays.clear();
-        rays.extend(samples.iter().zip(scales).map(|(s, &scale)| {
-            let (u, v) = (s.u as f32, s.v as f32);
-            // Origin offset radial, direction offset tangential: the skew rays'
-            // envelope is the hyperboloid d(R) = √(a² + (Rθ)²).
-            let o = o0 + ra * u + rb * v;
-            // |dir + tangential·tanθ| is the same for every shot: no square root here.
-            let d = (d0 + ta * u + tb * v) * scale;
-            let ray = Ray::new(o.into(), d.into());
-            // A plain comparison (one `maxss`) instead of `f32::max`'s NaN handling,
-            // which was a three-instruction chain through the loop. Same value: a NaN
-            // is skipped either way (and a NaN ray is refused by the cast anyway).
-            let (o2, d2) = (
-                (ray.origin - central.origin).length_squared(),
-                (ray.dir - central.dir).length_squared(),
-            );
-            if o2 > offset_sq {
-                offset_sq = o2;
-            }
-            if d2 > tilt_sq {
-                tilt_sq = d2;
-            }
-            ray
-        }));
-        let (offset, tilt) = (offset_sq.sqrt(), tilt_sq.sqrt());
+        let s = Vec4::splat;
+        quads.clear();
+        quads.extend(
+            samples
+                .u
+                .chunks_exact(LANES)
+                .zip(samples.v.chunks_exact(LANES))
+                .zip(samples.scale.chunks_exact(LANES))
+                .map(|((u, v), c)| {
+                    let (u, v, c) = (
+                        Vec4::from_slice(u),
+                        Vec4::from_slice(v),
+                        Vec4::from_slice(c),
+                    );
+                    // Origin offset radial, direction offset tangential: the skew rays'
+                    // envelope is the hyperboloid d(R) = √(a² + (Rθ)²). Lane by lane the
+                    // same operations in the same order as `o0 + ra·u + rb·v` on vectors.
+                    RayQuad {
+                        ox: s(o0.x) + s(ra.x) * u + s(rb.x) * v,
+                        oy: s(o0.y) + s(ra.y) * u + s(rb.y) * v,
+                        oz: s(o0.z) + s(ra.z) * u + s(rb.z) * v,
+                        // |dir + tangential·tanθ| is the same for every shot: no square root here.
+                        dx: (s(d0.x) + s(ta.x) * u + s(tb.x) * v) * c,
+                        dy: (s(d0.y) + s(ta.y) * u + s(tb.y) * v) * c,
+                        dz: (s(d0.z) + s(ta.z) * u + s(tb.z) * v) * c,
+                    }
+                }),
+        );
+        // The spreads from the layout, not measured ray by ray: origins lie within
+        // a/2·ρ_max of the axis origin, and unit directions at angle atan(x),
+        // x = ρ_max·tan(θ/2), within its chord 2·sin(atan(x)/2) ≤ x of the axis's;
+        // f32 rounding of the sums adds a few steps of the largest coordinate (and
+        // of 1 for the directions).
+        let rho = f64::from(samples.rho_max);
+        let rounding = 4.0 * f32::EPSILON * (o0.abs().max_element() + 1.0);
+        let offset = (half_a * rho) as f32 + rounding;
+        let tilt = (rho * half_tan) as f32 + 8.0 * f32::EPSILON;
         let max_toi = self.sensor.max_range_m as f32;
-        // Slack for f32 rounding of the box tests (far above it at 360 m).
-        let reach = (offset + max_toi * tilt) * 1.01 + 1e-3 + max_toi * 1e-6;
-        Bundle {
-            rays,
-            central,
-            reach,
-            offset: offset * 1.01 + 1e-6,
-            tilt: tilt * 1.01 + 1e-7,
-        }
+        Bundle::from_quads(quads, samples.len(), central, offset, tilt, max_toi)
     }
 
     /// Casts the beam from `origin` along `dir` without jitter or noise: the physics of one shot.
@@ -155,67 +232,50 @@ impl Beam {
     ) {
         let max_toi = self.sensor.max_range_m as f32;
         let method = self.params.method;
-        let bundle = self.bundle_of(
-            &self.layout,
-            &self.dir_scale,
-            origin,
-            dir,
-            std::mem::take(&mut sc.rays),
-        );
-        cast_sub_rays(world, &bundle, max_toi, method, &mut sc.hits);
+        let bundle = self.bundle_of(&self.samples, origin, dir, std::mem::take(&mut sc.quads));
+        cast_bundle(world, &bundle, max_toi, method, &mut sc.hits);
         let refine = &self.refinement;
         sc.flags.clear();
         sc.flags.resize(self.layout.len(), 0);
         if refine.enabled() {
             self.flag_cells(world, origin, dir, &bundle, sc);
         }
-        let mut samples = 0;
-        // Room for every hit up front: the pushes below never reallocate.
-        out.hits.reserve(bundle.rays.len());
-        for (k, ((ray, hit), s)) in bundle
-            .rays
-            .iter()
-            .zip(&sc.hits)
-            .zip(&self.layout)
-            .enumerate()
-        {
-            if sc.flags.get(k).is_some_and(|&f| f > 0) {
-                continue;
-            }
-            samples += 1;
-            if let Some(h) = hit {
-                out.hits.push(hit_of(ray, h, s.weight));
-            }
-        }
-        if sc.flags.iter().any(|&f| f > 0) {
-            sc.fine.clear();
-            sc.fine_scale.clear();
+        let flagged = sc.flags.iter().filter(|&&f| f > 0).count();
+        let mut samples = bundle.len() - flagged.min(bundle.len());
+        push_hits(
+            &bundle,
+            &sc.hits,
+            &self.samples.weight,
+            &sc.flags,
+            &mut out.hits,
+        );
+        if flagged > 0 {
+            sc.fine_samples.clear();
             for (k, &level) in sc.flags.iter().enumerate().filter(|(_, f)| **f > 0) {
-                let level = usize::from(level - 1);
-                if let Some((f, s)) = refine.cell(level, k) {
-                    sc.fine.extend_from_slice(f);
-                    sc.fine_scale.extend_from_slice(s);
+                if let Some(cell) = refine.cell(usize::from(level - 1), k) {
+                    sc.fine_samples.extend(cell);
                 }
             }
+            sc.fine_samples.seal();
             let fine = self.bundle_of(
-                &sc.fine,
-                &sc.fine_scale,
+                &sc.fine_samples,
                 origin,
                 dir,
-                std::mem::take(&mut sc.fine_rays),
+                std::mem::take(&mut sc.fine_quads),
             );
-            cast_sub_rays(world, &fine, max_toi, method, &mut sc.fine_hits);
-            samples += fine.rays.len();
-            out.hits.reserve(fine.rays.len());
-            for ((ray, hit), s) in fine.rays.iter().zip(&sc.fine_hits).zip(&sc.fine) {
-                if let Some(h) = hit {
-                    out.hits.push(hit_of(ray, h, s.weight));
-                }
-            }
-            sc.fine_rays = fine.rays;
+            cast_bundle(world, &fine, max_toi, method, &mut sc.fine_hits);
+            samples += fine.len();
+            push_hits(
+                &fine,
+                &sc.fine_hits,
+                &sc.fine_samples.weight,
+                &[],
+                &mut out.hits,
+            );
+            sc.fine_quads = fine.into_quads();
         }
         out.samples = samples;
-        sc.rays = bundle.rays;
+        sc.quads = bundle.into_quads();
     }
 
     /// The footprint of sub-ray hits `hits` (one per ray of `rays`, in layout order,
@@ -230,6 +290,46 @@ impl Beam {
         Footprint {
             hits,
             samples: self.layout.len(),
+        }
+    }
+}
+
+/// Appends to `out` the hits of the samples of `bundle` (cast into `hits`) whose
+/// cell `skip` does not flag, each with its sample's weight: points from the
+/// packed rays four at a time (`o + d·t` lane by lane, as `Ray::point_at`).
+fn push_hits(
+    bundle: &Bundle,
+    hits: &SubHits,
+    weight: &[f64],
+    skip: &[u8],
+    out: &mut Vec<FootprintHit>,
+) {
+    out.reserve(bundle.len());
+    let (tois, coss, obstacles) = hits.padded();
+    let lanes = tois
+        .chunks_exact(LANES)
+        .zip(coss.chunks_exact(LANES))
+        .zip(obstacles.chunks_exact(LANES));
+    for (q, (quad, ((toi, cos), obstacle))) in bundle.quads().iter().zip(lanes).enumerate() {
+        let t = Vec4::from_slice(toi);
+        let [px, py, pz] = [
+            quad.ox + quad.dx * t,
+            quad.oy + quad.dy * t,
+            quad.oz + quad.dz * t,
+        ]
+        .map(|v| v.to_array());
+        for lane in 0..LANES.min(bundle.len().saturating_sub(q * LANES)) {
+            let k = q * LANES + lane;
+            if obstacle[lane] == SubHits::MISS || skip.get(k).is_some_and(|&f| f > 0) {
+                continue;
+            }
+            out.push(FootprintHit {
+                weight: weight.get(k).copied().unwrap_or(0.0),
+                range_m: f64::from(toi[lane]),
+                obstacle: obstacle[lane] as usize,
+                cos_incidence: f64::from(cos[lane]),
+                point: Vec3::new(px[lane].into(), py[lane].into(), pz[lane].into()),
+            });
         }
     }
 }

@@ -25,7 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::sync::Arc;
 
-pub use crate::world::query::{Bundle, CastMethod, SubHit};
+pub use crate::world::query::{Bundle, CastMethod, SubHit, SubHits};
 pub use receiver::Receiver;
 
 pub use geometry::{
@@ -279,8 +279,9 @@ pub struct Beam {
     sensor: Sensor,
     params: BeamParams,
     layout: Vec<SubRay>,
+    /// The layout's samples packed for the bundle: place on the disc and
     /// 1/|dir + tangential·tan(θ/2)| per sub-ray (the tangential offset is ⟂ dir, of length ρ).
-    dir_scale: Vec<f32>,
+    samples: footprint::SampleQuads,
     /// How the footprint's cells are refined near silhouettes.
     refinement: footprint::Refinement,
     rng: ChaCha8Rng,
@@ -399,10 +400,11 @@ impl Beam {
         );
         let layout = sub_ray_layout(sensor.sub_rays);
         let half_tan = (0.5 * sensor.divergence_rad).tan();
-        let dir_scale = layout
+        let dir_scale: Vec<f32> = layout
             .iter()
             .map(|s| (1.0 / (1.0 + (s.rho * half_tan).powi(2)).sqrt()) as f32)
             .collect();
+        let samples = footprint::SampleQuads::new(&layout, &dir_scale);
         check(
             "refine_split",
             params.refine_split as f64,
@@ -414,7 +416,7 @@ impl Beam {
             sensor: sensor.clone(),
             params,
             layout,
-            dir_scale,
+            samples,
             refinement,
             rng: ChaCha8Rng::seed_from_u64(seed),
             threshold,
@@ -456,8 +458,15 @@ impl Beam {
         let (e1, e2) = geometry::perpendicular_basis(&direction);
         let sigma = self.params.pointing_jitter_rad;
         let aimed = (direction + (e1 * jx + e2 * jy) * sigma).normalize();
-        let footprint = self.footprint(world, &origin, &aimed);
-        let groups = self.echo_groups(world, &footprint);
+        // This thread's footprint buffer: a shot allocates nothing until its truth.
+        let (groups, sub_ray_hits, sub_rays) = footprint::with_footprint(|footprint| {
+            self.footprint_into(world, &origin, &aimed, footprint);
+            (
+                self.echo_groups(world, footprint),
+                footprint.hits.len(),
+                footprint.samples,
+            )
+        });
         let echoes = groups.as_slice();
         let detected = self.draw_detection(echoes, u[2]);
         let max_r = self.sensor.max_range_m;
@@ -498,8 +507,8 @@ impl Beam {
             reported_range_m,
             truth,
             false_alarm: phantom.is_some(),
-            sub_ray_hits: footprint.hits.len(),
-            sub_rays: footprint.samples,
+            sub_ray_hits,
+            sub_rays,
         }
     }
 

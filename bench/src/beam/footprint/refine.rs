@@ -5,12 +5,12 @@
 
 use glam::Vec3A;
 
-use super::Scratch;
+use super::{SampleQuads, Scratch};
 use crate::beam::{Beam, SubRay};
 use crate::scene::Vec3;
 use crate::world::World;
 use crate::world::query::{
-    Bundle, NearShape, SubHit, cast_sub_rays, primitives_near, segment_distance,
+    Bundle, NearShape, SubHits, cast_bundle, primitives_near, segment_distance,
 };
 
 /// Default refinement of a cell a wire or mast may cross: ≈ 6 × 6 sub-samples of
@@ -18,11 +18,13 @@ use crate::world::query::{
 /// `tests/beam_convergence.rs`: 4 still passes it, 3 does not; layouts with more
 /// samples split less, as s·√(37/n) rounded up).
 pub const REFINE_SPLIT: usize = 6;
-/// Refinement of a cell on an edge or a depth step: ≈ 4 × 4 sub-samples
-/// (ASSUMPTION, measured the same way: edges pass with 3, fail with 2; a straight
-/// edge averages its sampling error along its length, a wire does not). Capped
-/// by `refine_split`.
-pub const REFINE_EDGE_SPLIT: usize = 4;
+/// Refinement of a cell on an edge or a depth step: ≈ 3 × 3 sub-samples
+/// (ASSUMPTION, measured the same way: edges pass with 3 — worst |ΔP| 0.005 and
+/// weight within 2·10⁻⁴ of the reference, against the test's 0.01 — and fail
+/// with 2; a straight edge averages its sampling error along its length, a wire
+/// does not). 4 × 4 cost 45 % more per refined shot for no measurable gain.
+/// Capped by `refine_split`.
+pub const REFINE_EDGE_SPLIT: usize = 3;
 /// Largest `refine_split` accepted (memory: the sub-samples are laid out once per beam).
 pub const MAX_REFINE_SPLIT: usize = 32;
 /// Neighbouring samples on the same obstacle whose ranges differ by more than this
@@ -38,17 +40,15 @@ pub(in crate::beam) struct Refinement {
     /// Sub-samples per side at each level (edge, wire); 0 when refinement is off
     /// (or the layout is already fine).
     split: [usize; 2],
-    /// Indices of each cell's neighbouring cells.
-    neighbours: Vec<Vec<u32>>,
+    /// Neighbouring cells, each pair once (lower index first).
+    pairs: Vec<(u32, u32)>,
     /// Largest distance from a cell's sample to any point of the cell, unit disc.
     reach: Vec<f32>,
     /// Each cell's sub-samples at each level (weights sum to the cell's) and their
     /// direction scales.
-    fine: [Vec<Vec<SubRay>>; 2],
-    fine_scale: [Vec<Vec<f32>>; 2],
+    fine: [Vec<SampleQuads>; 2],
     /// Weightless samples on the footprint's rim, and the outer cells each borders.
-    probes: Vec<SubRay>,
-    probe_scale: Vec<f32>,
+    probes: SampleQuads,
     probe_cells: Vec<(u32, u32)>,
 }
 
@@ -69,16 +69,16 @@ impl Refinement {
         }
         // Sample spacing on the unit disc: the centre cell's diameter, 1/(K + ½).
         let spacing = layout.first().map_or(1.0, |c| 2.0 * c.rho_out);
-        let neighbours = layout
+        let pairs = layout
             .iter()
             .enumerate()
-            .map(|(i, a)| {
+            .flat_map(|(i, a)| {
                 layout
                     .iter()
                     .enumerate()
-                    .filter(|&(j, b)| j != i && (a.u - b.u).hypot(a.v - b.v) < 1.6 * spacing)
-                    .map(|(j, _)| j as u32)
-                    .collect()
+                    .skip(i + 1)
+                    .filter(move |(_, b)| (a.u - b.u).hypot(a.v - b.v) < 1.6 * spacing)
+                    .map(move |(j, _)| (i as u32, j as u32))
             })
             .collect();
         let reach = layout
@@ -100,12 +100,15 @@ impl Refinement {
                 (far * 1.05) as f32
             })
             .collect();
-        let fine = split.map(|s| layout.iter().map(|c| c.refine(s)).collect::<Vec<_>>());
-        let fine_scale = fine.each_ref().map(|level| {
-            level
+        let fine = split.map(|s| {
+            layout
                 .iter()
-                .map(|f| f.iter().map(|s| dir_scale(s.rho, half_tan)).collect())
-                .collect()
+                .map(|c| {
+                    let f = c.refine(s);
+                    let scales: Vec<f32> = f.iter().map(|s| dir_scale(s.rho, half_tan)).collect();
+                    SampleQuads::unsealed(&f, &scales)
+                })
+                .collect::<Vec<_>>()
         });
         // Rim probes: the middle and the first corner of every outer cell.
         let outer: Vec<usize> = (0..layout.len())
@@ -135,25 +138,20 @@ impl Refinement {
                 probe_cells.push((cells.0 as u32, cells.1 as u32));
             }
         }
-        let probe_scale = probes.iter().map(|s| dir_scale(s.rho, half_tan)).collect();
+        let probe_scale: Vec<f32> = probes.iter().map(|s| dir_scale(s.rho, half_tan)).collect();
         Refinement {
             split,
-            neighbours,
+            pairs,
             reach,
             fine,
-            fine_scale,
-            probes,
-            probe_scale,
+            probes: SampleQuads::new(&probes, &probe_scale),
             probe_cells,
         }
     }
 
-    /// The sub-samples of cell `k` at `level` (0 edge, 1 wire) and their direction scales.
-    pub(super) fn cell(&self, level: usize, k: usize) -> Option<(&[SubRay], &[f32])> {
-        Some((
-            self.fine.get(level)?.get(k)?,
-            self.fine_scale.get(level)?.get(k)?,
-        ))
+    /// The sub-samples of cell `k` at `level` (0 edge, 1 wire), unsealed.
+    pub(super) fn cell(&self, level: usize, k: usize) -> Option<&SampleQuads> {
+        self.fine.get(level)?.get(k)
     }
 
     /// Whether any cell can be refined.
@@ -162,13 +160,36 @@ impl Refinement {
     }
 }
 
-/// Whether two samples' hits straddle a silhouette or a depth step.
-fn differ(a: &Option<SubHit>, b: &Option<SubHit>) -> bool {
-    match (a, b) {
-        (None, None) => false,
-        (Some(a), Some(b)) => a.obstacle != b.obstacle || (a.toi - b.toi).abs() > DEPTH_STEP_M,
-        _ => true,
+/// Whether two samples' hits (obstacle lanes and times, as in [`SubHits`])
+/// straddle a silhouette or a depth step: hit against miss, another obstacle, or
+/// ranges more than [`DEPTH_STEP_M`] apart.
+#[inline]
+fn differ(obstacle_a: u32, toi_a: f32, obstacle_b: u32, toi_b: f32) -> bool {
+    if obstacle_a != obstacle_b {
+        return true;
     }
+    obstacle_a != SubHits::MISS && (toi_a - toi_b).abs() > DEPTH_STEP_M
+}
+
+/// Whether every sample hit one obstacle within one depth step, or every sample
+/// missed: such a footprint needs no neighbour comparison (most lie on one surface).
+fn uniform(hits: &SubHits) -> bool {
+    let (tois, obstacles) = (hits.tois(), hits.obstacles());
+    let Some(&first) = obstacles.first() else {
+        return true;
+    };
+    if obstacles.iter().any(|&o| o != first) {
+        return false;
+    }
+    if first == SubHits::MISS {
+        return true;
+    }
+    let (lo, hi) = tois
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &t| {
+            (lo.min(t), hi.max(t))
+        });
+    hi - lo <= DEPTH_STEP_M
 }
 
 impl Beam {
@@ -185,27 +206,21 @@ impl Beam {
         let max_toi = self.sensor.max_range_m as f32;
         // Most footprints lie on one surface: every sample on one obstacle within
         // one depth step needs no neighbour comparison.
-        let uniform = match sc.hits.first() {
-            Some(Some(first)) => {
-                let (mut lo, mut hi) = (first.toi, first.toi);
-                sc.hits.iter().all(|h| {
-                    h.is_some_and(|h| {
-                        (lo, hi) = (lo.min(h.toi), hi.max(h.toi));
-                        h.obstacle == first.obstacle
-                    })
-                }) && hi - lo <= DEPTH_STEP_M
-            }
-            Some(None) => sc.hits.iter().all(Option::is_none),
-            None => true,
-        };
-        for (k, nbs) in refine.neighbours.iter().enumerate().filter(|_| !uniform) {
-            let Some(h) = sc.hits.get(k) else { continue };
-            if nbs
-                .iter()
-                .any(|&j| sc.hits.get(j as usize).is_some_and(|g| differ(h, g)))
-                && let Some(f) = sc.flags.get_mut(k)
-            {
-                *f = (*f).max(1);
+        let uniform = uniform(&sc.hits);
+        if !uniform {
+            let (tois, obstacles) = (sc.hits.tois(), sc.hits.obstacles());
+            for &(i, j) in &refine.pairs {
+                let (i, j) = (i as usize, j as usize);
+                if let (Some(&oi), Some(&oj), Some(&ti), Some(&tj)) =
+                    (obstacles.get(i), obstacles.get(j), tois.get(i), tois.get(j))
+                    && differ(oi, ti, oj, tj)
+                {
+                    for c in [i, j] {
+                        if let Some(f) = sc.flags.get_mut(c) {
+                            *f = (*f).max(1);
+                        }
+                    }
+                }
             }
         }
         primitives_near(world, bundle, max_toi, &mut sc.near);
@@ -225,11 +240,8 @@ impl Beam {
             };
             let (a, b) = (Vec3A::from(a), Vec3A::from(b));
             let length = (b - a).length();
-            for ((ray, &cell_reach), flag) in bundle
-                .rays
-                .iter()
-                .zip(&refine.reach)
-                .zip(sc.flags.iter_mut())
+            for ((ray, &cell_reach), flag) in
+                bundle.rays().zip(&refine.reach).zip(sc.flags.iter_mut())
             {
                 let (o, d) = (Vec3A::from(ray.origin), Vec3A::from(ray.dir));
                 let (dist, s, t) = segment_distance(o, o + d * max_toi, a, b);
@@ -249,32 +261,34 @@ impl Beam {
                 }
             }
         }
-        if solid && !refine.probes.is_empty() {
+        if solid && refine.probes.len() > 0 {
             let probes = self.bundle_of(
                 &refine.probes,
-                &refine.probe_scale,
                 origin,
                 dir,
-                std::mem::take(&mut sc.probe_rays),
+                std::mem::take(&mut sc.probe_quads),
             );
-            cast_sub_rays(
+            cast_bundle(
                 world,
                 &probes,
                 max_toi,
                 self.params.method,
                 &mut sc.probe_hits,
             );
-            for (h, &(c1, c2)) in sc.probe_hits.iter().zip(&refine.probe_cells) {
+            let (tois, obstacles) = (sc.hits.tois(), sc.hits.obstacles());
+            let probe_lanes = sc.probe_hits.obstacles().iter().zip(sc.probe_hits.tois());
+            for ((&op, &tp), &(c1, c2)) in probe_lanes.zip(&refine.probe_cells) {
                 for c in [c1, c2] {
                     let c = c as usize;
-                    if sc.hits.get(c).is_some_and(|g| differ(h, g))
+                    if let (Some(&oc), Some(&tc)) = (obstacles.get(c), tois.get(c))
+                        && differ(op, tp, oc, tc)
                         && let Some(f) = sc.flags.get_mut(c)
                     {
                         *f = (*f).max(1);
                     }
                 }
             }
-            sc.probe_rays = probes.rays;
+            sc.probe_quads = probes.into_quads();
         }
     }
 }

@@ -17,7 +17,7 @@
 
 use std::cell::{Cell, RefCell};
 
-use glam::Vec4;
+use glam::{BVec4A, Vec4};
 
 use parry3d::math::{Pose, Real, Vector};
 use parry3d::partitioning::BvhNode;
@@ -30,8 +30,9 @@ mod near;
 mod triangle;
 
 pub use near::{NearPrimitive, NearShape, primitives_near, segment_distance};
+pub use triangle::{LANES, RayQuad};
 
-use triangle::{LANES, RayQuad, beam_misses_triangle, quad_triangle_toi};
+use triangle::{Crossing, beam_crossing, quad_triangle_toi};
 
 /// The first thing one sub-ray meets.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,20 +55,176 @@ pub enum CastMethod {
     PerSubRay,
 }
 
-/// The sub-rays of one shot and the bounds the candidate method relies on.
+/// The sub-rays of one shot, packed four to a [`RayQuad`] as the 4-wide triangle
+/// test reads them, and the bounds the candidate method relies on.
 #[derive(Debug, Clone)]
 pub struct Bundle {
-    /// Sub-rays, unit directions, world frame.
-    pub rays: Vec<Ray>,
+    /// The sub-rays in SSE lanes; lanes past `len` have a zero direction.
+    quads: Vec<RayQuad>,
+    len: usize,
     /// The beam axis, unit direction.
     pub central: Ray,
     /// Bound on how far a sub-ray point at parameter t ≤ max range lies from the
     /// axis point at the same t, metres (with slack for f32 rounding).
     pub reach: f32,
-    /// Largest |origin_k − origin| over the sub-rays, metres.
+    /// Bound on |origin_k − origin| over the sub-rays, metres.
     pub offset: f32,
-    /// Largest |dir_k − dir| over the sub-rays.
+    /// Bound on |dir_k − dir| over the sub-rays.
     pub tilt: f32,
+}
+
+impl Bundle {
+    /// A bundle of `len` rays packed in `quads`, around `central`, whose origins lie
+    /// within `offset` and unit directions within `tilt` of the axis's (bounds that
+    /// already include f32 rounding), for casts up to `max_toi`.
+    pub fn from_quads(
+        quads: Vec<RayQuad>,
+        len: usize,
+        central: Ray,
+        offset: f32,
+        tilt: f32,
+        max_toi: f32,
+    ) -> Bundle {
+        // Slack for f32 rounding of the box tests (far above it at 360 m).
+        let reach = (offset + max_toi * tilt) * 1.01 + 1e-3 + max_toi * 1e-6;
+        Bundle {
+            len: len.min(quads.len() * LANES),
+            quads,
+            central,
+            reach,
+            offset: offset * 1.01 + 1e-6,
+            tilt: tilt * 1.01 + 1e-7,
+        }
+    }
+
+    /// Sub-rays in the bundle.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the bundle has no sub-ray.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The sub-rays, in layout order.
+    pub fn rays(&self) -> impl Iterator<Item = Ray> + '_ {
+        self.quads.iter().flat_map(RayQuad::rays).take(self.len)
+    }
+
+    /// The packed sub-rays.
+    pub fn quads(&self) -> &[RayQuad] {
+        &self.quads
+    }
+
+    /// The quad buffer back, for the next shot's bundle.
+    pub fn into_quads(self) -> Vec<RayQuad> {
+        self.quads
+    }
+
+    /// Whether parry can take every sub-ray up to `max_toi` (see `ray_within_bounds`).
+    fn within_bounds(&self, max_toi: f32) -> bool {
+        let max = Vec4::splat(crate::world::MAX_COORD_M as f32);
+        let finite = Vec4::splat(f32::MAX);
+        // NaN fails every comparison, so NaN and ±∞ are refused alike.
+        max_toi.is_finite()
+            && max_toi >= 0.0
+            && self.quads.iter().all(|q| {
+                (q.ox.abs().cmple(max)
+                    & q.oy.abs().cmple(max)
+                    & q.oz.abs().cmple(max)
+                    & q.dx.abs().cmple(finite)
+                    & q.dy.abs().cmple(finite)
+                    & q.dz.abs().cmple(finite))
+                .all()
+            })
+    }
+}
+
+/// The first hits of a bundle's sub-rays, one lane per sub-ray (structure of
+/// arrays, padded to whole quads: lanes past `len` are misses).
+#[derive(Debug, Clone, Default)]
+pub struct SubHits {
+    toi: Vec<f32>,
+    cos: Vec<f32>,
+    /// Obstacle index, [`SubHits::MISS`] for none.
+    obstacle: Vec<u32>,
+    len: usize,
+}
+
+impl SubHits {
+    /// The obstacle lane of a sub-ray that met nothing.
+    pub const MISS: u32 = u32::MAX;
+
+    /// Sub-rays cast.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no sub-ray was cast.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Sub-ray `k`'s hit.
+    #[inline]
+    pub fn get(&self, k: usize) -> Option<SubHit> {
+        if k >= self.len {
+            return None;
+        }
+        let obstacle = *self.obstacle.get(k)?;
+        (obstacle != Self::MISS).then(|| SubHit {
+            obstacle: obstacle as usize,
+            toi: self.toi.get(k).copied().unwrap_or(f32::NAN),
+            cos_incidence: self.cos.get(k).copied().unwrap_or(0.0),
+        })
+    }
+
+    /// Every sub-ray's hit, in order.
+    pub fn iter(&self) -> impl Iterator<Item = Option<SubHit>> + '_ {
+        (0..self.len).map(|k| self.get(k))
+    }
+
+    /// Times of impact, one per sub-ray (meaningless where the obstacle lane is
+    /// [`SubHits::MISS`]).
+    pub fn tois(&self) -> &[f32] {
+        self.toi.get(..self.len).unwrap_or_default()
+    }
+
+    /// Obstacle lanes, one per sub-ray.
+    pub fn obstacles(&self) -> &[u32] {
+        self.obstacle.get(..self.len).unwrap_or_default()
+    }
+
+    /// Times, |cos| of incidence and obstacle lanes padded to whole quads (the
+    /// padding lanes are misses), for code that reads them four at a time.
+    pub fn padded(&self) -> (&[f32], &[f32], &[u32]) {
+        (&self.toi, &self.cos, &self.obstacle)
+    }
+
+    fn reset_misses(&mut self, len: usize, quads: usize) {
+        let lanes = quads * LANES;
+        self.len = len.min(lanes);
+        self.toi.clear();
+        self.toi.resize(lanes, f32::INFINITY);
+        self.cos.clear();
+        self.cos.resize(lanes, 0.0);
+        self.obstacle.clear();
+        self.obstacle.resize(lanes, Self::MISS);
+    }
+
+    fn set(&mut self, k: usize, hit: SubHit) {
+        if k >= self.len {
+            return;
+        }
+        if let (Some(t), Some(c), Some(o)) = (
+            self.toi.get_mut(k),
+            self.cos.get_mut(k),
+            self.obstacle.get_mut(k),
+        ) {
+            (*t, *c, *o) = (hit.toi, hit.cos_incidence, hit.obstacle as u32);
+        }
+    }
 }
 
 /// Casts the bundle's rays up to `max_toi`, writing each ray's first hit into `out`.
@@ -78,28 +235,44 @@ pub fn cast_sub_rays(
     method: CastMethod,
     out: &mut Vec<Option<SubHit>>,
 ) {
+    let mut hits = SubHits::default();
+    cast_bundle(world, bundle, max_toi, method, &mut hits);
     out.clear();
-    let rays = &bundle.rays;
+    out.extend(hits.iter());
+}
+
+/// [`cast_sub_rays`] into structure-of-arrays hits (no allocation once `out` has grown).
+pub fn cast_bundle(
+    world: &World,
+    bundle: &Bundle,
+    max_toi: f32,
+    method: CastMethod,
+    out: &mut SubHits,
+) {
+    out.reset_misses(bundle.len(), bundle.quads().len());
     // Guarded before parry (its GJK asserts on infinities): a bundle with a ray
     // it cannot take sees nothing.
-    if !rays
-        .iter()
-        .all(|r| super::ray::ray_within_bounds(r, max_toi))
-    {
-        out.extend(rays.iter().map(|_| None));
+    if !bundle.within_bounds(max_toi) {
         return;
     }
     match method {
         CastMethod::PerSubRay => {
-            out.extend(rays.iter().map(|ray| {
-                world.cast_glam_ray(ray, max_toi).map(|h| SubHit {
-                    obstacle: h.obstacle,
-                    toi: h.range_m as f32,
-                    cos_incidence: (crate::frames::to_glam(&h.normal).dot(ray.dir)).abs(),
-                })
-            }));
+            for (k, ray) in bundle.rays().enumerate() {
+                if let Some(h) = world.cast_glam_ray(&ray, max_toi) {
+                    out.set(
+                        k,
+                        SubHit {
+                            obstacle: h.obstacle,
+                            toi: h.range_m as f32,
+                            cos_incidence: (crate::frames::to_glam(&h.normal).dot(ray.dir)).abs(),
+                        },
+                    );
+                }
+            }
         }
-        CastMethod::Candidates => candidates(world, bundle, max_toi, out),
+        CastMethod::Candidates => {
+            SCRATCH.with_borrow_mut(|scratch| candidates(world, bundle, max_toi, scratch, out));
+        }
     }
 }
 
@@ -166,127 +339,176 @@ fn fat_entry(node: &BvhNode, origin: Vector, inv: Vector, reach: f32) -> f32 {
     }
 }
 
-/// Best hits so far of the four sub-rays of a [`RayQuad`].
+/// A triangle or primitive that gave some sub-ray its best hit so far.
 #[derive(Debug, Clone, Copy)]
-struct BestQuad {
-    toi: [f32; LANES],
-    /// Broad-phase leaf (collider index) of each hit, u32::MAX for none.
-    collider: [u32; LANES],
-    /// Triangle of a mesh hit, u32::MAX for a primitive.
-    triangle: [u32; LANES],
+struct Candidate {
+    /// Broad-phase leaf (collider index).
+    collider: u32,
+    /// Triangle of a mesh, [`NOT_A_TRIANGLE`] for a primitive.
+    triangle: u32,
+}
+
+const NOT_A_TRIANGLE: u32 = u32::MAX;
+
+/// A candidate index as the bits of an f32 lane (`select` moves bits unchanged).
+#[inline(always)]
+fn index_lanes(index: u32) -> Vec4 {
+    Vec4::splat(f32::from_bits(index))
 }
 
 /// Buffers reused from shot to shot (a shot allocates nothing in the cast).
 #[derive(Debug, Default)]
 struct Scratch {
-    /// The sub-rays in the world frame, packed.
-    world: Vec<RayQuad>,
     /// The sub-rays in the frame of the mesh being traversed, packed.
     local: Vec<RayQuad>,
-    /// The sub-rays in that frame, one by one.
-    local_rays: Vec<Ray>,
-    best: Vec<BestQuad>,
+    /// Per quad: the best time of impact of each lane so far.
+    best_toi: Vec<Vec4>,
+    /// Per quad: the candidate each lane's best hit came from (index bits, `u32::MAX` none).
+    best_of: Vec<Vec4>,
+    candidates: Vec<Candidate>,
+    /// Per candidate: obstacle index and world normal (`None` for a primitive,
+    /// whose normal depends on where it is hit).
+    resolved: Vec<(u32, Option<Vector>)>,
 }
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::default();
 }
 
-/// World normals of the last few (collider, triangle) pairs met, replaced round
-/// robin: the same computation as without it, done once per triangle a shot.
-#[derive(Default)]
-struct NormalCache {
-    keys: [(u32, u32); NORMAL_SLOTS],
-    normals: [Vector; NORMAL_SLOTS],
-    filled: usize,
-    next: usize,
+/// The best hits of the traversal so far: times and where they came from.
+struct Best<'a> {
+    toi: &'a mut Vec<Vec4>,
+    of: &'a mut Vec<Vec4>,
+    candidates: &'a mut Vec<Candidate>,
 }
 
-/// Triangles a footprint's normals are kept for (≈ 2 per terrain footprint; the
-/// refined ones along a ridge meet a few more).
-const NORMAL_SLOTS: usize = 4;
-
-impl NormalCache {
-    #[inline]
-    fn get(&self, collider: u32, triangle: u32) -> Option<Vector> {
-        self.keys
+impl Best<'_> {
+    /// Tests one triangle against every quad, keeping each lane's nearer hit; the
+    /// new largest best time if any lane improved.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn triangle(
+        &mut self,
+        quads: &[RayQuad],
+        a: Vector,
+        b: Vector,
+        c: Vector,
+        inside: bool,
+        leaf: u32,
+        tri: u32,
+    ) -> Option<f32> {
+        let (ab, ac) = (b - a, c - a);
+        let n = ab.cross(ac);
+        let index = index_lanes(self.candidates.len() as u32);
+        let mut improved = BVec4A::FALSE;
+        let mut top = Vec4::NEG_INFINITY;
+        // Branch-free over the quads: the candidate index rides along in a lane select.
+        for ((quad, toi), of) in quads
             .iter()
-            .zip(&self.normals)
-            .take(self.filled)
-            .find(|(k, _)| **k == (collider, triangle))
-            .map(|(_, n)| *n)
-    }
-
-    #[inline]
-    fn put(&mut self, collider: u32, triangle: u32, normal: Vector) {
-        if let (Some(k), Some(n)) = (
-            self.keys.get_mut(self.next),
-            self.normals.get_mut(self.next),
-        ) {
-            *k = (collider, triangle);
-            *n = normal;
+            .zip(self.toi.iter_mut())
+            .zip(self.of.iter_mut())
+        {
+            let (hit, t) = quad_triangle_toi(a, ab, ac, n, quad, *toi, inside);
+            *toi = Vec4::select(hit, t, *toi);
+            *of = Vec4::select(hit, index, *of);
+            improved |= hit;
+            top = top.max(*toi);
         }
-        self.filled = (self.filled + 1).min(NORMAL_SLOTS);
-        self.next = (self.next + 1) % NORMAL_SLOTS;
+        if !improved.any() {
+            return None;
+        }
+        self.candidates.push(Candidate {
+            collider: leaf,
+            triangle: tri,
+        });
+        Some(top.max_element())
     }
-}
 
-/// The largest best time of impact: nothing entered after it can change a result.
-fn bound_of(best: &[BestQuad]) -> f32 {
-    best.iter()
-        .fold(Vec4::splat(f32::NEG_INFINITY), |m, b| {
-            m.max(Vec4::from_array(b.toi))
-        })
-        .max_element()
-}
+    /// Casts a primitive (not a mesh) with parry, ray by ray; the new largest best
+    /// time if any lane improved.
+    fn primitive(
+        &mut self,
+        rays: impl Iterator<Item = Ray>,
+        node: &BvhNode,
+        shape: &dyn parry3d::shape::Shape,
+        pose: &Pose,
+        leaf: u32,
+    ) -> Option<f32> {
+        let index = self.candidates.len() as u32;
+        let mut improved = false;
+        for (k, ray) in rays.enumerate() {
+            let (q, lane) = (k / LANES, k % LANES);
+            let (Some(toi), Some(of)) = (self.toi.get_mut(q), self.of.get_mut(q)) else {
+                break;
+            };
+            let best = toi[lane];
+            // Rapier casts a shape only when the ray meets its broad-phase box
+            // before the best hit so far; mirror that, since parry's GJK casts
+            // (cylinders) can report hits a little outside the box.
+            if fat_entry(node, ray.origin, inv_dir(ray.dir), 0.0) < best
+                && let Some(t) = shape.cast_ray(pose, &ray, best, true)
+                && t < best
+            {
+                toi[lane] = t;
+                of[lane] = f32::from_bits(index);
+                improved = true;
+            }
+        }
+        if !improved {
+            return None;
+        }
+        self.candidates.push(Candidate {
+            collider: leaf,
+            triangle: NOT_A_TRIANGLE,
+        });
+        Some(self.bound())
+    }
 
-/// The lane of sub-ray `k`.
-fn lane_mut(best: &mut [BestQuad], k: usize) -> Option<(&mut f32, &mut u32, &mut u32)> {
-    let quad = best.get_mut(k / LANES)?;
-    let lane = k % LANES;
-    Some((
-        quad.toi.get_mut(lane)?,
-        quad.collider.get_mut(lane)?,
-        quad.triangle.get_mut(lane)?,
-    ))
+    /// The largest best time of impact: nothing entered after it can change a result.
+    fn bound(&self) -> f32 {
+        self.toi
+            .iter()
+            .fold(Vec4::NEG_INFINITY, |m, t| m.max(*t))
+            .max_element()
+    }
 }
 
 /// The candidate method (see the module docs).
-fn candidates(world: &World, bundle: &Bundle, max_toi: f32, out: &mut Vec<Option<SubHit>>) {
-    SCRATCH.with_borrow_mut(|scratch| candidates_with(world, bundle, max_toi, scratch, out));
-}
-
-fn candidates_with(
+fn candidates(
     world: &World,
     bundle: &Bundle,
     max_toi: f32,
     scratch: &mut Scratch,
-    out: &mut Vec<Option<SubHit>>,
+    out: &mut SubHits,
 ) {
-    let (rays, central, reach) = (&bundle.rays, &bundle.central, bundle.reach);
+    let (quads, central, reach) = (bundle.quads(), &bundle.central, bundle.reach);
     let Scratch {
-        world: world_quads,
         local,
-        local_rays,
-        best,
+        best_toi,
+        best_of,
+        candidates,
+        resolved,
     } = scratch;
-    world_quads.clear();
-    world_quads.extend(rays.chunks(LANES).map(RayQuad::pack));
-    best.clear();
-    best.extend(rays.chunks(LANES).map(|chunk| {
-        let mut toi = [f32::NEG_INFINITY; LANES];
-        for t in toi.iter_mut().take(chunk.len()) {
-            *t = max_toi;
+    best_toi.clear();
+    best_toi.resize(quads.len(), Vec4::splat(max_toi));
+    // Lanes past the bundle's rays start at −∞: never improved, never the bound.
+    for (q, quad) in best_toi.iter_mut().enumerate().skip(bundle.len() / LANES) {
+        let real = bundle.len().saturating_sub(q * LANES);
+        let mut lanes = quad.to_array();
+        for t in lanes.iter_mut().skip(real) {
+            *t = f32::NEG_INFINITY;
         }
-        BestQuad {
-            toi,
-            collider: [u32::MAX; LANES],
-            triangle: [u32::MAX; LANES],
-        }
-    }));
-    let best = RefCell::new(best);
-    let local = RefCell::new((local, local_rays));
-    let world_quads: &[RayQuad] = world_quads;
+        *quad = Vec4::from_array(lanes);
+    }
+    best_of.clear();
+    best_of.resize(quads.len(), index_lanes(u32::MAX));
+    candidates.clear();
+    let best = RefCell::new(Best {
+        toi: best_toi,
+        of: best_of,
+        candidates,
+    });
+    let local = RefCell::new(local);
     let bound = Cell::new(max_toi);
     let qp = world.query_pipeline();
     let fat = FatRay::new(central, reach);
@@ -302,139 +524,129 @@ fn candidates_with(
                 // inverse transform returns the ray unchanged (up to the sign of a zero).
                 let identity = *pose == Pose::IDENTITY;
                 let mut local = local.borrow_mut();
-                let (local_quads, local_rays) = &mut *local;
-                let (quads, lc): (&[RayQuad], Ray) = if identity {
-                    (world_quads, *central)
-                } else {
-                    local_rays.clear();
-                    local_rays.extend(rays.iter().map(|r| r.inverse_transform_by(pose)));
-                    local_quads.clear();
-                    local_quads.extend(local_rays.chunks(LANES).map(RayQuad::pack));
-                    (local_quads, central.inverse_transform_by(pose))
-                };
+                let (quads, lc): (&[RayQuad], Ray) =
+                    if identity {
+                        (quads, *central)
+                    } else {
+                        local.clear();
+                        local.extend(quads.iter().map(|q| {
+                            RayQuad::pack(&q.rays().map(|r| r.inverse_transform_by(pose)))
+                        }));
+                        (local.as_slice(), central.inverse_transform_by(pose))
+                    };
                 let lfat = FatRay::new(&lc, reach);
                 let _ = mesh.bvh().find_best(
                     bound.get(),
                     |node: &BvhNode, _| lfat.entry(node),
                     |tri_id, _| {
                         let tri = mesh.triangle(tri_id);
-                        if beam_misses_triangle(
-                            &lc,
-                            bundle.offset,
-                            bundle.tilt,
-                            tri.a,
-                            tri.b,
-                            tri.c,
-                        ) {
+                        let crossing =
+                            beam_crossing(&lc, bundle.offset, bundle.tilt, tri.a, tri.b, tri.c);
+                        if crossing == Crossing::None {
                             return None;
                         }
-                        let ab = tri.b - tri.a;
-                        let ac = tri.c - tri.a;
-                        let n = ab.cross(ac);
-                        let mut best = best.borrow_mut();
-                        let mut improved = false;
-                        for (quad, b) in quads.iter().zip(best.iter_mut()) {
-                            let current = Vec4::from_array(b.toi);
-                            let (hit, toi) = quad_triangle_toi(tri.a, ab, ac, n, quad, current);
-                            let mask = hit.bitmask();
-                            if mask == 0 {
-                                continue;
-                            }
-                            improved = true;
-                            b.toi = Vec4::select(hit, toi, current).to_array();
-                            for lane in 0..LANES {
-                                if mask & (1 << lane) != 0
-                                    && let (Some(c), Some(t)) =
-                                        (b.collider.get_mut(lane), b.triangle.get_mut(lane))
-                                {
-                                    *c = leaf;
-                                    *t = tri_id;
-                                }
-                            }
-                        }
-                        if !improved {
-                            return None;
-                        }
+                        let inside = crossing == Crossing::All;
+                        let top = best
+                            .borrow_mut()
+                            .triangle(quads, tri.a, tri.b, tri.c, inside, leaf, tri_id)?;
                         let before = bound.get();
-                        bound.set(bound_of(&best));
-                        (bound.get() < before).then_some(bound.get())
+                        bound.set(top);
+                        (top < before).then_some(top)
                     },
                 );
             } else {
-                let shape = co.shape();
                 let node = qp.bvh.leaf_node(leaf)?;
-                let mut best = best.borrow_mut();
-                for (k, ray) in rays.iter().enumerate() {
-                    // Rapier casts a shape only when the ray meets its broad-phase box
-                    // before the best hit so far; mirror that, since parry's GJK casts
-                    // (cylinders) can report hits a little outside the box.
-                    if let Some((toi, collider, triangle)) = lane_mut(&mut best, k)
-                        && fat_entry(node, ray.origin, inv_dir(ray.dir), 0.0) < *toi
-                        && let Some(t) = shape.cast_ray(pose, ray, *toi, true)
-                        && t < *toi
-                    {
-                        *toi = t;
-                        *collider = leaf;
-                        *triangle = u32::MAX;
-                    }
+                if let Some(top) =
+                    best.borrow_mut()
+                        .primitive(bundle.rays(), node, co.shape(), pose, leaf)
+                {
+                    bound.set(top);
                 }
-                bound.set(bound_of(&best));
             }
             (bound.get() < before).then_some(bound.get())
         },
     );
-    let best = best.into_inner();
-    out.clear();
-    out.reserve(rays.len());
-    // Footprints mostly land on a few triangles, their rays interleaved ring by
-    // ring: keep the last few normals (a one-entry cache recomputed a normal at
-    // every switch between two triangles), and the last collider's lookup.
-    let mut normals = NormalCache::default();
-    let mut last_leaf: Option<(u32, usize, &rapier3d::geometry::Collider)> = None;
-    let lanes = best.iter().flat_map(|b| {
-        b.toi
-            .iter()
-            .zip(b.collider.iter().zip(&b.triangle))
-            .map(|(t, (c, tr))| (*t, *c, *tr))
-    });
-    for (ray, (toi, collider, triangle)) in rays.iter().zip(lanes) {
-        // Parry's composite cast keeps a hit only strictly before max_toi.
-        if collider == u32::MAX || toi >= max_toi {
-            out.push(None);
-            continue;
+    let Best {
+        toi: best_toi,
+        of: best_of,
+        candidates,
+    } = best.into_inner();
+    // Each candidate's obstacle and (for a triangle) world normal, once a shot:
+    // footprints mostly land on one or two triangles.
+    resolved.clear();
+    let mut primitives = false;
+    resolved.extend(candidates.iter().map(|c| {
+        let Some((obstacle, co)) = world.leaf(c.collider) else {
+            return (SubHits::MISS, None);
+        };
+        let normal = match co.shape().as_trimesh() {
+            Some(mesh) if c.triangle != NOT_A_TRIANGLE => {
+                let tri = mesh.triangle(c.triangle);
+                let n = (tri.b - tri.a).cross(tri.c - tri.a).normalize_or_zero();
+                Some(co.position().rotation * n)
+            }
+            _ => {
+                primitives = true;
+                None
+            }
+        };
+        (obstacle as u32, normal)
+    }));
+    let lanes = out
+        .toi
+        .chunks_exact_mut(LANES)
+        .zip(out.cos.chunks_exact_mut(LANES))
+        .zip(out.obstacle.chunks_exact_mut(LANES));
+    let limit = Vec4::splat(max_toi);
+    for (((quad, toi), of), ((out_toi, out_cos), out_obstacle)) in quads
+        .iter()
+        .zip(best_toi.iter())
+        .zip(best_of.iter())
+        .zip(lanes)
+    {
+        // Gather each lane's candidate normal, then |n·d| four lanes at once (the
+        // same products and sums, in glam's order, as `n.dot(d)` lane by lane).
+        let of = of.to_array().map(f32::to_bits);
+        let mut n = [[0.0f32; LANES]; 3];
+        let mut obstacle = [SubHits::MISS; LANES];
+        let mut primitive_lanes = false;
+        for (lane, &c) in of.iter().enumerate() {
+            if let Some(&(o, normal)) = resolved.get(c as usize) {
+                obstacle[lane] = o;
+                match normal {
+                    Some(v) => (n[0][lane], n[1][lane], n[2][lane]) = (v.x, v.y, v.z),
+                    None => primitive_lanes = true,
+                }
+            }
         }
-        let (obstacle, co) = match last_leaf {
-            Some((c, obstacle, co)) if c == collider => (obstacle, co),
-            _ => match world.leaf(collider) {
-                Some((obstacle, co)) => {
-                    last_leaf = Some((collider, obstacle, co));
-                    (obstacle, co)
-                }
-                None => {
-                    out.push(None);
+        let [nx, ny, nz] = n.map(Vec4::from_array);
+        let cos = (nx * quad.dx + ny * quad.dy + nz * quad.dz).abs();
+        // Parry's composite cast keeps a hit only strictly before max_toi.
+        let kept = toi.cmplt(limit).bitmask();
+        Vec4::select(toi.cmplt(limit), *toi, Vec4::INFINITY).write_to_slice(out_toi);
+        cos.write_to_slice(out_cos);
+        for lane in 0..LANES {
+            if kept & (1 << lane) != 0 {
+                out_obstacle[lane] = obstacle[lane];
+            }
+        }
+        if primitives && primitive_lanes {
+            // A primitive's normal depends on where it is hit: ask parry, lane by lane.
+            let rays = quad.rays();
+            for lane in 0..LANES {
+                let c = of[lane] as usize;
+                let (Some(cand), Some(&(_, None))) = (candidates.get(c), resolved.get(c)) else {
                     continue;
-                }
-            },
-        };
-        let cos_incidence = match normals.get(collider, triangle) {
-            Some(n) => n.dot(ray.dir).abs(),
-            None => match co.shape().as_trimesh() {
-                Some(mesh) if triangle != u32::MAX => {
-                    let tri = mesh.triangle(triangle);
-                    let n = (tri.b - tri.a).cross(tri.c - tri.a).normalize_or_zero();
-                    let world_n = co.position().rotation * n;
-                    normals.put(collider, triangle, world_n);
-                    world_n.dot(ray.dir).abs()
-                }
-                _ => hit_normal(co.shape(), co.position(), ray, toi)
+                };
+                let Some((_, co)) = world.leaf(cand.collider) else {
+                    out_obstacle[lane] = SubHits::MISS;
+                    continue;
+                };
+                let ray = rays[lane];
+                out_cos[lane] = hit_normal(co.shape(), co.position(), &ray, out_toi[lane])
                     .dot(ray.dir)
-                    .abs(),
-            },
-        };
-        out.push(Some(SubHit {
-            obstacle,
-            toi,
-            cos_incidence,
-        }));
+                    .abs();
+            }
+        }
     }
 }

@@ -11,23 +11,30 @@ use parry3d::query::Ray;
 
 /// Sub-rays per SIMD group: glam's `Vec4` is one SSE2 register on x86-64 (the
 /// baseline CI builds for), so four lanes need no target features.
-pub(super) const LANES: usize = 4;
+pub const LANES: usize = 4;
 
-/// Four sub-rays side by side (structure of arrays) for the 4-wide triangle test.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct RayQuad {
-    ox: Vec4,
-    oy: Vec4,
-    oz: Vec4,
-    dx: Vec4,
-    dy: Vec4,
-    dz: Vec4,
+/// Four sub-rays side by side (structure of arrays) for the 4-wide triangle test:
+/// origins `o` and directions `d`, one ray per lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayQuad {
+    /// Origins, x of each lane.
+    pub ox: Vec4,
+    /// Origins, y.
+    pub oy: Vec4,
+    /// Origins, z.
+    pub oz: Vec4,
+    /// Directions, x.
+    pub dx: Vec4,
+    /// Directions, y.
+    pub dy: Vec4,
+    /// Directions, z.
+    pub dz: Vec4,
 }
 
 impl RayQuad {
     /// Packs up to four rays; missing lanes get a zero direction, which the
     /// triangle test rejects (`n·d = 0`), and their best time stays −∞ besides.
-    pub(super) fn pack(rays: &[Ray]) -> Self {
+    pub fn pack(rays: &[Ray]) -> Self {
         let mut lanes = [[0.0f32; LANES]; 6];
         for (k, ray) in rays.iter().take(LANES).enumerate() {
             let [ox, oy, oz, dx, dy, dz] = &mut lanes;
@@ -45,25 +52,50 @@ impl RayQuad {
             dz,
         }
     }
+
+    /// The four lanes as rays (bit for bit what was packed).
+    #[inline]
+    pub fn rays(&self) -> [Ray; LANES] {
+        let [ox, oy, oz, dx, dy, dz] =
+            [self.ox, self.oy, self.oz, self.dx, self.dy, self.dz].map(|v| v.to_array());
+        std::array::from_fn(|k| {
+            Ray::new(
+                Vector::new(ox[k], oy[k], oz[k]),
+                Vector::new(dx[k], dy[k], dz[k]),
+            )
+        })
+    }
 }
 
-/// True when no line of the bundle can cross the triangle: two of its edges see
-/// every sub-ray line on opposite sides.
+/// Where a bundle's lines can cross a triangle, as far as its edges tell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Crossing {
+    /// No line of the bundle crosses the triangle.
+    None,
+    /// Every line crosses its interior (away from every edge).
+    All,
+    /// Some lines may cross it: test each.
+    Some,
+}
+
+/// Classifies the bundle against a triangle: [`Crossing::None`] when two of its
+/// edges see every sub-ray line on opposite sides, [`Crossing::All`] when all three
+/// see every line on the same side.
 ///
 /// The side of a line (o, d) relative to edge e = b − a is s = d·(e × (a − o)); for
 /// a sub-ray (o + δo, d + δd) with |d + δd| = 1 it moves by at most
 /// |δd|·|e × (a − o)| + |e|·|δo|. Where |s| exceeds that bound (with slack for
 /// rounding) the side is the same for every sub-ray; a line crosses the triangle
-/// only if all three sides agree.
+/// if and only if all three sides agree.
 #[inline(always)]
-pub(super) fn beam_misses_triangle(
+pub(super) fn beam_crossing(
     axis: &Ray,
     offset: f32,
     tilt: f32,
     a: Vector,
     b: Vector,
     c: Vector,
-) -> bool {
+) -> Crossing {
     let side = |p: Vector, q: Vector| -> i8 {
         let e = q - p;
         let ep = e.cross(p - axis.origin);
@@ -79,7 +111,13 @@ pub(super) fn beam_misses_triangle(
         }
     };
     let (s1, s2, s3) = (side(a, b), side(b, c), side(c, a));
-    s1 * s2 < 0 || s2 * s3 < 0 || s1 * s3 < 0
+    if s1 * s2 < 0 || s2 * s3 < 0 || s1 * s3 < 0 {
+        Crossing::None
+    } else if s1 != 0 && s1 == s2 && s2 == s3 {
+        Crossing::All
+    } else {
+        Crossing::Some
+    }
 }
 
 /// Parry 0.31's `local_ray_intersection_with_triangle` (time of impact only) for
@@ -89,7 +127,9 @@ pub(super) fn beam_misses_triangle(
 /// `cross` spelled out), and SSE lanes round exactly like scalar f32, so each
 /// lane's time of impact is bit-identical to parry's; parry's early returns
 /// become masks, written as the same comparisons so NaNs fall the same way.
-/// Returns the lanes that hit strictly before `best` and their times.
+/// Returns the lanes that hit strictly before `best` and their times. With
+/// `inside` (every line crosses the triangle's interior, [`Crossing::All`])
+/// the barycentric test is skipped: parry's would pass for every lane.
 #[inline(always)]
 pub(super) fn quad_triangle_toi(
     a: Vector,
@@ -98,6 +138,7 @@ pub(super) fn quad_triangle_toi(
     n: Vector,
     q: &RayQuad,
     best: Vec4,
+    inside: bool,
 ) -> (BVec4A, Vec4) {
     let s = Vec4::splat;
     let zero = Vec4::ZERO;
@@ -109,16 +150,20 @@ pub(super) fn quad_triangle_toi(
     let parallel = d.cmpeq(zero);
     let away = (t.cmplt(zero) & d.cmplt(zero)) | (t.cmpgt(zero) & d.cmpgt(zero));
     let d = d.abs();
-    // e = −(dir × ap)
-    let ex = -(q.dy * apz - apy * q.dz);
-    let ey = -(q.dz * apx - apz * q.dx);
-    let ez = -(q.dx * apy - apx * q.dy);
-    let ac_e = s(ac.x) * ex + s(ac.y) * ey + s(ac.z) * ez;
-    let ab_e = s(ab.x) * ex + s(ab.y) * ey + s(ab.z) * ez;
     let behind = t.cmplt(zero);
-    let v = Vec4::select(behind, -ac_e, ac_e);
-    let w = Vec4::select(behind, ab_e, -ab_e);
-    let outside = v.cmplt(zero) | v.cmpgt(d) | w.cmplt(zero) | (v + w).cmpgt(d);
+    let outside = if inside {
+        BVec4A::FALSE
+    } else {
+        // e = −(dir × ap)
+        let ex = -(q.dy * apz - apy * q.dz);
+        let ey = -(q.dz * apx - apz * q.dx);
+        let ez = -(q.dx * apy - apx * q.dy);
+        let ac_e = s(ac.x) * ex + s(ac.y) * ey + s(ac.z) * ez;
+        let ab_e = s(ab.x) * ex + s(ab.y) * ey + s(ab.z) * ez;
+        let v = Vec4::select(behind, -ac_e, ac_e);
+        let w = Vec4::select(behind, ab_e, -ab_e);
+        v.cmplt(zero) | v.cmpgt(d) | w.cmplt(zero) | (v + w).cmpgt(d)
+    };
     let invd = Vec4::ONE / d;
     let toi = Vec4::select(behind, -t * invd, t * invd);
     // Parry keeps toi ≤ max_toi; the caller then keeps it only if strictly better.
@@ -172,6 +217,7 @@ mod tests {
                 ab.cross(ac),
                 &RayQuad::pack(&rays),
                 Vec4::from_array(best),
+                false,
             );
             let mask = hit.bitmask();
             for (lane, ray) in rays.iter().enumerate() {
@@ -196,6 +242,79 @@ mod tests {
         );
     }
 
+    /// Where the bundle test says every line crosses the interior, skipping the
+    /// barycentric test changes nothing, bit for bit; and it never says so of a
+    /// bundle with a line outside.
+    #[test]
+    fn inside_bundles_match_parry_without_the_barycentric_test() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let mut unit = move || rng.random_range(-1.0f32..1.0);
+        let (mut inside, mut straddling) = (0, 0);
+        for i in 0..20_000 {
+            let v = |u: &mut dyn FnMut() -> f32, scale: f32| {
+                Vector::new(u() * scale, u() * scale, u() * scale)
+            };
+            let (a, b, c) = (v(&mut unit, 5.0), v(&mut unit, 5.0), v(&mut unit, 5.0));
+            // A bundle of four rays around an axis aimed at a point of the triangle
+            // (sometimes near an edge), spread like a footprint.
+            let (r, q) = (0.5 * (unit() + 1.0), 0.5 * (unit() + 1.0));
+            let (r, q) = if r + q > 1.0 {
+                (1.0 - r, 1.0 - q)
+            } else {
+                (r, q)
+            };
+            let target = a + (b - a) * r + (c - a) * q;
+            let origin = v(&mut unit, 40.0);
+            let axis = Ray::new(origin, (target - origin).normalize());
+            let (offset, tilt) = (0.01 * (unit() + 1.0), 0.002 * (unit() + 1.0));
+            let rays: Vec<Ray> = (0..LANES)
+                .map(|_| {
+                    let o = origin + v(&mut unit, offset / 1.8);
+                    let d = (axis.dir + v(&mut unit, tilt / 1.8)).normalize();
+                    Ray::new(o, d)
+                })
+                .collect();
+            let spread_o = rays
+                .iter()
+                .map(|r| (r.origin - origin).length())
+                .fold(0.0, f32::max);
+            let spread_d = rays
+                .iter()
+                .map(|r| (r.dir - axis.dir).length())
+                .fold(0.0, f32::max);
+            let crossing = beam_crossing(&axis, spread_o, spread_d, a, b, c);
+            let (ab, ac) = (b - a, c - a);
+            let best = Vec4::splat(if i % 3 == 0 { 30.0 } else { 360.0 });
+            let quad = RayQuad::pack(&rays);
+            let (hit, toi) = quad_triangle_toi(a, ab, ac, ab.cross(ac), &quad, best, true);
+            let mask = hit.bitmask();
+            match crossing {
+                Crossing::All => {
+                    inside += 1;
+                    for (lane, ray) in rays.iter().enumerate() {
+                        let expected = parry_toi(a, b, c, ray, best.x);
+                        let got = (mask & (1 << lane) != 0).then(|| toi.to_array()[lane]);
+                        assert_eq!(
+                            expected.map(f32::to_bits),
+                            got.map(f32::to_bits),
+                            "case {i} lane {lane}"
+                        );
+                    }
+                }
+                Crossing::None => {
+                    for ray in &rays {
+                        assert_eq!(parry_toi(a, b, c, ray, f32::MAX), None, "case {i}");
+                    }
+                }
+                Crossing::Some => straddling += 1,
+            }
+        }
+        assert!(
+            inside > 5_000 && straddling > 500,
+            "{inside} inside, {straddling} straddling"
+        );
+    }
+
     #[test]
     fn packing_leaves_missing_lanes_inert() {
         let ray = Ray::new(Vector::new(0.0, 0.0, -5.0), Vector::Z);
@@ -206,7 +325,8 @@ mod tests {
             Vector::new(-1.0, 2.0, 0.0),
         );
         let (ab, ac) = (b - a, c - a);
-        let (hit, toi) = quad_triangle_toi(a, ab, ac, ab.cross(ac), &quad, Vec4::splat(100.0));
+        let (hit, toi) =
+            quad_triangle_toi(a, ab, ac, ab.cross(ac), &quad, Vec4::splat(100.0), false);
         assert_eq!(hit.bitmask(), 0b0001);
         assert_eq!(toi.x, 5.0);
     }

@@ -1,0 +1,100 @@
+//! Work per beam shot in instructions, for A/B comparisons on a shared machine:
+//! timing there moves with the neighbours' load, instruction counts do not.
+//! Runs one kind of shot over the benches' 1M-triangle terrain flight inside
+//! `measured` (never inlined) so that callgrind can count it alone:
+//!
+//! ```text
+//! cargo bench -p skybench-benches --bench beam_work --no-run
+//! valgrind --tool=callgrind --toggle-collect='*beam_work::measured*' \
+//!     --callgrind-out-file=/tmp/cg.out target/release/deps/beam_work-HASH fire 2000
+//! ```
+//!
+//! Ir / shots is the count (`callgrind_annotate /tmp/cg.out | head`). Kinds:
+//! `none` (the loop alone), `ray` (one parry ray), `unrefined`, `footprint`, `refined` (the footprint,
+//! on the shots that are refined only), `cast`, `fire`. It counts
+//! work, not cache misses: timings still come from the `beam` bench.
+
+use std::hint::black_box;
+
+use skybench::beam::{Beam, BeamParams, Footprint};
+use skybench::frames::to_glam;
+
+#[path = "../tests/beam_support/mod.rs"]
+mod beam_support;
+
+type Pose = (skybench::scene::Vec3, nalgebra::UnitQuaternion<f64>);
+type Shot = (skybench::scene::Vec3, skybench::scene::Vec3);
+
+#[inline(never)]
+fn measured(
+    kind: &str,
+    poses: &[Pose],
+    shots: &[Shot],
+    world: &skybench::world::World,
+    beam: &mut Beam,
+    plain: &Beam,
+) {
+    let mut footprint = Footprint::default();
+    let mesh_view = world.obstacles().next().expect("terrain");
+    let mesh = mesh_view.shape.as_trimesh().expect("terrain is a trimesh");
+    for ((o, d), (p, q)) in shots.iter().zip(poses) {
+        match kind {
+            "ray" => {
+                let ray = parry3d::query::Ray::new(to_glam(o), to_glam(d));
+                black_box(parry3d::query::RayCast::cast_local_ray(
+                    mesh, &ray, 360.0, true,
+                ));
+            }
+            "unrefined" => {
+                plain.footprint_into(world, o, d, &mut footprint);
+                black_box(footprint.hits.len());
+            }
+            "footprint" | "refined" => {
+                beam.footprint_into(world, o, d, &mut footprint);
+                black_box(footprint.hits.len());
+            }
+            "none" => {}
+            "cast" => {
+                black_box(beam.cast(world, o, d));
+            }
+            _ => {
+                black_box(beam.fire(world, p, q));
+            }
+        }
+    }
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1).filter(|a| a != "--bench");
+    let kind = args.next().unwrap_or_else(|| "fire".into());
+    let n = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let (sensor, world) = beam_support::bench_terrain();
+    let mut beam = Beam::new(&sensor, 7).expect("beam");
+    let plain = Beam::with_params(
+        &sensor,
+        BeamParams {
+            refine_split: 0,
+            ..BeamParams::default()
+        },
+        1,
+    )
+    .expect("beam");
+    let mut poses = beam_support::bench_flight_poses(n);
+    let mut shots: Vec<Shot> = poses
+        .iter()
+        .map(|(p, q)| skybench::beam::beam_ray(p, q, beam.sensor()))
+        .collect();
+    if kind == "refined" {
+        // Only the shots whose footprint straddles a silhouette or a depth step.
+        let keep: Vec<bool> = shots
+            .iter()
+            .map(|(o, d)| beam.footprint(&world, o, d).samples > beam.layout().len())
+            .collect();
+        let mut k = keep.iter();
+        poses.retain(|_| *k.next().unwrap_or(&false));
+        let mut k = keep.iter();
+        shots.retain(|_| *k.next().unwrap_or(&false));
+    }
+    measured(&kind, &poses, &shots, &world, &mut beam, &plain);
+    eprintln!("{kind}: {} shots", shots.len());
+}
