@@ -154,33 +154,37 @@ impl Beam {
         let (ra, rb) = (v3(e1 * half_a), v3(e2 * half_a));
         let (ta, tb) = (v3(e2 * half_tan), v3(-e1 * half_tan));
         let s = Vec4::splat;
+        // Each axis component splatted once: the loop is four multiply-adds a lane.
+        let [ox, oy, oz, rax, ray, raz, rbx, rby, rbz] =
+            [o0.x, o0.y, o0.z, ra.x, ra.y, ra.z, rb.x, rb.y, rb.z].map(s);
+        let [dx, dy, dz, tax, tay, taz, tbx, tby, tbz] =
+            [d0.x, d0.y, d0.z, ta.x, ta.y, ta.z, tb.x, tb.y, tb.z].map(s);
         quads.clear();
-        quads.extend(
-            samples
-                .u
-                .chunks_exact(LANES)
-                .zip(samples.v.chunks_exact(LANES))
-                .zip(samples.scale.chunks_exact(LANES))
-                .map(|((u, v), c)| {
-                    let (u, v, c) = (
-                        Vec4::from_slice(u),
-                        Vec4::from_slice(v),
-                        Vec4::from_slice(c),
-                    );
-                    // Origin offset radial, direction offset tangential: the skew rays'
-                    // envelope is the hyperboloid d(R) = √(a² + (Rθ)²). Lane by lane the
-                    // same operations in the same order as `o0 + ra·u + rb·v` on vectors.
-                    RayQuad {
-                        ox: s(o0.x) + s(ra.x) * u + s(rb.x) * v,
-                        oy: s(o0.y) + s(ra.y) * u + s(rb.y) * v,
-                        oz: s(o0.z) + s(ra.z) * u + s(rb.z) * v,
-                        // |dir + tangential·tanθ| is the same for every shot: no square root here.
-                        dx: (s(d0.x) + s(ta.x) * u + s(tb.x) * v) * c,
-                        dy: (s(d0.y) + s(ta.y) * u + s(tb.y) * v) * c,
-                        dz: (s(d0.z) + s(ta.z) * u + s(tb.z) * v) * c,
-                    }
-                }),
-        );
+        quads.reserve(samples.u.len() / LANES);
+        for ((u, v), c) in samples
+            .u
+            .chunks_exact(LANES)
+            .zip(samples.v.chunks_exact(LANES))
+            .zip(samples.scale.chunks_exact(LANES))
+        {
+            let (u, v, c) = (
+                Vec4::from_slice(u),
+                Vec4::from_slice(v),
+                Vec4::from_slice(c),
+            );
+            // Origin offset radial, direction offset tangential: the skew rays'
+            // envelope is the hyperboloid d(R) = √(a² + (Rθ)²). Lane by lane the
+            // same operations in the same order as `o0 + ra·u + rb·v` on vectors.
+            quads.push(RayQuad {
+                ox: ox + rax * u + rbx * v,
+                oy: oy + ray * u + rby * v,
+                oz: oz + raz * u + rbz * v,
+                // |dir + tangential·tanθ| is the same for every shot: no square root here.
+                dx: (dx + tax * u + tbx * v) * c,
+                dy: (dy + tay * u + tby * v) * c,
+                dz: (dz + taz * u + tbz * v) * c,
+            });
+        }
         // The spreads from the layout, not measured ray by ray: origins lie within
         // a/2·ρ_max of the axis origin, and unit directions at angle atan(x),
         // x = ρ_max·tan(θ/2), within its chord 2·sin(atan(x)/2) ≤ x of the axis's;
@@ -309,8 +313,11 @@ fn push_hits(
     let lanes = tois
         .chunks_exact(LANES)
         .zip(coss.chunks_exact(LANES))
-        .zip(obstacles.chunks_exact(LANES));
-    for (q, (quad, ((toi, cos), obstacle))) in bundle.quads().iter().zip(lanes).enumerate() {
+        .zip(obstacles.chunks_exact(LANES))
+        .zip(weight.chunks_exact(LANES));
+    for (q, (quad, (((toi, cos), obstacle), weight))) in
+        bundle.quads().iter().zip(lanes).enumerate()
+    {
         let t = Vec4::from_slice(toi);
         let [px, py, pz] = [
             quad.ox + quad.dx * t,
@@ -318,13 +325,15 @@ fn push_hits(
             quad.oz + quad.dz * t,
         ]
         .map(|v| v.to_array());
-        for lane in 0..LANES.min(bundle.len().saturating_sub(q * LANES)) {
-            let k = q * LANES + lane;
-            if obstacle[lane] == SubHits::MISS || skip.get(k).is_some_and(|&f| f > 0) {
+        // Padding lanes are misses: no bound on the lane count is needed.
+        for lane in 0..LANES {
+            if obstacle[lane] == SubHits::MISS
+                || (!skip.is_empty() && skip.get(q * LANES + lane).is_some_and(|&f| f > 0))
+            {
                 continue;
             }
             out.push(FootprintHit {
-                weight: weight.get(k).copied().unwrap_or(0.0),
+                weight: weight[lane],
                 range_m: f64::from(toi[lane]),
                 obstacle: obstacle[lane] as usize,
                 cos_incidence: f64::from(cos[lane]),
