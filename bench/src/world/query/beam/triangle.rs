@@ -96,24 +96,37 @@ pub(super) fn beam_crossing(
     b: Vector,
     c: Vector,
 ) -> Crossing {
-    let side = |p: Vector, q: Vector| -> i8 {
-        let e = q - p;
-        let ep = e.cross(p - axis.origin);
-        let s = axis.dir.dot(ep);
-        let len_ep = ep.length();
-        let bound = (tilt * len_ep + e.length() * offset) * 1.01 + 1e-5 * (len_ep + e.length());
-        if s > bound {
-            1
-        } else if s < -bound {
-            -1
-        } else {
-            0
-        }
-    };
-    let (s1, s2, s3) = (side(a, b), side(b, c), side(c, a));
-    if s1 * s2 < 0 || s2 * s3 < 0 || s1 * s3 < 0 {
+    // The three edges (a→b, b→c, c→a) side by side in SSE lanes (the fourth lane
+    // repeats the first): per lane the operations of `e.cross(p − o)`, `d·ep` and
+    // the lengths in glam's order, so each side is what the scalar form gives.
+    let lanes = |x: [f32; 3]| Vec4::new(x[0], x[1], x[2], x[0]);
+    let (o, d) = (axis.origin, axis.dir);
+    let (px, py, pz) = (
+        lanes([a.x, b.x, c.x]),
+        lanes([a.y, b.y, c.y]),
+        lanes([a.z, b.z, c.z]),
+    );
+    let (qx, qy, qz) = (
+        lanes([b.x, c.x, a.x]),
+        lanes([b.y, c.y, a.y]),
+        lanes([b.z, c.z, a.z]),
+    );
+    let (ex, ey, ez) = (qx - px, qy - py, qz - pz);
+    let s = Vec4::splat;
+    let (rx, ry, rz) = (px - s(o.x), py - s(o.y), pz - s(o.z));
+    let (cx, cy, cz) = (ey * rz - ry * ez, ez * rx - rz * ex, ex * ry - rx * ey);
+    let side = s(d.x) * cx + s(d.y) * cy + s(d.z) * cz;
+    let len_ep = (cx * cx + cy * cy + cz * cz).sqrt();
+    let len_e = (ex * ex + ey * ey + ez * ez).sqrt();
+    let bound = (s(tilt) * len_ep + len_e * s(offset)) * s(1.01) + s(1e-5) * (len_ep + len_e);
+    let (above, below) = (
+        side.cmpgt(bound).bitmask() & 0b111,
+        side.cmplt(-bound).bitmask() & 0b111,
+    );
+    if above != 0 && below != 0 {
+        // Two edges see every line on opposite sides.
         Crossing::None
-    } else if s1 != 0 && s1 == s2 && s2 == s3 {
+    } else if above == 0b111 || below == 0b111 {
         Crossing::All
     } else {
         Crossing::Some
@@ -313,6 +326,71 @@ mod tests {
             inside > 5_000 && straddling > 500,
             "{inside} inside, {straddling} straddling"
         );
+    }
+
+    /// The edge-by-edge form of [`beam_crossing`] (what it computes three lanes at once).
+    fn crossing_one_edge_at_a_time(
+        axis: &Ray,
+        offset: f32,
+        tilt: f32,
+        a: Vector,
+        b: Vector,
+        c: Vector,
+    ) -> Crossing {
+        let side = |p: Vector, q: Vector| -> i8 {
+            let e = q - p;
+            let ep = e.cross(p - axis.origin);
+            let s = axis.dir.dot(ep);
+            let len_ep = ep.length();
+            let bound = (tilt * len_ep + e.length() * offset) * 1.01 + 1e-5 * (len_ep + e.length());
+            if s > bound {
+                1
+            } else if s < -bound {
+                -1
+            } else {
+                0
+            }
+        };
+        let (s1, s2, s3) = (side(a, b), side(b, c), side(c, a));
+        if s1 * s2 < 0 || s2 * s3 < 0 || s1 * s3 < 0 {
+            Crossing::None
+        } else if s1 != 0 && s1 == s2 && s2 == s3 {
+            Crossing::All
+        } else {
+            Crossing::Some
+        }
+    }
+
+    #[test]
+    fn three_lane_crossing_equals_edge_by_edge() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let mut unit = move || rng.random_range(-1.0f32..1.0);
+        let mut counts = [0usize; 3];
+        for i in 0..100_000 {
+            let mut v = |scale: f32| Vector::new(unit() * scale, unit() * scale, unit() * scale);
+            let (a, b, c) = (v(5.0), v(5.0), v(5.0));
+            let origin = v(40.0);
+            let target = if i % 2 == 0 {
+                (a + b + c) / 3.0 + v(2.0)
+            } else {
+                v(6.0)
+            };
+            let dir = if i % 97 == 0 {
+                Vector::new(f32::NAN, 0.0, 1.0)
+            } else {
+                (target - origin).normalize()
+            };
+            let axis = Ray::new(origin, dir);
+            let (offset, tilt) = (0.05 * (v(1.0).x + 1.0), 0.01 * (v(1.0).y + 1.0));
+            let got = beam_crossing(&axis, offset, tilt, a, b, c);
+            assert_eq!(
+                got,
+                crossing_one_edge_at_a_time(&axis, offset, tilt, a, b, c),
+                "case {i}"
+            );
+            counts[got as usize] += 1;
+        }
+        assert!(counts.iter().all(|&n| n > 5_000), "{counts:?}");
     }
 
     #[test]
