@@ -161,16 +161,17 @@ impl Beam {
             [d0.x, d0.y, d0.z, ta.x, ta.y, ta.z, tb.x, tb.y, tb.z].map(s);
         quads.clear();
         quads.reserve(samples.u.len() / LANES);
-        for ((u, v), c) in samples
-            .u
-            .chunks_exact(LANES)
-            .zip(samples.v.chunks_exact(LANES))
-            .zip(samples.scale.chunks_exact(LANES))
-        {
+        // Whole quads as arrays: a zip of plain slice iterators, no chunk bookkeeping.
+        let (us, vs, cs) = (
+            samples.u.as_chunks::<LANES>().0,
+            samples.v.as_chunks::<LANES>().0,
+            samples.scale.as_chunks::<LANES>().0,
+        );
+        for ((u, v), c) in us.iter().zip(vs).zip(cs) {
             let (u, v, c) = (
-                Vec4::from_slice(u),
-                Vec4::from_slice(v),
-                Vec4::from_slice(c),
+                Vec4::from_array(*u),
+                Vec4::from_array(*v),
+                Vec4::from_array(*c),
             );
             // Origin offset radial, direction offset tangential: the skew rays'
             // envelope is the hyperboloid d(R) = √(a² + (Rθ)²). Lane by lane the
@@ -311,14 +312,16 @@ fn push_hits(
     out.reserve(bundle.len());
     let (tois, coss, obstacles) = hits.padded();
     let lanes = tois
-        .chunks_exact(LANES)
-        .zip(coss.chunks_exact(LANES))
-        .zip(obstacles.chunks_exact(LANES))
-        .zip(weight.chunks_exact(LANES));
+        .as_chunks::<LANES>()
+        .0
+        .iter()
+        .zip(coss.as_chunks::<LANES>().0)
+        .zip(obstacles.as_chunks::<LANES>().0)
+        .zip(weight.as_chunks::<LANES>().0);
     for (q, (quad, (((toi, cos), obstacle), weight))) in
         bundle.quads().iter().zip(lanes).enumerate()
     {
-        let t = Vec4::from_slice(toi);
+        let t = Vec4::from_array(*toi);
         let [px, py, pz] = [
             quad.ox + quad.dx * t,
             quad.oy + quad.dy * t,

@@ -594,9 +594,11 @@ fn candidates(
     }));
     let lanes = out
         .toi
-        .chunks_exact_mut(LANES)
-        .zip(out.cos.chunks_exact_mut(LANES))
-        .zip(out.obstacle.chunks_exact_mut(LANES));
+        .as_chunks_mut::<LANES>()
+        .0
+        .iter_mut()
+        .zip(out.cos.as_chunks_mut::<LANES>().0)
+        .zip(out.obstacle.as_chunks_mut::<LANES>().0);
     let limit = Vec4::splat(max_toi);
     for (((quad, toi), of), ((out_toi, out_cos), out_obstacle)) in quads
         .iter()
@@ -623,8 +625,8 @@ fn candidates(
         let cos = (nx * quad.dx + ny * quad.dy + nz * quad.dz).abs();
         // Parry's composite cast keeps a hit only strictly before max_toi.
         let kept = toi.cmplt(limit).bitmask();
-        Vec4::select(toi.cmplt(limit), *toi, Vec4::INFINITY).write_to_slice(out_toi);
-        cos.write_to_slice(out_cos);
+        *out_toi = Vec4::select(toi.cmplt(limit), *toi, Vec4::INFINITY).to_array();
+        *out_cos = cos.to_array();
         for lane in 0..LANES {
             if kept & (1 << lane) != 0 {
                 out_obstacle[lane] = obstacle[lane];
