@@ -19,6 +19,7 @@ mod airframe_kinematics;
 mod bad_input;
 mod beam_cast;
 mod beam_convergence;
+mod beam_detect_reference;
 mod beam_detection;
 mod beam_geometry;
 mod beam_physics;

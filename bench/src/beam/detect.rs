@@ -223,7 +223,8 @@ impl Beam {
             let (mean, var, _) = s.stats();
             let stretch = (sigma_p * sigma_p + var).sqrt() - sigma_p;
             // On the surface's own hits: a leading edge never lands between surfaces.
-            (mean - edge * stretch).clamp(s.near, s.far)
+            // `max`/`min`, not `clamp`: a surface of NaN ranges has near > far.
+            (mean - edge * stretch).max(s.near).min(s.far)
         };
         let strongest = surfaces.iter().max_by(|a, b| {
             a.energy
