@@ -4,10 +4,17 @@
 //!
 //! Everything here works on fixed arrays: a shot allocates nothing until its truth
 //! is built, and that only clones the obstacle's shared name.
+//!
+//! Speed: almost every footprint is one echo (all its hits within one gate), so
+//! `echo_groups` first sums every hit in one pass against the first hit's range,
+//! tracking the nearest and farthest range; if they lie within the gate (and the
+//! sums are finite) that is the echo. Only otherwise does it run the general
+//! grouping, one pass per echo. Both give the same moments up to rounding: the
+//! statistics are invariant to the range the moments are taken against.
 
 use super::{
-    Beam, CFD_FRACTION, Detection, Echo, EchoGroup, EchoGroups, Footprint, MIN_POWER_RANGE_M,
-    ShotTruth,
+    Beam, CFD_FRACTION, Detection, Echo, EchoGroup, EchoGroups, Footprint, FootprintHit,
+    MIN_POWER_RANGE_M, ShotTruth,
 };
 use crate::scene::Vec3;
 use crate::world::World;
@@ -24,14 +31,15 @@ const MAX_SURFACES: usize = 4;
 const TINY: f64 = 1e-200;
 
 /// Power moments of the hits of one surface (or a whole echo), ranges relative to
-/// the echo's nearest hit so that the variance keeps its digits.
+/// a base range within the echo (its first or its nearest hit) so that the
+/// variance keeps its digits.
 #[derive(Debug, Clone, Copy)]
 struct Moments {
     obstacle: usize,
-    /// Σ x (energy relative to the reference echo).
+    /// Σ x (energy relative to the reference echo). Σ l = energy + count·TINY
+    /// (a sum of non-negative terms, reassociated: equal up to rounding).
     energy: f64,
-    /// Σ l, Σ l·d, Σ l·d² and Σ l·point with l = x + TINY, d = range − nearest range.
-    sum: f64,
+    /// Σ l·d, Σ l·d² and Σ l·point with l = x + TINY, d = range − base range.
     first: f64,
     second: f64,
     point: Vec3,
@@ -44,12 +52,19 @@ struct Moments {
     count: u32,
 }
 
+/// Mean d, variance of d and mean point of a set of moments, power-weighted.
+#[derive(Debug, Clone, Copy)]
+struct Stats {
+    mean: f64,
+    var: f64,
+    point: Vec3,
+}
+
 impl Moments {
     fn new(obstacle: usize) -> Self {
         Moments {
             obstacle,
             energy: 0.0,
-            sum: 0.0,
             first: 0.0,
             second: 0.0,
             point: Vec3::zeros(),
@@ -60,23 +75,24 @@ impl Moments {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn add(&mut self, x: f64, d: f64, point: &Vec3, weight: f64) {
         let l = x + TINY;
+        let ld = l * d;
         self.energy += x;
-        self.sum += l;
-        self.first += l * d;
-        self.second += l * d * d;
+        self.first += ld;
+        self.second += ld * d;
         self.point += point * l;
         self.weight += weight;
-        self.near = self.near.min(d);
-        self.far = self.far.max(d);
+        // Plain comparisons (one instruction each): a NaN d is skipped, exactly as
+        // `f64::min`/`max` would, and `near` is never NaN itself.
+        self.near = if d < self.near { d } else { self.near };
+        self.far = if d > self.far { d } else { self.far };
         self.count += 1;
     }
 
     fn merge(&mut self, o: &Moments) {
         self.energy += o.energy;
-        self.sum += o.sum;
         self.first += o.first;
         self.second += o.second;
         self.point += o.point;
@@ -86,16 +102,90 @@ impl Moments {
         self.count += o.count;
     }
 
-    /// (mean d, variance of d, mean point), power-weighted.
-    fn stats(&self) -> (f64, f64, Vec3) {
-        let n = if self.sum > 0.0 { self.sum } else { 1.0 };
-        let mean = self.first / n;
-        (
-            mean,
-            (self.second / n - mean * mean).max(0.0),
-            self.point / n,
-        )
+    /// Σ l.
+    fn sum(&self) -> f64 {
+        self.energy + self.count as f64 * TINY
     }
+
+    fn stats(&self) -> Stats {
+        let sum = self.sum();
+        let inv = if sum > 0.0 { 1.0 / sum } else { 1.0 };
+        let mean = self.first * inv;
+        Stats {
+            mean,
+            var: (self.second * inv - mean * mean).max(0.0),
+            point: self.point * inv,
+        }
+    }
+
+    /// Whether the sums are numbers (a NaN or infinite range or weight is not).
+    fn finite(&self) -> bool {
+        (self.energy + self.first + self.second).is_finite()
+    }
+}
+
+/// The surfaces of one echo: the first `MAX_SURFACES` obstacles met, in order,
+/// and the rest lumped together.
+struct Surfaces {
+    list: [Moments; MAX_SURFACES],
+    len: usize,
+    others: Moments,
+}
+
+impl Surfaces {
+    fn new() -> Self {
+        Surfaces {
+            list: [Moments::new(usize::MAX); MAX_SURFACES],
+            len: 0,
+            others: Moments::new(usize::MAX),
+        }
+    }
+
+    /// Adds one run of hits of one obstacle. By value: the run being summed never
+    /// has its address taken, so its sums stay in registers through the hot loop.
+    fn flush(&mut self, m: Moments) {
+        if m.count == 0 {
+            return;
+        }
+        match self.list[..self.len]
+            .iter_mut()
+            .find(|s| s.obstacle == m.obstacle)
+        {
+            Some(s) => s.merge(&m),
+            None if self.len < MAX_SURFACES => {
+                self.list[self.len] = m;
+                self.len += 1;
+            }
+            None => self.others.merge(&m),
+        }
+    }
+
+    fn as_slice(&self) -> &[Moments] {
+        &self.list[..self.len]
+    }
+
+    /// The whole echo's moments.
+    fn total(&self) -> Moments {
+        let mut total = self.others;
+        for s in self.as_slice() {
+            total.merge(s);
+        }
+        total
+    }
+}
+
+/// Return power of one hit relative to the reference echo, w·ρ·|cos i|/R².
+#[inline(always)]
+fn power(h: &FootprintHit, rho: f64, inv_reference: f64) -> f64 {
+    // Ranges below MIN_POWER_RANGE_M count as it; a NaN range counts as it too
+    // (what `f64::max` does), and a NaN power (a degenerate normal) as zero.
+    let rp = if h.range_m > MIN_POWER_RANGE_M {
+        h.range_m
+    } else {
+        MIN_POWER_RANGE_M
+    };
+    let x = h.weight * rho * h.cos_incidence * inv_reference / (rp * rp);
+    if x > 0.0 { x } else { 0.0 }
 }
 
 impl Beam {
@@ -117,86 +207,111 @@ impl Beam {
 
     /// The echoes of a footprint, nearest first: an echo is every remaining hit
     /// within `range_gate_m` of the nearest remaining one (what a sort by range would
-    /// group, found without sorting or allocating). One pass finds the nearest hit;
-    /// then one pass per echo both sums it and finds the next echo's nearest hit.
+    /// group, found without sorting or allocating). A footprint whose hits all lie
+    /// within one gate is summed in one pass; others take one pass per echo.
     pub fn echo_groups(&self, world: &World, footprint: &Footprint) -> EchoGroups {
-        let hits = &footprint.hits;
+        let mut groups = EchoGroups::default();
+        if let Some((base, surfaces)) = self.single_echo(world, &footprint.hits) {
+            groups.push(self.echo_of(base, &surfaces));
+            return groups;
+        }
+        self.gated_echoes(world, &footprint.hits, &mut groups);
+        groups
+    }
+
+    /// One pass over every hit, the moments taken against the first hit's range:
+    /// the echo's surfaces if every hit lies within one gate of the nearest one and
+    /// the sums are finite, else `None` (also for no hits). It gives up as soon as
+    /// the ranges seen span more than the gate.
+    fn single_echo(&self, world: &World, hits: &[FootprintHit]) -> Option<(f64, Surfaces)> {
+        let first = hits.first()?;
         let gate = self.params.range_gate_m;
         let inv_reference = 1.0 / self.threshold;
-        // The same comparison as a sort-and-cut grouping (`r - r0 <= gate` joins).
-        let beyond = |r: f64, r0: Option<f64>| r0.is_none_or(|r0| r - r0 > gate);
-        let mut groups = EchoGroups::default();
+        let base = first.range_m;
+        let (mut lo, mut hi) = (base, base);
+        let mut surfaces = Surfaces::new();
+        // The surface being summed stays in registers until the obstacle changes,
+        // and the reflectivity is looked up once per change.
+        let mut current = Moments::new(first.obstacle);
+        let mut rho = world.obstacle_reflectivity(first.obstacle).unwrap_or(0.0);
+        for h in hits {
+            if h.obstacle != current.obstacle {
+                surfaces.flush(current);
+                current = Moments::new(h.obstacle);
+                rho = world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0);
+            }
+            let r = h.range_m;
+            lo = if r < lo { r } else { lo };
+            hi = if r > hi { r } else { hi };
+            // Negated: an infinite span (inf − inf is NaN) gives up too.
+            if !(hi - lo <= gate) {
+                return None;
+            }
+            current.add(power(h, rho, inv_reference), r - base, &h.point, h.weight);
+        }
+        surfaces.flush(current);
+        // A NaN range is not in lo/hi but makes the sums NaN: the general path
+        // groups it as it always did.
+        surfaces.total().finite().then_some((base, surfaces))
+    }
+
+    /// The general grouping: one pass finds the nearest hit; then one pass per echo
+    /// both sums it and finds the next echo's nearest hit.
+    fn gated_echoes(&self, world: &World, hits: &[FootprintHit], groups: &mut EchoGroups) {
+        let gate = self.params.range_gate_m;
+        let inv_reference = 1.0 / self.threshold;
         // Nearest range of the previous echo: hits beyond its gate are still unclaimed.
         let mut previous: Option<f64> = None;
         let mut next = hits.iter().map(|h| h.range_m).min_by(f64::total_cmp);
         // The last obstacle seen and its reflectivity: neighbouring sub-rays mostly agree.
-        let mut last = (usize::MAX, 0.0);
+        let (mut last, mut rho) = (usize::MAX, 0.0);
         while let Some(r0) = next {
-            let mut surfaces = [Moments::new(usize::MAX); MAX_SURFACES];
-            // Hits of obstacles beyond the tracked ones still add to the echo.
-            let mut others = Moments::new(usize::MAX);
-            let mut n_surfaces = 0;
-            // The surface being summed stays in registers until the obstacle changes.
+            let mut surfaces = Surfaces::new();
             let mut current = Moments::new(usize::MAX);
-            let mut flush = |m: &Moments| {
-                if m.count == 0 {
-                    return;
-                }
-                match surfaces[..n_surfaces]
-                    .iter_mut()
-                    .find(|s| s.obstacle == m.obstacle)
-                {
-                    Some(s) => s.merge(m),
-                    None if n_surfaces < MAX_SURFACES => {
-                        surfaces[n_surfaces] = *m;
-                        n_surfaces += 1;
-                    }
-                    None => others.merge(m),
-                }
-            };
-            next = None;
+            // The same comparisons as a sort-and-cut grouping (`r - r0 <= gate` joins).
+            let (claimed, mut beyond) = (previous.unwrap_or(f64::NAN), None::<f64>);
             for h in hits {
                 let r = h.range_m;
-                if !beyond(r, previous) {
+                if previous.is_some() && !(r - claimed > gate) {
                     continue;
                 }
-                if beyond(r, Some(r0)) {
-                    if next.is_none_or(|n: f64| r.total_cmp(&n).is_lt()) {
-                        next = Some(r);
+                if r - r0 > gate {
+                    if beyond.is_none_or(|n| r.total_cmp(&n).is_lt()) {
+                        beyond = Some(r);
                     }
                     continue;
                 }
-                if h.obstacle != last.0 {
-                    last = (
-                        h.obstacle,
-                        world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0),
-                    );
+                if h.obstacle != last {
+                    last = h.obstacle;
+                    rho = world.obstacle_reflectivity(last).unwrap_or(0.0);
                 }
                 if h.obstacle != current.obstacle {
-                    flush(&current);
+                    surfaces.flush(current);
                     current = Moments::new(h.obstacle);
                 }
-                let rp = r.max(MIN_POWER_RANGE_M);
-                // `max` maps a NaN (a degenerate normal) to zero power.
-                let x = (h.weight * last.1 * h.cos_incidence * inv_reference / (rp * rp)).max(0.0);
-                current.add(x, r - r0, &h.point, h.weight);
+                current.add(power(h, rho, inv_reference), r - r0, &h.point, h.weight);
             }
-            flush(&current);
-            let surfaces = &surfaces[..n_surfaces];
-            let mut total = others;
-            for s in surfaces {
-                total.merge(s);
-            }
-            let group = match self.params.detection {
-                Detection::Probabilistic => self.pulse_echo(r0, &total, surfaces),
-                Detection::Threshold => self.step_echo(r0, &total, surfaces),
-            };
-            if !groups.push(group) {
+            surfaces.flush(current);
+            if !groups.push(self.echo_of(r0, &surfaces)) {
                 break;
             }
             previous = Some(r0);
+            next = beyond;
         }
-        groups
+    }
+
+    /// The echo of these surfaces, their moments taken against `base`.
+    fn echo_of(&self, base: f64, surfaces: &Surfaces) -> EchoGroup {
+        let list = surfaces.as_slice();
+        // One tracked surface and nothing else (the common case): it is the echo.
+        let total = match (list, surfaces.others.count) {
+            ([only], 0) => *only,
+            _ => surfaces.total(),
+        };
+        match self.params.detection {
+            Detection::Probabilistic => self.pulse_echo(base, &total, list),
+            Detection::Threshold => self.step_echo(base, &total, list),
+        }
     }
 
     /// The echo as a pulse: the hits' pulses (Gaussian, FWHM = the gate, c·τ/2) summed.
@@ -204,62 +319,69 @@ impl Beam {
     /// range spread's: σ² = σ_p² + s², so its peak falls by σ_p/σ. The discriminator
     /// fires where the rising edge reaches `CFD_FRACTION` of the peak: on the nearest
     /// surface whose own pulse reaches that level, else on the strongest.
-    fn pulse_echo(&self, r0: f64, total: &Moments, surfaces: &[Moments]) -> EchoGroup {
+    fn pulse_echo(&self, base: f64, total: &Moments, surfaces: &[Moments]) -> EchoGroup {
         let sigma_p = self.params.range_gate_m / FWHM_PER_SIGMA;
-        let (_, var, _) = total.stats();
+        let sp2 = sigma_p * sigma_p;
+        let whole = total.stats();
         let peak_of = |energy: f64, var: f64| {
-            let sigma = (sigma_p * sigma_p + var).sqrt();
+            let sigma = (sp2 + var).sqrt();
             if sigma > 0.0 {
                 energy * sigma_p / sigma
             } else {
                 energy
             }
         };
-        let peak = peak_of(total.energy, var);
+        let peak = peak_of(total.energy, whole.var);
         // Half-width of the rising edge at the CFD level for a pulse of σ: the
         // nominal pulse's part is calibrated out (walk correction), the stretch's stays.
         let edge = (-2.0 * CFD_FRACTION.ln()).sqrt();
-        let timed = |s: &Moments| {
-            let (mean, var, _) = s.stats();
-            let stretch = (sigma_p * sigma_p + var).sqrt() - sigma_p;
+        // Each surface's statistics and leading edge, computed once.
+        let mut stats = [whole; MAX_SURFACES];
+        let mut timed = [0.0; MAX_SURFACES];
+        for ((s, st), t) in surfaces.iter().zip(&mut stats).zip(&mut timed) {
+            *st = s.stats();
+            let stretch = (sp2 + st.var).sqrt() - sigma_p;
             // On the surface's own hits: a leading edge never lands between surfaces.
-            // `max`/`min`, not `clamp`: a surface of NaN ranges has near > far.
-            (mean - edge * stretch).max(s.near).min(s.far)
-        };
-        let strongest = surfaces.iter().max_by(|a, b| {
+            // (`max`/`min`, not `clamp`: a surface of NaN ranges has near > far.)
+            *t = (st.mean - edge * stretch).max(s.near).min(s.far);
+        }
+        let strongest = (0..surfaces.len()).max_by(|&a, &b| {
+            let (a, b) = (&surfaces[a], &surfaces[b]);
             a.energy
                 .total_cmp(&b.energy)
                 .then(b.near.total_cmp(&a.near))
         });
-        let chosen = surfaces
-            .iter()
-            .filter(|s| peak_of(s.energy, s.stats().1) >= CFD_FRACTION * peak && s.energy > 0.0)
-            .min_by(|a, b| timed(a).total_cmp(&timed(b)))
+        let chosen = (0..surfaces.len())
+            .filter(|&k| {
+                let s = &surfaces[k];
+                peak_of(s.energy, stats[k].var) >= CFD_FRACTION * peak && s.energy > 0.0
+            })
+            .min_by(|&a, &b| timed[a].total_cmp(&timed[b]))
             .or(strongest);
         let snr = self.receiver.reference_snr * peak;
         let p_detect = self.receiver.p_detect(snr);
         match chosen {
-            Some(s) => EchoGroup {
-                range_m: r0 + timed(s),
-                hit_point: s.stats().2,
-                obstacle: s.obstacle,
-                coverage: s.weight,
+            Some(k) => EchoGroup {
+                range_m: base + timed[k],
+                hit_point: stats[k].point,
+                obstacle: surfaces[k].obstacle,
+                coverage: surfaces[k].weight,
                 return_power: total.energy,
-                spread_m: var.sqrt(),
+                spread_m: whole.var.sqrt(),
                 snr,
                 p_detect,
             },
             // More surfaces than tracked and none of them kept: time the whole echo.
-            None => self.whole_echo(r0, total, snr, p_detect),
+            None => Self::whole_echo(base, total, &whole, snr, p_detect),
         }
     }
 
     /// The old deterministic step: power-weighted mean range, detected iff the
     /// echo's power reaches the reference's; the obstacle with most power names it.
-    fn step_echo(&self, r0: f64, total: &Moments, surfaces: &[Moments]) -> EchoGroup {
+    fn step_echo(&self, base: f64, total: &Moments, surfaces: &[Moments]) -> EchoGroup {
         let snr = self.receiver.reference_snr * total.energy;
         let p_detect = if total.energy >= 1.0 { 1.0 } else { 0.0 };
-        let mut g = self.whole_echo(r0, total, snr, p_detect);
+        let mut g = Self::whole_echo(base, total, &total.stats(), snr, p_detect);
         if let Some(s) = surfaces.iter().max_by(|a, b| {
             a.energy
                 .total_cmp(&b.energy)
@@ -271,15 +393,14 @@ impl Beam {
         g
     }
 
-    fn whole_echo(&self, r0: f64, total: &Moments, snr: f64, p_detect: f64) -> EchoGroup {
-        let (mean, var, point) = total.stats();
+    fn whole_echo(base: f64, total: &Moments, st: &Stats, snr: f64, p_detect: f64) -> EchoGroup {
         EchoGroup {
-            range_m: r0 + mean,
-            hit_point: point,
+            range_m: base + st.mean,
+            hit_point: st.point,
             obstacle: usize::MAX,
             coverage: 0.0,
             return_power: total.energy,
-            spread_m: var.sqrt(),
+            spread_m: st.var.sqrt(),
             snr,
             p_detect,
         }
