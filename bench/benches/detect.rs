@@ -55,6 +55,34 @@ fn bench_detect(c: &mut Criterion) {
         let ns = (thread_cpu() - t0).as_nanos() as f64 / n as f64;
         eprintln!("pass {pass}: detect {ns:.0} ns of thread CPU time a footprint");
     }
+    // The same split by kind: one-echo footprints (the common case, 37 hits) and
+    // several-echo ones (mostly refined footprints, with several times the hits).
+    for several in [false, true] {
+        let set: Vec<&Footprint> = footprints
+            .iter()
+            .filter(|f| (beam.echo_groups(&world, f).as_slice().len() > 1) == several)
+            .collect();
+        if set.is_empty() {
+            continue;
+        }
+        let hits = set.iter().map(|f| f.hits.len()).sum::<usize>() as f64 / set.len() as f64;
+        let n = 200_000;
+        let t0 = thread_cpu();
+        for k in 0..n {
+            black_box(beam.detect(&world, set[k % set.len()]));
+        }
+        let ns = (thread_cpu() - t0).as_nanos() as f64 / n as f64;
+        let kind = if several {
+            "several echoes"
+        } else {
+            "one echo"
+        };
+        eprintln!(
+            "{kind}: {} footprints of {hits:.0} hits: detect {ns:.0} ns ({:.1} ns a hit)",
+            set.len(),
+            ns / hits
+        );
+    }
     let mut g = c.benchmark_group("detect");
     g.throughput(Throughput::Elements(1));
     let mut i = 0usize;

@@ -193,16 +193,19 @@ impl Beam {
     /// draw: the truth is the first echo at least as likely seen as not (P_d ≥ ½;
     /// over the threshold for [`Detection::Threshold`]), else the nearest echo.
     pub fn detect(&self, world: &World, footprint: &Footprint) -> Echo {
-        let groups = self.echo_groups(world, footprint);
-        let echoes = groups.as_slice();
-        let seen = echoes.iter().position(|g| g.p_detect >= 0.5);
-        let shown = seen.or((!echoes.is_empty()).then_some(0));
-        Echo {
-            truth: shown.map(|k| self.truth_of(world, &echoes[k], seen == Some(k))),
+        // Built in place: the echoes (≈ 650 bytes) are written once, not moved.
+        let mut echo = Echo {
+            truth: None,
             sub_ray_hits: footprint.hits.len(),
             sub_rays: footprint.samples,
-            groups,
-        }
+            groups: EchoGroups::default(),
+        };
+        self.echo_groups_into(world, footprint, &mut echo.groups);
+        let echoes = echo.groups.as_slice();
+        let seen = echoes.iter().position(|g| g.p_detect >= 0.5);
+        let shown = seen.or((!echoes.is_empty()).then_some(0));
+        echo.truth = shown.map(|k| self.truth_of(world, &echoes[k], seen == Some(k)));
+        echo
     }
 
     /// The echoes of a footprint, nearest first: an echo is every remaining hit
@@ -211,48 +214,64 @@ impl Beam {
     /// within one gate is summed in one pass; others take one pass per echo.
     pub fn echo_groups(&self, world: &World, footprint: &Footprint) -> EchoGroups {
         let mut groups = EchoGroups::default();
-        if let Some((base, surfaces)) = self.single_echo(world, &footprint.hits) {
-            groups.push(self.echo_of(base, &surfaces));
-            return groups;
-        }
-        self.gated_echoes(world, &footprint.hits, &mut groups);
+        self.echo_groups_into(world, footprint, &mut groups);
         groups
     }
 
-    /// One pass over every hit, the moments taken against the first hit's range:
-    /// the echo's surfaces if every hit lies within one gate of the nearest one and
-    /// the sums are finite, else `None` (also for no hits). It gives up as soon as
-    /// the ranges seen span more than the gate.
-    fn single_echo(&self, world: &World, hits: &[FootprintHit]) -> Option<(f64, Surfaces)> {
-        let first = hits.first()?;
-        let gate = self.params.range_gate_m;
-        let inv_reference = 1.0 / self.threshold;
-        let base = first.range_m;
-        let (mut lo, mut hi) = (base, base);
+    /// [`Beam::echo_groups`] into an empty `groups`.
+    fn echo_groups_into(&self, world: &World, footprint: &Footprint, groups: &mut EchoGroups) {
         let mut surfaces = Surfaces::new();
-        // The surface being summed stays in registers until the obstacle changes,
-        // and the reflectivity is looked up once per change.
-        let mut current = Moments::new(first.obstacle);
-        let mut rho = world.obstacle_reflectivity(first.obstacle).unwrap_or(0.0);
-        for h in hits {
-            if h.obstacle != current.obstacle {
-                surfaces.flush(current);
-                current = Moments::new(h.obstacle);
-                rho = world.obstacle_reflectivity(h.obstacle).unwrap_or(0.0);
+        match self.single_echo(world, &footprint.hits, &mut surfaces) {
+            Some(base) => {
+                groups.push(self.echo_of(base, &surfaces));
             }
-            let r = h.range_m;
-            lo = if r < lo { r } else { lo };
-            hi = if r > hi { r } else { hi };
-            // Negated: an infinite span (inf − inf is NaN) gives up too.
-            if !(hi - lo <= gate) {
-                return None;
-            }
-            current.add(power(h, rho, inv_reference), r - base, &h.point, h.weight);
+            None => self.gated_echoes(world, &footprint.hits, groups),
         }
-        surfaces.flush(current);
-        // A NaN range is not in lo/hi but makes the sums NaN: the general path
-        // groups it as it always did.
-        surfaces.total().finite().then_some((base, surfaces))
+    }
+
+    /// Sums the echo's surfaces into `surfaces` (empty), their moments taken against
+    /// the first hit's range, and returns that range, if every hit lies within one
+    /// gate of the nearest one and the sums are finite; else `None` (also for no
+    /// hits). A pass over the ranges alone decides; then one pass sums each run of
+    /// hits of one obstacle in registers.
+    fn single_echo(
+        &self,
+        world: &World,
+        hits: &[FootprintHit],
+        surfaces: &mut Surfaces,
+    ) -> Option<f64> {
+        let base = hits.first()?.range_m;
+        let (mut lo, mut hi) = (base, base);
+        for h in hits {
+            // Plain comparisons (`minsd`/`maxsd`): a NaN range is skipped here and
+            // caught by the sums below.
+            lo = if h.range_m < lo { h.range_m } else { lo };
+            hi = if h.range_m > hi { h.range_m } else { hi };
+        }
+        // Negated: an infinite span (inf − inf is NaN) is not one echo either.
+        if !(hi - lo <= self.params.range_gate_m) {
+            return None;
+        }
+        let inv_reference = 1.0 / self.threshold;
+        let mut rest = hits;
+        while let Some(h0) = rest.first() {
+            // One run: the reflectivity looked up once, the sums in registers.
+            let obstacle = h0.obstacle;
+            let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
+            let mut run = Moments::new(obstacle);
+            for h in rest.iter().take_while(|h| h.obstacle == obstacle) {
+                run.add(
+                    power(h, rho, inv_reference),
+                    h.range_m - base,
+                    &h.point,
+                    h.weight,
+                );
+            }
+            rest = &rest[run.count as usize..];
+            surfaces.flush(run);
+        }
+        // A NaN range makes the sums NaN: the general path groups it as it always did.
+        surfaces.total().finite().then_some(base)
     }
 
     /// The general grouping: one pass finds the nearest hit; then one pass per echo
@@ -269,16 +288,18 @@ impl Beam {
             let mut surfaces = Surfaces::new();
             let mut current = Moments::new(usize::MAX);
             // The same comparisons as a sort-and-cut grouping (`r - r0 <= gate` joins).
-            let (claimed, mut beyond) = (previous.unwrap_or(f64::NAN), None::<f64>);
+            let claimed = previous.unwrap_or(f64::NAN);
+            // The next echo's nearest range: a hit beyond the gate is never NaN, so
+            // a plain `<` finds the same minimum as `total_cmp` would.
+            let (mut beyond, mut any_beyond) = (f64::INFINITY, false);
             for h in hits {
                 let r = h.range_m;
                 if previous.is_some() && !(r - claimed > gate) {
                     continue;
                 }
                 if r - r0 > gate {
-                    if beyond.is_none_or(|n| r.total_cmp(&n).is_lt()) {
-                        beyond = Some(r);
-                    }
+                    beyond = if r < beyond { r } else { beyond };
+                    any_beyond = true;
                     continue;
                 }
                 if h.obstacle != last {
@@ -296,7 +317,7 @@ impl Beam {
                 break;
             }
             previous = Some(r0);
-            next = beyond;
+            next = any_beyond.then_some(beyond);
         }
     }
 
@@ -338,8 +359,12 @@ impl Beam {
         // Each surface's statistics and leading edge, computed once.
         let mut stats = [whole; MAX_SURFACES];
         let mut timed = [0.0; MAX_SURFACES];
+        // One surface alone is the whole echo: its statistics are already known.
+        let alone = surfaces.len() == 1 && surfaces[0].count == total.count;
         for ((s, st), t) in surfaces.iter().zip(&mut stats).zip(&mut timed) {
-            *st = s.stats();
+            if !alone {
+                *st = s.stats();
+            }
             let stretch = (sp2 + st.var).sqrt() - sigma_p;
             // On the surface's own hits: a leading edge never lands between surfaces.
             // (`max`/`min`, not `clamp`: a surface of NaN ranges has near > far.)
@@ -354,7 +379,12 @@ impl Beam {
         let chosen = (0..surfaces.len())
             .filter(|&k| {
                 let s = &surfaces[k];
-                peak_of(s.energy, stats[k].var) >= CFD_FRACTION * peak && s.energy > 0.0
+                let own = if alone {
+                    peak
+                } else {
+                    peak_of(s.energy, stats[k].var)
+                };
+                own >= CFD_FRACTION * peak && s.energy > 0.0
             })
             .min_by(|&a, &b| timed[a].total_cmp(&timed[b]))
             .or(strongest);
