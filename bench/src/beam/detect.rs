@@ -188,6 +188,43 @@ fn power(h: &FootprintHit, rho: f64, inv_reference: f64) -> f64 {
     if x > 0.0 { x } else { 0.0 }
 }
 
+/// What one pass over a footprint's ranges and obstacles tells.
+struct Survey {
+    /// The first hit's range (the moments' base of a one-gate echo).
+    base: f64,
+    /// Nearest and farthest range, NaNs skipped.
+    lo: f64,
+    hi: f64,
+    /// Whether some range is NaN.
+    nan: bool,
+    /// Whether every hit is of the first hit's obstacle.
+    one_obstacle: bool,
+}
+
+impl Survey {
+    /// `None` for no hits.
+    fn of(hits: &[FootprintHit]) -> Option<Survey> {
+        let first = hits.first()?;
+        let (mut lo, mut hi) = (first.range_m, first.range_m);
+        let (mut nan, mut one_obstacle) = (false, true);
+        for h in hits {
+            let r = h.range_m;
+            // Plain comparisons (`minsd`/`maxsd`): a NaN is skipped.
+            lo = if r < lo { r } else { lo };
+            hi = if r > hi { r } else { hi };
+            nan |= r.is_nan();
+            one_obstacle &= h.obstacle == first.obstacle;
+        }
+        Some(Survey {
+            base: first.range_m,
+            lo,
+            hi,
+            nan,
+            one_obstacle,
+        })
+    }
+}
+
 impl Beam {
     /// Groups the footprint's hits into echoes and detects them without a random
     /// draw: the truth is the first echo at least as likely seen as not (P_d ≥ ½;
@@ -220,68 +257,112 @@ impl Beam {
 
     /// [`Beam::echo_groups`] into an empty `groups`.
     fn echo_groups_into(&self, world: &World, footprint: &Footprint, groups: &mut EchoGroups) {
-        let mut surfaces = Surfaces::new();
-        match self.single_echo(world, &footprint.hits, &mut surfaces) {
-            Some(base) => {
-                groups.push(self.echo_of(base, &surfaces));
+        let hits = &footprint.hits;
+        let Some(survey) = Survey::of(hits) else {
+            return;
+        };
+        // Every hit in one echo (negated: an infinite span, inf − inf, is not).
+        if !survey.nan && survey.hi - survey.lo <= self.params.range_gate_m {
+            let base = survey.base;
+            if survey.one_obstacle {
+                // Terrain, a wall: the whole footprint is one surface's echo.
+                let m = self.lone_sums(world, hits, &survey);
+                if m.finite() {
+                    groups.push(self.lone_echo(base, &m));
+                    return;
+                }
+            } else {
+                // Sum each run of hits of one obstacle, against the first hit's range.
+                let mut surfaces = Surfaces::new();
+                let mut rest = &hits[..];
+                while !rest.is_empty() {
+                    let run = self.run_sums(world, rest, base);
+                    rest = rest.get(run.count as usize..).unwrap_or_default();
+                    surfaces.flush(run);
+                }
+                if surfaces.total().finite() {
+                    groups.push(self.echo_of(base, &surfaces));
+                    return;
+                }
             }
-            None => self.gated_echoes(world, &footprint.hits, groups),
+        }
+        // The nearest range starts the first echo: with no NaN the survey's minimum
+        // is it, else the same `total_cmp` order as a sort would use.
+        let nearest = if survey.nan {
+            hits.iter().map(|h| h.range_m).min_by(f64::total_cmp)
+        } else {
+            Some(survey.lo)
+        };
+        self.gated_echoes(world, hits, nearest, groups)
+    }
+
+    /// The sums of a footprint that is one obstacle's hits within one gate, against
+    /// the first hit's range: no run boundaries, and the nearest and farthest hit
+    /// (the same subtraction of the same extremes) and the count known beforehand.
+    fn lone_sums(&self, world: &World, hits: &[FootprintHit], survey: &Survey) -> Moments {
+        let obstacle = hits.first().map_or(usize::MAX, |h| h.obstacle);
+        let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
+        let inv_reference = 1.0 / self.threshold;
+        let base = survey.base;
+        let (mut energy, mut first, mut second, mut weight) = (0.0, 0.0, 0.0, 0.0);
+        let mut point = Vec3::zeros();
+        for h in hits {
+            let x = power(h, rho, inv_reference);
+            let l = x + TINY;
+            let d = h.range_m - base;
+            let ld = l * d;
+            energy += x;
+            first += ld;
+            second += ld * d;
+            point += h.point * l;
+            weight += h.weight;
+        }
+        Moments {
+            obstacle,
+            energy,
+            first,
+            second,
+            point,
+            weight,
+            near: survey.lo - base,
+            far: survey.hi - base,
+            count: hits.len() as u32,
         }
     }
 
-    /// Sums the echo's surfaces into `surfaces` (empty), their moments taken against
-    /// the first hit's range, and returns that range, if every hit lies within one
-    /// gate of the nearest one and the sums are finite; else `None` (also for no
-    /// hits). A pass over the ranges alone decides; then one pass sums each run of
-    /// hits of one obstacle in registers.
-    fn single_echo(
+    /// The moments of the leading run of `hits` of one obstacle (at least one hit),
+    /// against `base`: the reflectivity looked up once, the sums in registers.
+    #[inline(always)]
+    fn run_sums(&self, world: &World, hits: &[FootprintHit], base: f64) -> Moments {
+        let obstacle = hits.first().map_or(usize::MAX, |h| h.obstacle);
+        let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
+        let inv_reference = 1.0 / self.threshold;
+        let mut run = Moments::new(obstacle);
+        for h in hits.iter().take_while(|h| h.obstacle == obstacle) {
+            run.add(
+                power(h, rho, inv_reference),
+                h.range_m - base,
+                &h.point,
+                h.weight,
+            );
+        }
+        run
+    }
+
+    /// The general grouping, from the `nearest` range: one pass per echo both sums
+    /// it and finds the next echo's nearest hit.
+    fn gated_echoes(
         &self,
         world: &World,
         hits: &[FootprintHit],
-        surfaces: &mut Surfaces,
-    ) -> Option<f64> {
-        let base = hits.first()?.range_m;
-        let (mut lo, mut hi) = (base, base);
-        for h in hits {
-            // Plain comparisons (`minsd`/`maxsd`): a NaN range is skipped here and
-            // caught by the sums below.
-            lo = if h.range_m < lo { h.range_m } else { lo };
-            hi = if h.range_m > hi { h.range_m } else { hi };
-        }
-        // Negated: an infinite span (inf − inf is NaN) is not one echo either.
-        if !(hi - lo <= self.params.range_gate_m) {
-            return None;
-        }
-        let inv_reference = 1.0 / self.threshold;
-        let mut rest = hits;
-        while let Some(h0) = rest.first() {
-            // One run: the reflectivity looked up once, the sums in registers.
-            let obstacle = h0.obstacle;
-            let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
-            let mut run = Moments::new(obstacle);
-            for h in rest.iter().take_while(|h| h.obstacle == obstacle) {
-                run.add(
-                    power(h, rho, inv_reference),
-                    h.range_m - base,
-                    &h.point,
-                    h.weight,
-                );
-            }
-            rest = &rest[run.count as usize..];
-            surfaces.flush(run);
-        }
-        // A NaN range makes the sums NaN: the general path groups it as it always did.
-        surfaces.total().finite().then_some(base)
-    }
-
-    /// The general grouping: one pass finds the nearest hit; then one pass per echo
-    /// both sums it and finds the next echo's nearest hit.
-    fn gated_echoes(&self, world: &World, hits: &[FootprintHit], groups: &mut EchoGroups) {
+        nearest: Option<f64>,
+        groups: &mut EchoGroups,
+    ) {
         let gate = self.params.range_gate_m;
         let inv_reference = 1.0 / self.threshold;
         // Nearest range of the previous echo: hits beyond its gate are still unclaimed.
         let mut previous: Option<f64> = None;
-        let mut next = hits.iter().map(|h| h.range_m).min_by(f64::total_cmp);
+        let mut next = nearest;
         // The last obstacle seen and its reflectivity: neighbouring sub-rays mostly agree.
         let (mut last, mut rho) = (usize::MAX, 0.0);
         while let Some(r0) = next {
@@ -321,6 +402,16 @@ impl Beam {
         }
     }
 
+    /// The echo of one surface alone: what [`Beam::echo_of`] gives for it, without
+    /// the bookkeeping of several.
+    fn lone_echo(&self, base: f64, m: &Moments) -> EchoGroup {
+        let surfaces = std::slice::from_ref(m);
+        match self.params.detection {
+            Detection::Probabilistic => self.pulse_echo(base, m, surfaces),
+            Detection::Threshold => self.step_echo(base, m, surfaces),
+        }
+    }
+
     /// The echo of these surfaces, their moments taken against `base`.
     fn echo_of(&self, base: f64, surfaces: &Surfaces) -> EchoGroup {
         let list = surfaces.as_slice();
@@ -341,7 +432,8 @@ impl Beam {
     /// fires where the rising edge reaches `CFD_FRACTION` of the peak: on the nearest
     /// surface whose own pulse reaches that level, else on the strongest.
     fn pulse_echo(&self, base: f64, total: &Moments, surfaces: &[Moments]) -> EchoGroup {
-        let sigma_p = self.params.range_gate_m / FWHM_PER_SIGMA;
+        // A product, not a quotient: the division would sit on the echo's serial chain.
+        let sigma_p = self.params.range_gate_m * (1.0 / FWHM_PER_SIGMA);
         let sp2 = sigma_p * sigma_p;
         let whole = total.stats();
         let peak_of = |energy: f64, var: f64| {
@@ -356,15 +448,29 @@ impl Beam {
         // Half-width of the rising edge at the CFD level for a pulse of σ: the
         // nominal pulse's part is calibrated out (walk correction), the stretch's stays.
         let edge = (-2.0 * CFD_FRACTION.ln()).sqrt();
+        let snr = self.receiver.reference_snr * peak;
+        let p_detect = self.receiver.p_detect(snr);
+        // One surface alone is the whole echo: it is the one timed (it reaches the
+        // discriminator's level, or is the strongest), from the echo's statistics.
+        let alone = surfaces.len() == 1 && surfaces[0].count == total.count;
+        if alone {
+            let stretch = (sp2 + whole.var).sqrt() - sigma_p;
+            return EchoGroup {
+                range_m: base + (whole.mean - edge * stretch).max(total.near).min(total.far),
+                hit_point: whole.point,
+                obstacle: total.obstacle,
+                coverage: total.weight,
+                return_power: total.energy,
+                spread_m: whole.var.sqrt(),
+                snr,
+                p_detect,
+            };
+        }
         // Each surface's statistics and leading edge, computed once.
         let mut stats = [whole; MAX_SURFACES];
         let mut timed = [0.0; MAX_SURFACES];
-        // One surface alone is the whole echo: its statistics are already known.
-        let alone = surfaces.len() == 1 && surfaces[0].count == total.count;
         for ((s, st), t) in surfaces.iter().zip(&mut stats).zip(&mut timed) {
-            if !alone {
-                *st = s.stats();
-            }
+            *st = s.stats();
             let stretch = (sp2 + st.var).sqrt() - sigma_p;
             // On the surface's own hits: a leading edge never lands between surfaces.
             // (`max`/`min`, not `clamp`: a surface of NaN ranges has near > far.)
@@ -388,8 +494,6 @@ impl Beam {
             })
             .min_by(|&a, &b| timed[a].total_cmp(&timed[b]))
             .or(strongest);
-        let snr = self.receiver.reference_snr * peak;
-        let p_detect = self.receiver.p_detect(snr);
         match chosen {
             Some(k) => EchoGroup {
                 range_m: base + timed[k],

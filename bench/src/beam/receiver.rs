@@ -38,7 +38,7 @@ const PHI_STEP: f64 = 0.125;
 /// returns exactly 2 for arguments below −6, i.e. x > 8.49) or erfc is used.
 const PHI_SPAN: f64 = 8.5;
 /// Taylor terms per node: the remainder t⁹/9!·|He₈(ξ)|·φ(ξ) with |t| ≤ 1/16 is
-/// below 2e-15.
+/// below 2e-15 (the evaluation below is written out for these nine).
 const PHI_TERMS: usize = 9;
 
 /// Per node z₀ = −PHI_SPAN + k·PHI_STEP, the Taylor coefficients of Φ(z₀ + t):
@@ -82,11 +82,20 @@ pub fn normal_cdf_fast(x: f64) -> f64 {
         return normal_cdf(x);
     }
     let table = phi_table();
-    let k = ((x + PHI_SPAN) / PHI_STEP).round();
-    let t = x - (-PHI_SPAN + k * PHI_STEP);
+    // The nearest node: x + PHI_SPAN > 0 here, so adding ½ and truncating (`as`,
+    // one instruction) rounds; `round` is a libm call without SSE4.1.
+    let k = ((x + PHI_SPAN) * (1.0 / PHI_STEP) + 0.5) as usize;
+    let t = x - (-PHI_SPAN + k as f64 * PHI_STEP);
     // In range by the tests above; `get` keeps even a rounding surprise panic-free.
-    match table.get(k as usize) {
-        Some(c) => c.iter().rev().fold(0.0, |acc, &ck| acc * t + ck),
+    match table.get(k) {
+        // Estrin's scheme: the same polynomial as Horner's rule in a third of its
+        // dependency chain (P_d ends the detector's serial chain of each shot).
+        Some(c) => {
+            let (t2, t4) = (t * t, t * t * t * t);
+            let low = (c[0] + c[1] * t) + (c[2] + c[3] * t) * t2;
+            let high = (c[4] + c[5] * t) + (c[6] + c[7] * t) * t2;
+            low + (high + c[8] * t4) * t4
+        }
         None => normal_cdf(x),
     }
 }
