@@ -225,6 +225,22 @@ impl Survey {
     }
 }
 
+/// [`power`] of two hits, written lane by lane so that it compiles to packed
+/// arithmetic (one `divpd` for both).
+#[inline(always)]
+fn powers(h: [&FootprintHit; 2], rho: f64, inv_reference: f64) -> [f64; 2] {
+    let rp = h.map(|h| {
+        if h.range_m > MIN_POWER_RANGE_M {
+            h.range_m
+        } else {
+            MIN_POWER_RANGE_M
+        }
+    });
+    let num = h.map(|h| h.weight * rho * h.cos_incidence * inv_reference);
+    let x = [num[0] / (rp[0] * rp[0]), num[1] / (rp[1] * rp[1])];
+    x.map(|x| if x > 0.0 { x } else { 0.0 })
+}
+
 impl Beam {
     /// Groups the footprint's hits into echoes and detects them without a random
     /// draw: the truth is the first echo at least as likely seen as not (P_d ≥ ½;
@@ -304,19 +320,40 @@ impl Beam {
         let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
         let inv_reference = 1.0 / self.threshold;
         let base = survey.base;
-        let (mut energy, mut first, mut second, mut weight) = (0.0, 0.0, 0.0, 0.0);
-        let mut point = Vec3::zeros();
-        for h in hits {
-            let x = power(h, rho, inv_reference);
+        // Two lanes, hits taken in pairs: the two powers' divisions share one packed
+        // division, and each lane's sums are half as long a chain.
+        let mut energy = [0.0; 2];
+        let mut first = [0.0; 2];
+        let mut second = [0.0; 2];
+        let mut weight = [0.0; 2];
+        let mut px = [0.0; 2];
+        let mut py = [0.0; 2];
+        let mut pz = [0.0; 2];
+        let mut lane = |k: usize, x: f64, h: &FootprintHit| {
             let l = x + TINY;
             let d = h.range_m - base;
             let ld = l * d;
-            energy += x;
-            first += ld;
-            second += ld * d;
-            point += h.point * l;
-            weight += h.weight;
+            energy[k] += x;
+            first[k] += ld;
+            second[k] += ld * d;
+            px[k] += h.point.x * l;
+            py[k] += h.point.y * l;
+            pz[k] += h.point.z * l;
+            weight[k] += h.weight;
+        };
+        let mut pairs = hits.chunks_exact(2);
+        for pair in &mut pairs {
+            let (a, b) = (&pair[0], &pair[1]);
+            let x = powers([a, b], rho, inv_reference);
+            lane(0, x[0], a);
+            lane(1, x[1], b);
         }
+        for h in pairs.remainder() {
+            lane(0, power(h, rho, inv_reference), h);
+        }
+        let point = Vec3::new(px[0] + px[1], py[0] + py[1], pz[0] + pz[1]);
+        let (energy, first) = (energy[0] + energy[1], first[0] + first[1]);
+        let (second, weight) = (second[0] + second[1], weight[0] + weight[1]);
         Moments {
             obstacle,
             energy,
