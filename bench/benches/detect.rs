@@ -1,8 +1,11 @@
 //! Criterion bench: the detector alone (`Beam::detect` and `Beam::echo_groups`) on
 //! footprints cast beforehand over the 1,002,528-triangle terrain of `beam.rs`
-//! (a vehicle circling 40–65 m up, beam 10° down, 37 sub-rays, ≈ 37 hits a shot at
-//! ≈ 200–300 m). Target: well under 150 ns a footprint, so that `Beam::fire` can
-//! reach 1 M shots/s with the cast. Run with
+//! (a vehicle circling 40–65 m up, beam 10° down, 37 sub-rays at ≈ 200–300 m:
+//! 17 of the 20 footprints are 37 hits in one echo, 3 are refined edges of
+//! 37–242 hits in two echoes, 53.5 hits on average). Target: well under 150 ns a
+//! footprint, so that `Beam::fire` can reach 1 M shots/s with the cast. Before
+//! criterion it prints thread CPU time per footprint, for all and for each kind
+//! (use those for A/B on a shared machine). Run with
 //! `cargo bench -p skybench-benches --bench detect -- --warm-up-time 1 --measurement-time 4`.
 
 use std::hint::black_box;

@@ -5,12 +5,15 @@
 //! Everything here works on fixed arrays: a shot allocates nothing until its truth
 //! is built, and that only clones the obstacle's shared name.
 //!
-//! Speed: almost every footprint is one echo (all its hits within one gate), so
-//! `echo_groups` first sums every hit in one pass against the first hit's range,
-//! tracking the nearest and farthest range; if they lie within the gate (and the
-//! sums are finite) that is the echo. Only otherwise does it run the general
-//! grouping, one pass per echo. Both give the same moments up to rounding: the
-//! statistics are invariant to the range the moments are taken against.
+//! Speed: almost every footprint is one echo (all its hits within one gate), and
+//! most are one obstacle's. A survey pass over the ranges and obstacles says so;
+//! such a footprint is then summed in one pass against the first hit's range (two
+//! hits at a time, no run bookkeeping), several obstacles in one gate by runs of
+//! one obstacle. Only a footprint spanning more than a gate (or with a NaN range)
+//! runs the general grouping, one pass per echo. All paths give the same moments
+//! up to rounding: the statistics do not depend on the range they are taken
+//! against. `bench/tests/beam_detect_reference.rs` holds the plain multi-pass
+//! detector as the reference they are checked against.
 
 use super::{
     Beam, CFD_FRACTION, Detection, Echo, EchoGroup, EchoGroups, Footprint, FootprintHit,
@@ -225,6 +228,13 @@ impl Survey {
     }
 }
 
+/// Whether range `r` lies beyond the gate that starts at `r0` (false for a NaN:
+/// the same comparison as a sort-and-cut grouping, `r − r0 ≤ gate` joins).
+#[inline(always)]
+fn beyond_gate(r: f64, r0: f64, gate: f64) -> bool {
+    r - r0 > gate
+}
+
 /// [`power`] of two hits, written lane by lane so that it compiles to packed
 /// arithmetic (one `divpd` for both).
 #[inline(always)]
@@ -412,10 +422,10 @@ impl Beam {
             let (mut beyond, mut any_beyond) = (f64::INFINITY, false);
             for h in hits {
                 let r = h.range_m;
-                if previous.is_some() && !(r - claimed > gate) {
+                if previous.is_some() && !beyond_gate(r, claimed, gate) {
                     continue;
                 }
-                if r - r0 > gate {
+                if beyond_gate(r, r0, gate) {
                     beyond = if r < beyond { r } else { beyond };
                     any_beyond = true;
                     continue;

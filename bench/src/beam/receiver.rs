@@ -78,7 +78,7 @@ pub fn normal_cdf_fast(x: f64) -> f64 {
         return 1.0;
     }
     // Also NaN and the far lower tail (Φ < 1e-17): erfc, exact and rare.
-    if !(x > -PHI_SPAN) {
+    if x.is_nan() || x <= -PHI_SPAN {
         return normal_cdf(x);
     }
     let table = phi_table();
