@@ -256,7 +256,8 @@ impl Beam {
     /// draw: the truth is the first echo at least as likely seen as not (P_d ≥ ½;
     /// over the threshold for [`Detection::Threshold`]), else the nearest echo.
     pub fn detect(&self, world: &World, footprint: &Footprint) -> Echo {
-        // Built in place: the echoes (≈ 650 bytes) are written once, not moved.
+        // The echoes are summed into the `Echo` itself and the truth read from them
+        // there (returning it still copies its ≈ 770 bytes once).
         let mut echo = Echo {
             truth: None,
             sub_ray_hits: footprint.hits.len(),
