@@ -356,10 +356,10 @@ fn grazing_terrain_footprints_match_per_sub_ray() {
     // Mostly terrain hits, with refined (ridge) footprints among them.
     assert!(hits > 250_000, "hits {hits}");
     assert!(refined > 100, "refined {refined}");
-    // Measured on main before the speed work and after it: 1 range in 404 910,
-    // one f32 step (shot 1314: a ray through a shared edge). Parry's per-ray cast
-    // prunes the second triangle's box by its own rounded entry, the candidate
-    // cast does not; both are the surface to 3e-5 m.
+    // Measured with edges refined 4 × 4: 1 range in 404 910, one f32 step (shot
+    // 1314: a ray through a shared edge); with 3 × 3: none in 387 208. Parry's
+    // per-ray cast prunes the second triangle's box by its own rounded entry, the
+    // candidate cast does not; both are the surface to 3e-5 m.
     assert!(
         max_ulps <= 1 && off <= 5,
         "{off} ranges off, by up to {max_ulps} steps"
