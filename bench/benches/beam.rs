@@ -60,15 +60,7 @@ fn bench_beam(c: &mut Criterion) {
         1,
     )
     .expect("beam");
-    let plain = Beam::with_params(
-        &sensor,
-        BeamParams {
-            refine_split: 0,
-            ..BeamParams::default()
-        },
-        1,
-    )
-    .expect("beam");
+    let plain = beam_support::unrefined_beam(&sensor);
     let shots = flight(&fast, 20_000);
     let mesh_view = world.obstacles().next().expect("terrain");
     let mesh = mesh_view.shape.as_trimesh().expect("terrain is a trimesh");

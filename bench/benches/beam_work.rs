@@ -16,7 +16,7 @@
 
 use std::hint::black_box;
 
-use skybench::beam::{Beam, BeamParams, Footprint};
+use skybench::beam::{Beam, Footprint};
 use skybench::frames::to_glam;
 
 #[path = "../tests/beam_support/mod.rs"]
@@ -70,15 +70,7 @@ fn main() {
     let n = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let (sensor, world) = beam_support::bench_terrain();
     let mut beam = Beam::new(&sensor, 7).expect("beam");
-    let plain = Beam::with_params(
-        &sensor,
-        BeamParams {
-            refine_split: 0,
-            ..BeamParams::default()
-        },
-        1,
-    )
-    .expect("beam");
+    let plain = beam_support::unrefined_beam(&sensor);
     let mut poses = beam_support::bench_flight_poses(n);
     let mut shots: Vec<Shot> = poses
         .iter()

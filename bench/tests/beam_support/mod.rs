@@ -182,6 +182,19 @@ pub fn bench_flight_poses(n: usize) -> Vec<(Vec3, UnitQuaternion<f64>)> {
         .collect()
 }
 
+/// The default beam of `sensor` without refinement (seed 1): the benches' "unrefined" line.
+pub fn unrefined_beam(sensor: &Sensor) -> skybench::beam::Beam {
+    skybench::beam::Beam::with_params(
+        sensor,
+        skybench::beam::BeamParams {
+            refine_split: 0,
+            ..Default::default()
+        },
+        1,
+    )
+    .expect("the default beam builds")
+}
+
 /// A 100 m wire of `diameter` and ρ 0.5, east–west across a beam that looks north
 /// from (0, 0, −50 m), `range` m ahead: the thin target of the wire tests and curves.
 pub fn crossing_wire(diameter: f64, range: f64) -> Obstacle {
