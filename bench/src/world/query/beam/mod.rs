@@ -22,7 +22,7 @@
 
 use std::cell::{Cell, RefCell};
 
-use glam::{BVec4A, Vec4};
+use glam::Vec4;
 
 use parry3d::math::{Pose, Real, Vector};
 use parry3d::partitioning::BvhNode;
@@ -37,7 +37,7 @@ mod triangle;
 pub use near::{NearPrimitive, NearShape, primitives_near, segment_distance};
 pub use triangle::{LANES, RayQuad};
 
-use triangle::{Crossing, beam_crossing, quad_triangle_toi};
+use triangle::{Crossing, beam_crossing, triangle_lanes};
 
 /// The first thing one sub-ray meets.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -405,28 +405,15 @@ impl Best<'_> {
         let (ab, ac) = (b - a, c - a);
         let n = ab.cross(ac);
         let index = index_lanes(self.candidates.len() as u32);
-        let mut improved = BVec4A::FALSE;
-        let mut top = Vec4::NEG_INFINITY;
-        // Branch-free over the quads: the candidate index rides along in a lane select.
-        for ((quad, toi), of) in quads
-            .iter()
-            .zip(self.toi.iter_mut())
-            .zip(self.of.iter_mut())
-        {
-            let (hit, t) = quad_triangle_toi(a, ab, ac, n, quad, *toi, inside);
-            *toi = Vec4::select(hit, t, *toi);
-            *of = Vec4::select(hit, index, *of);
-            improved |= hit;
-            top = top.max(*toi);
-        }
-        if !improved.any() {
+        let (improved, top) = triangle_lanes(a, ab, ac, n, quads, self.toi, self.of, index, inside);
+        if !improved {
             return None;
         }
         self.candidates.push(Candidate {
             collider: leaf,
             triangle: tri,
         });
-        Some(top.max_element())
+        Some(top)
     }
 
     /// Casts a primitive (not a mesh) with parry, ray by ray; the new largest best

@@ -183,6 +183,210 @@ pub(super) fn quad_triangle_toi(
     (!(parallel | away | outside) & toi.cmplt(best), toi)
 }
 
+/// One triangle against every quad of a bundle: each lane keeps the nearer of its
+/// best time `toi` and the triangle's, and `of` takes `index` where the triangle
+/// wins. Returns whether any lane improved and the largest best time after.
+/// Runs two quads per AVX register where the CPU has AVX (the same operations
+/// per lane, so the same bits: `avx_lanes_match_sse_lanes`), else one per SSE2 register.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn triangle_lanes(
+    a: Vector,
+    ab: Vector,
+    ac: Vector,
+    n: Vector,
+    quads: &[RayQuad],
+    toi: &mut [Vec4],
+    of: &mut [Vec4],
+    index: Vec4,
+    inside: bool,
+) -> (bool, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked just above), all `avx::lanes` needs.
+        return unsafe { avx::lanes(a, ab, ac, n, quads, toi, of, index, inside) };
+    }
+    sse_lanes(a, ab, ac, n, quads, toi, of, index, inside)
+}
+
+/// [`triangle_lanes`] four lanes at a time (SSE2, the x86-64 baseline).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn sse_lanes(
+    a: Vector,
+    ab: Vector,
+    ac: Vector,
+    n: Vector,
+    quads: &[RayQuad],
+    toi: &mut [Vec4],
+    of: &mut [Vec4],
+    index: Vec4,
+    inside: bool,
+) -> (bool, f32) {
+    let mut improved = BVec4A::FALSE;
+    let mut top = Vec4::NEG_INFINITY;
+    // Branch-free over the quads: the candidate index rides along in a lane select.
+    for ((quad, toi), of) in quads.iter().zip(toi.iter_mut()).zip(of.iter_mut()) {
+        let (hit, t) = quad_triangle_toi(a, ab, ac, n, quad, *toi, inside);
+        *toi = Vec4::select(hit, t, *toi);
+        *of = Vec4::select(hit, index, *of);
+        improved |= hit;
+        top = top.max(*toi);
+    }
+    (improved.any(), top.max_element())
+}
+
+/// The AVX form of [`sse_lanes`]: quads 2k and 2k + 1 share one 256-bit register,
+/// each lane doing [`quad_triangle_toi`]'s operations in its order (products,
+/// sums, the same ordered comparisons, masks as selects), hence its bits.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+
+    use glam::Vec4;
+    use parry3d::math::Vector;
+
+    use super::{RayQuad, sse_lanes};
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn pair(lo: Vec4, hi: Vec4) -> __m256 {
+        _mm256_set_m128(hi.into(), lo.into())
+    }
+
+    /// See [`super::triangle_lanes`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx")]
+    pub(super) unsafe fn lanes(
+        a: Vector,
+        ab: Vector,
+        ac: Vector,
+        n: Vector,
+        quads: &[RayQuad],
+        toi: &mut [Vec4],
+        of: &mut [Vec4],
+        index: Vec4,
+        inside: bool,
+    ) -> (bool, f32) {
+        let s = |x: f32| _mm256_set1_ps(x);
+        let zero = _mm256_setzero_ps();
+        let sign = s(-0.0);
+        let (nx, ny, nz) = (s(n.x), s(n.y), s(n.z));
+        let (ax, ay, az) = (s(a.x), s(a.y), s(a.z));
+        let (acx, acy, acz) = (s(ac.x), s(ac.y), s(ac.z));
+        let (abx, aby, abz) = (s(ab.x), s(ab.y), s(ab.z));
+        let index = pair(index, index);
+        let mut improved = zero;
+        let mut top = s(f32::NEG_INFINITY);
+        let pairs = quads.len() / 2;
+        for k in 0..pairs {
+            let (Some(q0), Some(q1)) = (quads.get(2 * k), quads.get(2 * k + 1)) else {
+                break;
+            };
+            let (Some(&t0), Some(&t1), Some(&f0), Some(&f1)) = (
+                toi.get(2 * k),
+                toi.get(2 * k + 1),
+                of.get(2 * k),
+                of.get(2 * k + 1),
+            ) else {
+                break;
+            };
+            let (ox, oy, oz) = (pair(q0.ox, q1.ox), pair(q0.oy, q1.oy), pair(q0.oz, q1.oz));
+            let (dx, dy, dz) = (pair(q0.dx, q1.dx), pair(q0.dy, q1.dy), pair(q0.dz, q1.dz));
+            let best = pair(t0, t1);
+            let best_of = pair(f0, f1);
+            let mul = |x, y| _mm256_mul_ps(x, y);
+            let add = |x, y| _mm256_add_ps(x, y);
+            let sub = |x, y| _mm256_sub_ps(x, y);
+            // d = n·dir
+            let d = add(add(mul(nx, dx), mul(ny, dy)), mul(nz, dz));
+            let (apx, apy, apz) = (sub(ox, ax), sub(oy, ay), sub(oz, az));
+            // t = ap·n
+            let t = add(add(mul(apx, nx), mul(apy, ny)), mul(apz, nz));
+            let parallel = _mm256_cmp_ps::<_CMP_EQ_OQ>(d, zero);
+            let away = _mm256_or_ps(
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_LT_OS>(t, zero),
+                    _mm256_cmp_ps::<_CMP_LT_OS>(d, zero),
+                ),
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GT_OS>(t, zero),
+                    _mm256_cmp_ps::<_CMP_GT_OS>(d, zero),
+                ),
+            );
+            let d = _mm256_andnot_ps(sign, d);
+            let behind = _mm256_cmp_ps::<_CMP_LT_OS>(t, zero);
+            let neg = |x| _mm256_xor_ps(x, sign);
+            let outside = if inside {
+                zero
+            } else {
+                // e = −(dir × ap)
+                let ex = neg(sub(mul(dy, apz), mul(apy, dz)));
+                let ey = neg(sub(mul(dz, apx), mul(apz, dx)));
+                let ez = neg(sub(mul(dx, apy), mul(apx, dy)));
+                let ac_e = add(add(mul(acx, ex), mul(acy, ey)), mul(acz, ez));
+                let ab_e = add(add(mul(abx, ex), mul(aby, ey)), mul(abz, ez));
+                let v = _mm256_blendv_ps(ac_e, neg(ac_e), behind);
+                let w = _mm256_blendv_ps(neg(ab_e), ab_e, behind);
+                _mm256_or_ps(
+                    _mm256_or_ps(
+                        _mm256_cmp_ps::<_CMP_LT_OS>(v, zero),
+                        _mm256_cmp_ps::<_CMP_GT_OS>(v, d),
+                    ),
+                    _mm256_or_ps(
+                        _mm256_cmp_ps::<_CMP_LT_OS>(w, zero),
+                        _mm256_cmp_ps::<_CMP_GT_OS>(add(v, w), d),
+                    ),
+                )
+            };
+            let invd = _mm256_div_ps(s(1.0), d);
+            let hit_t = _mm256_blendv_ps(mul(t, invd), mul(neg(t), invd), behind);
+            let rejected = _mm256_or_ps(_mm256_or_ps(parallel, away), outside);
+            let hit = _mm256_andnot_ps(rejected, _mm256_cmp_ps::<_CMP_LT_OS>(hit_t, best));
+            let new_best = _mm256_blendv_ps(best, hit_t, hit);
+            let new_of = _mm256_blendv_ps(best_of, index, hit);
+            improved = _mm256_or_ps(improved, hit);
+            top = _mm256_max_ps(top, new_best);
+            let lo = |x| Vec4::from(_mm256_castps256_ps128(x));
+            let hi = |x| Vec4::from(_mm256_extractf128_ps::<1>(x));
+            if let (Some(t0), Some(f0)) = (toi.get_mut(2 * k), of.get_mut(2 * k)) {
+                (*t0, *f0) = (lo(new_best), lo(new_of));
+            }
+            if let (Some(t1), Some(f1)) = (toi.get_mut(2 * k + 1), of.get_mut(2 * k + 1)) {
+                (*t1, *f1) = (hi(new_best), hi(new_of));
+            }
+        }
+        let mut any = _mm256_movemask_ps(improved) != 0;
+        let top = Vec4::from(_mm256_castps256_ps128(top))
+            .max(Vec4::from(_mm256_extractf128_ps::<1>(top)))
+            .max_element();
+        // An odd last quad in SSE.
+        let rest = 2 * pairs;
+        let (rest_any, rest_top) = sse_lanes(
+            a,
+            ab,
+            ac,
+            n,
+            quads.get(rest..).unwrap_or_default(),
+            toi.get_mut(rest..).unwrap_or_default(),
+            of.get_mut(rest..).unwrap_or_default(),
+            index_lo(index),
+            inside,
+        );
+        any |= rest_any;
+        (any, top.max(rest_top))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx")]
+    fn index_lo(x: __m256) -> Vec4 {
+        Vec4::from(_mm256_castps256_ps128(x))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -391,6 +595,69 @@ mod tests {
             counts[got as usize] += 1;
         }
         assert!(counts.iter().all(|&n| n > 5_000), "{counts:?}");
+    }
+
+    /// The AVX path gives the SSE path's bits: times, candidate lanes, the
+    /// improvement flag and the bound, on random bundles and triangles (degenerate
+    /// rays, inside and straddling, odd quad counts).
+    #[test]
+    fn avx_lanes_match_sse_lanes() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            eprintln!("no AVX on this CPU: only the SSE path runs here");
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let mut unit = move || rng.random_range(-1.0f32..1.0);
+        let mut improved_cases = 0;
+        for i in 0..5_000 {
+            let mut v = |scale: f32| Vector::new(unit() * scale, unit() * scale, unit() * scale);
+            let (a, b, c) = (v(5.0), v(5.0), v(5.0));
+            let quads: Vec<RayQuad> = (0..1 + i % 11)
+                .map(|q| {
+                    let rays: Vec<Ray> = (0..LANES)
+                        .map(|lane| {
+                            let o = v(20.0);
+                            let target = (a + b + c) / 3.0 + v(3.0);
+                            let d = match (i + q + lane) % 13 {
+                                0 => Vector::ZERO,
+                                1 => (b - a).normalize(),
+                                _ => (target - o).normalize(),
+                            };
+                            Ray::new(if (i + lane) % 29 == 0 { a } else { o }, d)
+                        })
+                        .collect();
+                    RayQuad::pack(&rays)
+                })
+                .collect();
+            let best: Vec<Vec4> = quads
+                .iter()
+                .map(|_| Vec4::new(360.0, 20.0 + 20.0 * unit().abs(), f32::NEG_INFINITY, 30.0))
+                .collect();
+            let of: Vec<Vec4> = quads
+                .iter()
+                .map(|_| Vec4::splat(f32::from_bits(u32::MAX)))
+                .collect();
+            let index = Vec4::splat(f32::from_bits(7));
+            let (ab, ac) = (b - a, c - a);
+            let n = ab.cross(ac);
+            let inside = i % 5 == 0;
+            let (mut t1, mut o1) = (best.clone(), of.clone());
+            let (mut t2, mut o2) = (best.clone(), of.clone());
+            let r1 = sse_lanes(a, ab, ac, n, &quads, &mut t1, &mut o1, index, inside);
+            // SAFETY: AVX was detected above.
+            let r2 = unsafe { avx::lanes(a, ab, ac, n, &quads, &mut t2, &mut o2, index, inside) };
+            let bits = |v: &[Vec4]| -> Vec<u32> {
+                v.iter()
+                    .flat_map(|x| x.to_array().map(f32::to_bits))
+                    .collect()
+            };
+            assert_eq!(r1.0, r2.0, "case {i}: improved");
+            assert_eq!(r1.1.to_bits(), r2.1.to_bits(), "case {i}: bound");
+            assert_eq!(bits(&t1), bits(&t2), "case {i}: times");
+            assert_eq!(bits(&o1), bits(&o2), "case {i}: candidates");
+            improved_cases += usize::from(r1.0);
+        }
+        assert!(improved_cases > 1_000, "{improved_cases} cases improved");
     }
 
     #[test]
