@@ -601,19 +601,28 @@ fn candidates(
         // Gather each lane's candidate normal, then |n·d| four lanes at once (the
         // same products and sums, in glam's order, as `n.dot(d)` lane by lane).
         let of = of.to_array().map(f32::to_bits);
-        let mut n = [[0.0f32; LANES]; 3];
         let mut obstacle = [SubHits::MISS; LANES];
         let mut primitive_lanes = false;
-        for (lane, &c) in of.iter().enumerate() {
-            if let Some(&(o, normal)) = resolved.get(c as usize) {
-                obstacle[lane] = o;
-                match normal {
-                    Some(v) => (n[0][lane], n[1][lane], n[2][lane]) = (v.x, v.y, v.z),
-                    None => primitive_lanes = true,
-                }
+        let [nx, ny, nz] = match resolved.get(of[0] as usize) {
+            // Most quads lie on one triangle: one lookup, the normal splatted.
+            Some(&(o, Some(v))) if of.iter().all(|&c| c == of[0]) => {
+                obstacle = [o; LANES];
+                [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)]
             }
-        }
-        let [nx, ny, nz] = n.map(Vec4::from_array);
+            _ => {
+                let mut n = [[0.0f32; LANES]; 3];
+                for (lane, &c) in of.iter().enumerate() {
+                    if let Some(&(o, normal)) = resolved.get(c as usize) {
+                        obstacle[lane] = o;
+                        match normal {
+                            Some(v) => (n[0][lane], n[1][lane], n[2][lane]) = (v.x, v.y, v.z),
+                            None => primitive_lanes = true,
+                        }
+                    }
+                }
+                n.map(Vec4::from_array)
+            }
+        };
         let cos = (nx * quad.dx + ny * quad.dy + nz * quad.dz).abs();
         // Parry's composite cast keeps a hit only strictly before max_toi.
         let kept = toi.cmplt(limit).bitmask();
