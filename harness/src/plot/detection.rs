@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Format, Picture, PlotError, draw_err, draw_legend, draw_picture};
+use super::{Format, PALETTE, Picture, PlotError, draw_err, draw_legend, draw_picture};
 
 /// One target's curve: the model and the simulation at the same ranges.
 #[derive(Debug, Clone)]
@@ -27,14 +27,6 @@ pub struct DetectionPlot {
     /// The curves.
     pub curves: Vec<DetectionCurve>,
 }
-
-const PALETTE: [RGBColor; 5] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-];
 
 /// Draws a detection plot to `path` (`.svg` or `.png`).
 pub fn draw_detection_plot(plot: &DetectionPlot, path: &Path) -> Result<(), PlotError> {

@@ -22,8 +22,19 @@ use std::path::Path;
 use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::{
     BLACK, BitMapBackend, ChartContext, Color, DrawingArea, DrawingBackend, IntoDrawingArea,
-    SVGBackend, SeriesLabelPosition, WHITE,
+    RGBColor, SVGBackend, SeriesLabelPosition, WHITE,
 };
+
+/// Line colours of the multi-series charts (time plots, detection curves), in
+/// order: matplotlib's first five, distinguishable in print and for most colour
+/// vision deficiencies.
+pub(crate) const PALETTE: [RGBColor; 5] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
 
 /// Output format of a picture, from the file name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

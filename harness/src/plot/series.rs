@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Format, Picture, PlotError, draw_err, draw_legend, draw_picture};
+use super::{Format, PALETTE, Picture, PlotError, draw_err, draw_legend, draw_picture};
 
 /// One line of a time plot; `NaN` values leave gaps (e.g. no return).
 #[derive(Debug, Clone)]
@@ -45,14 +45,6 @@ pub struct TimePlot {
     /// as one row per fault kind); empty for a numeric axis.
     pub y_categories: Vec<String>,
 }
-
-const PALETTE: [RGBColor; 5] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-];
 
 /// Draws a time plot to `path` (`.svg` or `.png`).
 pub fn draw_time_plot(plot: &TimePlot, path: &Path) -> Result<(), PlotError> {
