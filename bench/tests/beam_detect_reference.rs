@@ -353,14 +353,7 @@ fn detector_matches_the_reference_on_walls_wires_and_edges() {
         }
         // Two surfaces in one gate: an edge half in front of a wall, bright and dark.
         for &(near_rho, gap) in &[(0.9, 0.8), (0.05, 0.8), (0.3, 1.4), (0.9, 2.0)] {
-            let edge = obstacle(
-                "edge",
-                near_rho,
-                ObstacleShape::Box {
-                    half_extents_m: Vec3::new(2.0, 10.0, 10.0),
-                },
-                Vec3::new(152.0, 10.0, -50.0),
-            );
+            let edge = edge_box(near_rho, 150.0);
             let behind = wall("behind", 0.9, Vec3::new(150.5 + gap, 0.0, -50.0));
             let world = world_of(vec![edge, behind]);
             let f = beam.footprint(&world, &o, &Vec3::x());

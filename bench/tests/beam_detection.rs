@@ -233,18 +233,6 @@ fn false_alarms_come_at_their_rate_and_carry_no_truth() {
     assert_eq!(BeamParams::default().false_alarm_rate, FALSE_ALARM_RATE);
 }
 
-/// A box whose west face edge lies on the beam axis: it covers the east half (y ≥ 0).
-fn edge_box(rho: f64, x: f64) -> Obstacle {
-    obstacle(
-        "edge",
-        rho,
-        ObstacleShape::Box {
-            half_extents_m: Vec3::new(2.0, 10.0, 10.0),
-        },
-        Vec3::new(x + 2.0, 10.0, -50.0),
-    )
-}
-
 #[test]
 fn two_surfaces_inside_the_gate_report_one_of_them() {
     let steady = Beam::with_params(&sensor(), params(false, 0.0), 1).unwrap();

@@ -188,17 +188,6 @@ fn beam_on_an_edge_sees_half_and_the_first_strong_echo_wins() {
     let s = rs400();
     let beam = steady(&s);
     let origin = Vec3::new(0.0, 0.0, -50.0);
-    // A box whose west face edge lies on the beam axis: it covers the east half (y ≥ 0).
-    let edge_box = |rho: f64, x: f64| {
-        obstacle(
-            "edge",
-            rho,
-            ObstacleShape::Box {
-                half_extents_m: Vec3::new(2.0, 10.0, 10.0),
-            },
-            Vec3::new(x + 2.0, 10.0, -50.0),
-        )
-    };
     let bright = world_of(vec![
         edge_box(0.9, 150.0),
         wall("behind", 0.9, Vec3::new(170.5, 0.0, -50.0)),

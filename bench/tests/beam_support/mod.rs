@@ -39,6 +39,20 @@ pub fn wall(name: &str, reflectivity: f64, at: Vec3) -> Obstacle {
     )
 }
 
+/// A 4 m deep box whose west face starts `x` m north and whose edge lies on the
+/// axis of a beam looking north from (0, 0, −50 m): it covers the east half of the
+/// footprint (y ≥ 0). The edge target of the detection and convergence tests.
+pub fn edge_box(rho: f64, x: f64) -> Obstacle {
+    obstacle(
+        "edge",
+        rho,
+        ObstacleShape::Box {
+            half_extents_m: Vec3::new(2.0, 10.0, 10.0),
+        },
+        Vec3::new(x + 2.0, 10.0, -50.0),
+    )
+}
+
 /// A scene with these obstacles and optional terrain, everything else default.
 pub fn scene(obstacles: Vec<Obstacle>, terrain: Option<Terrain>) -> Scene {
     Scene {
