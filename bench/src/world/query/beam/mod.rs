@@ -37,7 +37,7 @@ mod triangle;
 pub use near::{NearPrimitive, NearShape, primitives_near, segment_distance};
 pub use triangle::{LANES, RayQuad};
 
-use triangle::{Crossing, beam_crossing, triangle_lanes};
+use triangle::{Crossing, TriangleEdges, beam_crossing, triangle_lanes};
 
 /// The first thing one sub-ray meets.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -391,21 +391,16 @@ impl Best<'_> {
     /// Tests one triangle against every quad, keeping each lane's nearer hit; the
     /// new largest best time if any lane improved.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     fn triangle(
         &mut self,
         quads: &[RayQuad],
-        a: Vector,
-        b: Vector,
-        c: Vector,
+        edges: &TriangleEdges,
         inside: bool,
         leaf: u32,
         tri: u32,
     ) -> Option<f32> {
-        let (ab, ac) = (b - a, c - a);
-        let n = ab.cross(ac);
         let index = index_lanes(self.candidates.len() as u32);
-        let (improved, top) = triangle_lanes(a, ab, ac, n, quads, self.toi, self.of, index, inside);
+        let (improved, top) = triangle_lanes(edges, quads, self.toi, self.of, index, inside);
         if !improved {
             return None;
         }
@@ -538,9 +533,10 @@ fn candidates(
                             return None;
                         }
                         let inside = crossing == Crossing::All;
+                        let edges = TriangleEdges::new(tri.a, tri.b, tri.c);
                         let top = best
                             .borrow_mut()
-                            .triangle(quads, tri.a, tri.b, tri.c, inside, leaf, tri_id)?;
+                            .triangle(quads, &edges, inside, leaf, tri_id)?;
                         let before = bound.get();
                         bound.set(top);
                         (top < before).then_some(top)

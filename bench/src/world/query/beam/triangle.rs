@@ -133,6 +133,30 @@ pub(super) fn beam_crossing(
     }
 }
 
+/// A triangle as parry's ray test reads it: corner `a`, the edges `ab` and `ac`
+/// from it, and their cross product `n` (unnormalised), computed once a triangle.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct TriangleEdges {
+    a: Vector,
+    ab: Vector,
+    ac: Vector,
+    n: Vector,
+}
+
+impl TriangleEdges {
+    /// The edges of triangle (a, b, c), in parry's operations.
+    #[inline(always)]
+    pub(super) fn new(a: Vector, b: Vector, c: Vector) -> Self {
+        let (ab, ac) = (b - a, c - a);
+        TriangleEdges {
+            a,
+            ab,
+            ac,
+            n: ab.cross(ac),
+        }
+    }
+}
+
 /// Parry 0.31's `local_ray_intersection_with_triangle` (time of impact only) for
 /// four sub-rays at once, with the triangle's edges and normal precomputed.
 ///
@@ -145,14 +169,12 @@ pub(super) fn beam_crossing(
 /// the barycentric test is skipped: parry's would pass for every lane.
 #[inline(always)]
 pub(super) fn quad_triangle_toi(
-    a: Vector,
-    ab: Vector,
-    ac: Vector,
-    n: Vector,
+    tri: &TriangleEdges,
     q: &RayQuad,
     best: Vec4,
     inside: bool,
 ) -> (BVec4A, Vec4) {
+    let TriangleEdges { a, ab, ac, n } = *tri;
     let s = Vec4::splat;
     let zero = Vec4::ZERO;
     // d = n·dir
@@ -188,13 +210,9 @@ pub(super) fn quad_triangle_toi(
 /// wins. Returns whether any lane improved and the largest best time after.
 /// Runs two quads per AVX register where the CPU has AVX (the same operations
 /// per lane, so the same bits: `avx_lanes_match_sse_lanes`), else one per SSE2 register.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn triangle_lanes(
-    a: Vector,
-    ab: Vector,
-    ac: Vector,
-    n: Vector,
+    tri: &TriangleEdges,
     quads: &[RayQuad],
     toi: &mut [Vec4],
     of: &mut [Vec4],
@@ -204,19 +222,15 @@ pub(super) fn triangle_lanes(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX (checked just above), all `avx::lanes` needs.
-        return unsafe { avx::lanes(a, ab, ac, n, quads, toi, of, index, inside) };
+        return unsafe { avx::lanes(tri, quads, toi, of, index, inside) };
     }
-    sse_lanes(a, ab, ac, n, quads, toi, of, index, inside)
+    sse_lanes(tri, quads, toi, of, index, inside)
 }
 
 /// [`triangle_lanes`] four lanes at a time (SSE2, the x86-64 baseline).
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn sse_lanes(
-    a: Vector,
-    ab: Vector,
-    ac: Vector,
-    n: Vector,
+    tri: &TriangleEdges,
     quads: &[RayQuad],
     toi: &mut [Vec4],
     of: &mut [Vec4],
@@ -227,7 +241,7 @@ pub(super) fn sse_lanes(
     let mut top = Vec4::NEG_INFINITY;
     // Branch-free over the quads: the candidate index rides along in a lane select.
     for ((quad, toi), of) in quads.iter().zip(toi.iter_mut()).zip(of.iter_mut()) {
-        let (hit, t) = quad_triangle_toi(a, ab, ac, n, quad, *toi, inside);
+        let (hit, t) = quad_triangle_toi(tri, quad, *toi, inside);
         *toi = Vec4::select(hit, t, *toi);
         *of = Vec4::select(hit, index, *of);
         improved |= hit;
@@ -244,9 +258,8 @@ mod avx {
     use std::arch::x86_64::*;
 
     use glam::Vec4;
-    use parry3d::math::Vector;
 
-    use super::{RayQuad, sse_lanes};
+    use super::{RayQuad, TriangleEdges, sse_lanes};
 
     #[inline]
     #[target_feature(enable = "avx")]
@@ -258,19 +271,16 @@ mod avx {
     ///
     /// # Safety
     /// The CPU must have AVX.
-    #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx")]
     pub(super) unsafe fn lanes(
-        a: Vector,
-        ab: Vector,
-        ac: Vector,
-        n: Vector,
+        tri: &TriangleEdges,
         quads: &[RayQuad],
         toi: &mut [Vec4],
         of: &mut [Vec4],
         index: Vec4,
         inside: bool,
     ) -> (bool, f32) {
+        let TriangleEdges { a, ab, ac, n } = *tri;
         let s = |x: f32| _mm256_set1_ps(x);
         let zero = _mm256_setzero_ps();
         let sign = s(-0.0);
@@ -278,7 +288,7 @@ mod avx {
         let (ax, ay, az) = (s(a.x), s(a.y), s(a.z));
         let (acx, acy, acz) = (s(ac.x), s(ac.y), s(ac.z));
         let (abx, aby, abz) = (s(ab.x), s(ab.y), s(ab.z));
-        let index = pair(index, index);
+        let index8 = pair(index, index);
         let mut improved = zero;
         let mut top = s(f32::NEG_INFINITY);
         let pairs = quads.len() / 2;
@@ -347,7 +357,7 @@ mod avx {
             let rejected = _mm256_or_ps(_mm256_or_ps(parallel, away), outside);
             let hit = _mm256_andnot_ps(rejected, _mm256_cmp_ps::<_CMP_LT_OS>(hit_t, best));
             let new_best = _mm256_blendv_ps(best, hit_t, hit);
-            let new_of = _mm256_blendv_ps(best_of, index, hit);
+            let new_of = _mm256_blendv_ps(best_of, index8, hit);
             improved = _mm256_or_ps(improved, hit);
             top = _mm256_max_ps(top, new_best);
             let lo = |x| Vec4::from(_mm256_castps256_ps128(x));
@@ -366,24 +376,15 @@ mod avx {
         // An odd last quad in SSE.
         let rest = 2 * pairs;
         let (rest_any, rest_top) = sse_lanes(
-            a,
-            ab,
-            ac,
-            n,
+            tri,
             quads.get(rest..).unwrap_or_default(),
             toi.get_mut(rest..).unwrap_or_default(),
             of.get_mut(rest..).unwrap_or_default(),
-            index_lo(index),
+            index,
             inside,
         );
         any |= rest_any;
         (any, top.max(rest_top))
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx")]
-    fn index_lo(x: __m256) -> Vec4 {
-        Vec4::from(_mm256_castps256_ps128(x))
     }
 }
 
@@ -426,12 +427,8 @@ mod tests {
                 rays.push(Ray::new(origin, dir));
             }
             let best = [360.0, 10.0, 25.0, f32::NEG_INFINITY];
-            let (ab, ac) = (b - a, c - a);
             let (hit, toi) = quad_triangle_toi(
-                a,
-                ab,
-                ac,
-                ab.cross(ac),
+                &TriangleEdges::new(a, b, c),
                 &RayQuad::pack(&rays),
                 Vec4::from_array(best),
                 false,
@@ -500,10 +497,9 @@ mod tests {
                 .map(|r| (r.dir - axis.dir).length())
                 .fold(0.0, f32::max);
             let crossing = beam_crossing(&axis, spread_o, spread_d, a, b, c);
-            let (ab, ac) = (b - a, c - a);
             let best = Vec4::splat(if i % 3 == 0 { 30.0 } else { 360.0 });
             let quad = RayQuad::pack(&rays);
-            let (hit, toi) = quad_triangle_toi(a, ab, ac, ab.cross(ac), &quad, best, true);
+            let (hit, toi) = quad_triangle_toi(&TriangleEdges::new(a, b, c), &quad, best, true);
             let mask = hit.bitmask();
             match crossing {
                 Crossing::All => {
@@ -638,14 +634,13 @@ mod tests {
                 .map(|_| Vec4::splat(f32::from_bits(u32::MAX)))
                 .collect();
             let index = Vec4::splat(f32::from_bits(7));
-            let (ab, ac) = (b - a, c - a);
-            let n = ab.cross(ac);
+            let edges = TriangleEdges::new(a, b, c);
             let inside = i % 5 == 0;
             let (mut t1, mut o1) = (best.clone(), of.clone());
             let (mut t2, mut o2) = (best.clone(), of.clone());
-            let r1 = sse_lanes(a, ab, ac, n, &quads, &mut t1, &mut o1, index, inside);
+            let r1 = sse_lanes(&edges, &quads, &mut t1, &mut o1, index, inside);
             // SAFETY: AVX was detected above.
-            let r2 = unsafe { avx::lanes(a, ab, ac, n, &quads, &mut t2, &mut o2, index, inside) };
+            let r2 = unsafe { avx::lanes(&edges, &quads, &mut t2, &mut o2, index, inside) };
             let bits = |v: &[Vec4]| -> Vec<u32> {
                 v.iter()
                     .flat_map(|x| x.to_array().map(f32::to_bits))
@@ -669,9 +664,12 @@ mod tests {
             Vector::new(2.0, -1.0, 0.0),
             Vector::new(-1.0, 2.0, 0.0),
         );
-        let (ab, ac) = (b - a, c - a);
-        let (hit, toi) =
-            quad_triangle_toi(a, ab, ac, ab.cross(ac), &quad, Vec4::splat(100.0), false);
+        let (hit, toi) = quad_triangle_toi(
+            &TriangleEdges::new(a, b, c),
+            &quad,
+            Vec4::splat(100.0),
+            false,
+        );
         assert_eq!(hit.bitmask(), 0b0001);
         assert_eq!(toi.x, 5.0);
     }
