@@ -46,23 +46,26 @@ pub(super) struct SampleQuads {
 }
 
 impl SampleQuads {
-    /// The samples `samples` with direction scales `scales`, sealed.
-    pub(super) fn new(samples: &[SubRay], scales: &[f32]) -> SampleQuads {
-        let mut q = SampleQuads::unsealed(samples, scales);
+    /// The samples `samples` of a beam of half-angle tangent `half_tan`, sealed.
+    pub(super) fn new(samples: &[SubRay], half_tan: f64) -> SampleQuads {
+        let mut q = SampleQuads::unsealed(samples, half_tan);
         q.seal();
         q
     }
 
     /// The samples without padding, to be appended to others with [`SampleQuads::extend`].
-    pub(super) fn unsealed(samples: &[SubRay], scales: &[f32]) -> SampleQuads {
-        let n = samples.len().min(scales.len());
-        let samples = &samples[..n];
+    pub(super) fn unsealed(samples: &[SubRay], half_tan: f64) -> SampleQuads {
         SampleQuads {
             u: samples.iter().map(|s| s.u as f32).collect(),
             v: samples.iter().map(|s| s.v as f32).collect(),
-            scale: scales[..n].to_vec(),
+            // 1/|dir + tangential·tan(θ/2)| at radius ρ (the tangential offset is
+            // ⟂ dir): fixed by the layout, so a shot needs no square root.
+            scale: samples
+                .iter()
+                .map(|s| (1.0 / (1.0 + (s.rho * half_tan).powi(2)).sqrt()) as f32)
+                .collect(),
             weight: samples.iter().map(|s| s.weight).collect(),
-            len: n,
+            len: samples.len(),
             rho_max: samples.iter().map(|s| s.rho as f32).fold(0.0, f32::max),
         }
     }

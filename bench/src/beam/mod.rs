@@ -400,11 +400,7 @@ impl Beam {
         );
         let layout = sub_ray_layout(sensor.sub_rays);
         let half_tan = (0.5 * sensor.divergence_rad).tan();
-        let dir_scale: Vec<f32> = layout
-            .iter()
-            .map(|s| (1.0 / (1.0 + (s.rho * half_tan).powi(2)).sqrt()) as f32)
-            .collect();
-        let samples = footprint::SampleQuads::new(&layout, &dir_scale);
+        let samples = footprint::SampleQuads::new(&layout, half_tan);
         check(
             "refine_split",
             params.refine_split as f64,

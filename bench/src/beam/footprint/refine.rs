@@ -52,11 +52,6 @@ pub(in crate::beam) struct Refinement {
     probe_cells: Vec<(u32, u32)>,
 }
 
-/// 1/|dir + tangential·tan(θ/2)| of a sample at radius ρ (the tangential offset is ⟂ dir).
-fn dir_scale(rho: f64, half_tan: f64) -> f32 {
-    (1.0 / (1.0 + (rho * half_tan).powi(2)).sqrt()) as f32
-}
-
 impl Refinement {
     /// The refinement of `layout` for a beam of half-angle tangent `half_tan`.
     pub(in crate::beam) fn new(layout: &[SubRay], half_tan: f64, split: usize) -> Refinement {
@@ -103,11 +98,7 @@ impl Refinement {
         let fine = split.map(|s| {
             layout
                 .iter()
-                .map(|c| {
-                    let f = c.refine(s);
-                    let scales: Vec<f32> = f.iter().map(|s| dir_scale(s.rho, half_tan)).collect();
-                    SampleQuads::unsealed(&f, &scales)
-                })
+                .map(|c| SampleQuads::unsealed(&c.refine(s), half_tan))
                 .collect::<Vec<_>>()
         });
         // Rim probes: the middle and the first corner of every outer cell.
@@ -138,13 +129,12 @@ impl Refinement {
                 probe_cells.push((cells.0 as u32, cells.1 as u32));
             }
         }
-        let probe_scale: Vec<f32> = probes.iter().map(|s| dir_scale(s.rho, half_tan)).collect();
         Refinement {
             split,
             pairs,
             reach,
             fine,
-            probes: SampleQuads::new(&probes, &probe_scale),
+            probes: SampleQuads::new(&probes, half_tan),
             probe_cells,
         }
     }
