@@ -299,3 +299,67 @@ fn repeat_finds_a_flight_software_that_does_not_repeat() {
         assert!(text.contains("--repeat"), "{bad:?}: {text}");
     }
 }
+
+/// `--seeds LIST` runs every scene once per seed in place of its own: one result, one
+/// evidence file per seed, each recording the seed flown, and different noise draws.
+#[test]
+fn seeds_run_every_scene_once_per_seed() {
+    let dir = temp_dir("seeds");
+    let scene = dir.join("tower.toml");
+    std::fs::write(&scene, FAILING).expect("write");
+    let out = dir.join("artifacts");
+    let json = dir.join("summary.json");
+    let (code, text) = suite(&[
+        scene.to_str().unwrap_or(""),
+        "--fsw",
+        &fsw_cmd(),
+        "--seeds",
+        "3,5",
+        "--out",
+        out.to_str().unwrap_or(""),
+        "--json",
+        json.to_str().unwrap_or(""),
+    ]);
+    assert_eq!(code, 1, "the tower is hit on every seed: {text}");
+    assert!(text.contains("× 2 seeds"), "{text}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    let results = summary["scenes"].as_array().expect("scenes");
+    let names: Vec<(&str, u64)> = results
+        .iter()
+        .map(|r| {
+            (
+                r["name"].as_str().unwrap_or(""),
+                r["seed"].as_u64().unwrap_or(0),
+            )
+        })
+        .collect();
+    assert_eq!(names, [("tower-seed3", 3), ("tower-seed5", 5)], "{summary}");
+    let mut frames = Vec::new();
+    for seed in [3u64, 5] {
+        let ev =
+            skybench_harness::evidence::read_evidence(out.join(format!("tower-seed{seed}.mcap")))
+                .expect("evidence reads");
+        let run = ev.run.expect("run metadata");
+        assert_eq!(run.seed, seed);
+        assert_eq!(
+            run.extra.get("seed_override").map(String::as_str),
+            Some(seed.to_string().as_str())
+        );
+        assert!(!ev.frames.is_empty(), "seed {seed}: no frames");
+        frames.push(format!("{:?}", ev.frames));
+    }
+    // The range noise is drawn from the seed: two seeds, two different frame streams.
+    assert_ne!(frames[0], frames[1]);
+    for bad in ["5-3", "x", "1-5000"] {
+        let (code, text) = suite(&[
+            scene.to_str().unwrap_or(""),
+            "--fsw",
+            &fsw_cmd(),
+            "--seeds",
+            bad,
+        ]);
+        assert_eq!(code, 2, "{bad}: {text}");
+        assert!(text.contains("--seeds"), "{bad}: {text}");
+    }
+}

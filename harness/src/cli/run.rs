@@ -61,8 +61,24 @@ pub struct RunArgs {
     /// Also write the FSW's output to this file.
     #[arg(long)]
     pub fsw_log: Option<PathBuf>,
+    /// Fly with this seed in place of the scene's `seed` (e.g. to replay one run of
+    /// `suite --seeds`).
+    #[arg(long)]
+    pub seed: Option<u64>,
     #[command(flatten)]
     pub faults: FaultArgs,
+}
+
+/// Evidence metadata with `seed_override` when `--seed` replaced the scene's seed (the
+/// metadata's `seed` is the one flown).
+fn seeded_metadata(
+    mut extra: std::collections::BTreeMap<String, String>,
+    seed: Option<u64>,
+) -> std::collections::BTreeMap<String, String> {
+    if let Some(seed) = seed {
+        extra.insert("seed_override".to_string(), seed.to_string());
+    }
+    extra
 }
 
 /// The default FSW: `saa fly` in the directory of the running skybench.
@@ -136,6 +152,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
     }
     let scene = match scene::load_file(&a.scene).and_then(|mut s| {
         a.faults.apply(&mut s)?;
+        if let Some(seed) = a.seed {
+            s.seed = seed;
+        }
         Ok(s)
     }) {
         Ok(s) => s,
@@ -189,7 +208,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<ExitCode> {
             &scene,
             cfg.clock,
             None,
-            a.faults.metadata(),
+            seeded_metadata(a.faults.metadata(), a.seed),
             Some(&mut console),
         ) {
             Ok(r) => Some(r),

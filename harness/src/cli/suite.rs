@@ -64,6 +64,10 @@ pub struct SuiteArgs {
     /// reproducible, naming when they diverge.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub repeat: usize,
+    /// Run every scene once per seed, each in place of the scene's `seed`: integers and
+    /// inclusive ranges, `1-5` or `1,4,9` (runs are named `<scene>-seedN`).
+    #[arg(long, value_name = "LIST")]
+    pub seeds: Option<String>,
     #[command(flatten)]
     pub faults: FaultArgs,
 }
@@ -87,6 +91,14 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::from(2));
     }
+    let seeds = match a.seeds.as_deref().map(suite::parse_seeds) {
+        None => Vec::new(),
+        Some(Ok(v)) => v,
+        Some(Err(e)) => {
+            eprintln!("{}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(2));
+        }
+    };
     let paths = if a.paths.is_empty() {
         vec![PathBuf::from("scenes")]
     } else {
@@ -176,13 +188,18 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         fault_overrides: a.faults.settings(),
         repeat: a.repeat,
         signing_key,
+        seeds,
         ..SuiteConfig::default()
     };
     if let Some(j) = a.jobs {
         cfg.jobs = j;
     }
+    let seeds_note = match cfg.seeds.len() {
+        0 => String::new(),
+        n => format!(" × {n} seeds"),
+    };
     eprintln!(
-        "suite: {} scenes{} with {} job(s): {}",
+        "suite: {} scenes{seeds_note}{} with {} job(s): {}",
         scenes.len(),
         partition
             .map(|p| format!(" (partition {}/{} of {})", p.index, p.count, all.len()))

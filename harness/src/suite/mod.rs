@@ -36,6 +36,9 @@ pub enum SuiteError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// `--seeds` is not a list of integers and ranges.
+    #[error("suite: --seeds {0:?}: {1} (expected integers and ranges, e.g. 1-5 or 1,4,9)")]
+    Seeds(String, String),
     /// The partition is not `K/N` with 1 ≤ K ≤ N.
     #[error("suite: --partition {0:?}: expected K/N (or count:K/N) with 1 ≤ K ≤ N")]
     Partition(String),
@@ -133,6 +136,44 @@ impl Partition {
     }
 }
 
+/// The seeds of `--seeds`: a comma-separated list of integers and inclusive ranges
+/// `A-B` (`1-5`, `1,4,9`, `1-3,10`), in the order given, without duplicates.
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>, SuiteError> {
+    let bad = |why: &str| SuiteError::Seeds(s.to_string(), why.to_string());
+    let mut seeds = Vec::new();
+    for part in s.split(',') {
+        let part = part.trim();
+        let number = |t: &str| {
+            t.trim()
+                .parse::<u64>()
+                .map_err(|_| bad(&format!("`{t}` is not an integer ≥ 0")))
+        };
+        let (lo, hi) = match part.split_once('-') {
+            Some((a, b)) => (number(a)?, number(b)?),
+            None => {
+                let n = number(part)?;
+                (n, n)
+            }
+        };
+        if lo > hi {
+            return Err(bad(&format!("range `{part}` runs backwards")));
+        }
+        // A typo like `1-1000000` would queue a million runs: refuse rather than start.
+        if hi - lo >= MAX_SEEDS as u64 || seeds.len() + (hi - lo) as usize >= MAX_SEEDS {
+            return Err(bad(&format!("more than {MAX_SEEDS} seeds")));
+        }
+        for n in lo..=hi {
+            if !seeds.contains(&n) {
+                seeds.push(n);
+            }
+        }
+    }
+    Ok(seeds)
+}
+
+/// Most seeds one `--seeds` may name.
+pub const MAX_SEEDS: usize = 1000;
+
 /// How to run the scenes of a suite.
 #[derive(Debug, Clone)]
 pub struct SuiteConfig {
@@ -170,6 +211,9 @@ pub struct SuiteConfig {
     pub repeat: usize,
     /// MAVLink 2 signing key of every run's vehicle link (`--mavlink-signing-key`).
     pub signing_key: Option<skybench::link::SigningKey>,
+    /// Seeds to run every scene with, each in place of the scene's own `seed`
+    /// (`--seeds`; empty: the scene's seed, one run).
+    pub seeds: Vec<u64>,
 }
 
 impl Default for SuiteConfig {
@@ -191,6 +235,7 @@ impl Default for SuiteConfig {
             fault_overrides: Vec::new(),
             repeat: 1,
             signing_key: None,
+            seeds: Vec::new(),
         }
     }
 }
@@ -214,8 +259,10 @@ pub enum SceneStatus {
 pub struct SceneResult {
     /// Scene file.
     pub path: PathBuf,
-    /// Test name: the file stem.
+    /// Test name: the file stem (`stem-seedN` when run with a seed of `--seeds`).
     pub name: String,
+    /// The seed that replaced the scene's own (`--seeds`), if any.
+    pub seed: Option<u64>,
     /// Group for JUnit's classname: the parent directory's path.
     pub group: String,
     /// Passed, failed, skipped or error.
@@ -368,29 +415,31 @@ pub fn run_suite(
         }
     }
     let started = Instant::now();
-    let names = evidence_names(scenes);
+    let cases = cases(scenes, &cfg.seeds);
     let next = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<SceneResult>>> = Mutex::new(vec![None; scenes.len()]);
-    let bar = progress_bar(cfg.progress, scenes.len());
-    let jobs = cfg.jobs.clamp(1, scenes.len().max(1));
+    let slots: Mutex<Vec<Option<SceneResult>>> = Mutex::new(vec![None; cases.len()]);
+    let bar = progress_bar(cfg.progress, cases.len());
+    let jobs = cfg.jobs.clamp(1, cases.len().max(1));
     std::thread::scope(|s| {
         for _ in 0..jobs {
             s.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(path) = scenes.get(i) else { break };
-                    let evidence = cfg.out_dir.as_ref().map(|d| {
-                        d.join(format!(
-                            "{}.mcap",
-                            names.get(i).map_or("scene", String::as_str)
-                        ))
-                    });
-                    let r = if signals::stop_requested() {
-                        skipped(path, "suite interrupted before this scene ran".into())
+                    let Some(case) = cases.get(i) else { break };
+                    let evidence = cfg
+                        .out_dir
+                        .as_ref()
+                        .map(|d| d.join(format!("{}.mcap", case.name)));
+                    let mut r = if signals::stop_requested() {
+                        skipped(&case.path, "suite interrupted before this scene ran".into())
                     } else {
-                        bar.set_message(path.display().to_string());
-                        run_scene(path, cfg, evidence.as_deref())
+                        bar.set_message(case.name.clone());
+                        run_scene_seeded(&case.path, cfg, case.seed, evidence.as_deref())
                     };
+                    if let Some(seed) = case.seed {
+                        r.seed = Some(seed);
+                        r.name = format!("{}-seed{seed}", r.name);
+                    }
                     on_done(&r);
                     bar.inc(1);
                     if let Ok(mut v) = slots.lock()
@@ -407,8 +456,8 @@ pub fn run_suite(
         .into_inner()
         .unwrap_or_default()
         .into_iter()
-        .zip(scenes)
-        .map(|(r, p)| r.unwrap_or_else(|| error(p, "worker lost this scene's result".into())))
+        .zip(&cases)
+        .map(|(r, c)| r.unwrap_or_else(|| error(&c.path, "worker lost this scene's result".into())))
         .collect();
     Ok(SuiteReport {
         name: cfg.name.clone(),
@@ -419,6 +468,38 @@ pub fn run_suite(
         interrupted: signals::stop_requested(),
         output_errors: Vec::new(),
     })
+}
+
+/// One run of a suite: a scene file, the seed replacing its own (if any) and the name of
+/// its evidence file and pictures.
+struct Case {
+    path: PathBuf,
+    seed: Option<u64>,
+    name: String,
+}
+
+/// The runs of a suite in order: every scene, once per seed of `--seeds` (scene by scene,
+/// seeds in the order given), or once with its own seed.
+fn cases(scenes: &[PathBuf], seeds: &[u64]) -> Vec<Case> {
+    let names = evidence_names(scenes);
+    let mut out = Vec::with_capacity(scenes.len() * seeds.len().max(1));
+    for (path, name) in scenes.iter().zip(names) {
+        for &seed in seeds {
+            out.push(Case {
+                path: path.clone(),
+                seed: Some(seed),
+                name: format!("{name}-seed{seed}"),
+            });
+        }
+        if seeds.is_empty() {
+            out.push(Case {
+                path: path.clone(),
+                seed: None,
+                name,
+            });
+        }
+    }
+    out
 }
 
 fn progress_bar(show: bool, n: usize) -> indicatif::ProgressBar {
@@ -447,6 +528,7 @@ fn base(path: &Path, status: SceneStatus, message: String) -> SceneResult {
             .parent()
             .map(|p| p.display().to_string())
             .unwrap_or_default(),
+        seed: None,
         status,
         message,
         verdict: None,
@@ -487,10 +569,23 @@ pub fn skip_reason(scene: &Scene) -> Option<String> {
 
 /// Loads, runs, scores and records one scene.
 pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> SceneResult {
+    run_scene_seeded(path, cfg, None, evidence)
+}
+
+/// [`run_scene`] with `seed` in place of the scene's own, when given.
+pub fn run_scene_seeded(
+    path: &Path,
+    cfg: &SuiteConfig,
+    seed: Option<u64>,
+    evidence: Option<&Path>,
+) -> SceneResult {
     let t0 = Instant::now();
     let overridden = |mut s: scene::Scene| -> Result<scene::Scene, scene::SceneError> {
         if !cfg.fault_overrides.is_empty() {
             s.faults = scene::override_faults(&s.faults, &cfg.fault_overrides)?;
+        }
+        if let Some(seed) = seed {
+            s.seed = seed;
         }
         Ok(s)
     };
@@ -536,6 +631,10 @@ pub fn run_scene(path: &Path, cfg: &SuiteConfig, evidence: Option<&Path>) -> Sce
     // The evidence is written as the scene runs: a power cut keeps all but the last chunk.
     let mut extra = record::fault_override_metadata(&cfg.fault_overrides);
     extra.insert("suite".to_string(), cfg.name.clone());
+    if let Some(seed) = seed {
+        // The metadata's `seed` is the one flown; this says it is not the scene file's.
+        extra.insert("seed_override".to_string(), seed.to_string());
+    }
     let mut recorder = evidence.map(|ev| {
         record::StreamRecorder::create(ev, path, &scene, run_cfg.clock, None, extra, None)
     });
@@ -756,6 +855,41 @@ fn from_verdict(path: &Path, j: &Judged) -> SceneResult {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn seeds_parse_lists_and_ranges_and_reject_the_rest() {
+        assert_eq!(parse_seeds("1-3,10").ok(), Some(vec![1, 2, 3, 10]));
+        assert_eq!(parse_seeds(" 4 , 4,2").ok(), Some(vec![4, 2]));
+        assert_eq!(parse_seeds("7").ok(), Some(vec![7]));
+        for bad in ["", "3-1", "-1", "a", "1,,2", "0-1000", "1.5"] {
+            assert!(parse_seeds(bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(parse_seeds("0-999").map(|v| v.len()).ok(), Some(1000));
+    }
+
+    #[test]
+    fn cases_run_each_scene_once_per_seed_in_order() {
+        let scenes = [PathBuf::from("a/x.toml"), PathBuf::from("b/y.toml")];
+        let names = |seeds: &[u64]| -> Vec<(String, Option<u64>)> {
+            cases(&scenes, seeds)
+                .into_iter()
+                .map(|c| (c.name, c.seed))
+                .collect()
+        };
+        assert_eq!(
+            names(&[]),
+            [("x".to_string(), None), ("y".to_string(), None)]
+        );
+        assert_eq!(
+            names(&[2, 1]),
+            [
+                ("x-seed2".to_string(), Some(2)),
+                ("x-seed1".to_string(), Some(1)),
+                ("y-seed2".to_string(), Some(2)),
+                ("y-seed1".to_string(), Some(1)),
+            ]
+        );
+    }
 
     #[test]
     fn partitions_parse_and_reject() {
