@@ -53,6 +53,11 @@ pub struct TopView {
     pub beams: Vec<BeamLine>,
     /// Points a flight software could have mapped from the reported ranges.
     pub mapped_points: Vec<(f64, f64)>,
+    /// The legend of `path` (`None`: "flown path").
+    pub path_label: Option<String>,
+    /// Other flights of the same scene drawn beside `path` for comparison (e.g. the
+    /// flight software before a change), each with its legend; drawn dashed, under it.
+    pub compared: Vec<(String, Vec<(f64, f64)>)>,
 }
 
 /// The horizontal outline of an obstacle at its placement (`None` for meshes,
@@ -158,6 +163,8 @@ pub fn open_loop_top_view(
         path: path.iter().map(|p| (p[0], p[1])).collect(),
         beams: shots.into_iter().collect(),
         mapped_points: Vec::new(),
+        path_label: None,
+        compared: Vec::new(),
     }
 }
 
@@ -334,6 +341,17 @@ impl Picture for TopView {
                 }))
                 .map_err(e)?;
         }
+        for (i, (label, other)) in self.compared.iter().enumerate() {
+            let colour = COMPARED[i % COMPARED.len()];
+            let pts: Vec<(f64, f64)> = other.iter().map(|(n, ea)| (*ea, *n)).collect();
+            chart
+                .draw_series(DashedLineSeries::new(pts, 8, 5, colour.stroke_width(2)))
+                .map_err(e)?
+                .label(label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
         if !self.path.is_empty() {
             let pts: Vec<(f64, f64)> = self.path.iter().map(|(n, ea)| (*ea, *n)).collect();
             chart
@@ -342,7 +360,7 @@ impl Picture for TopView {
                     BLUE.stroke_width(2),
                 )))
                 .map_err(e)?
-                .label("flown path")
+                .label(self.path_label.as_deref().unwrap_or("flown path"))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
             if let Some(start) = pts.first() {
                 chart
@@ -354,11 +372,17 @@ impl Picture for TopView {
     }
 }
 
+/// Colours of compared flights: orange, then grey (blue is the main path's).
+const COMPARED: [RGBColor; 2] = [RGBColor(230, 120, 0), RGBColor(110, 110, 110)];
+
 /// Bounds (east min, east max, north min, north max) covering everything, padded
 /// and widened so that one metre is as long on both axes.
 fn bounds(view: &TopView, aspect: f64) -> (f64, f64, f64, f64) {
     let mut pts: Vec<(f64, f64)> = Vec::new();
     pts.extend(&view.path);
+    for (_, other) in &view.compared {
+        pts.extend(other);
+    }
     pts.extend(&view.waypoints);
     for (_, f) in &view.obstacles {
         match f {
@@ -449,6 +473,8 @@ mod tests {
                 hit: true,
             }],
             mapped_points: vec![(48.0, 5.0)],
+            path_label: Some("after".into()),
+            compared: vec![("before".into(), vec![(0.0, 0.0), (100.0, 0.0)])],
         };
         for name in ["t.svg", "t.png"] {
             let p = dir.join(name);
@@ -460,6 +486,9 @@ mod tests {
         }
         let svg = std::fs::read_to_string(dir.join("t.svg")).unwrap();
         assert!(svg.contains("pole") && svg.contains("north"));
+        // A compared flight is drawn and named in the legend beside the main path's.
+        let words: Vec<&str> = svg.lines().map(str::trim).collect();
+        assert!(words.contains(&"before") && words.contains(&"after"));
         assert!(draw_top_view(&view, &dir.join("t.jpg")).is_err());
     }
 }

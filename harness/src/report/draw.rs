@@ -113,6 +113,8 @@ pub fn top_view(run: &LoadedRun) -> TopView {
         path,
         beams,
         mapped_points,
+        path_label: None,
+        compared: Vec::new(),
     }
 }
 
