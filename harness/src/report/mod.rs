@@ -275,7 +275,8 @@ fn close(a: Option<f64>, b: Option<f64>) -> bool {
     }
 }
 
-/// Compares two verdicts criterion by criterion (outcome, pass flags, values, thresholds).
+/// Compares two verdicts criterion by criterion (outcome, pass flags, values, thresholds,
+/// the cause of a failure when both carry one).
 pub fn compare_verdicts(recorded: &Verdict, new: &Verdict) -> Vec<String> {
     let mut out = Vec::new();
     if recorded.outcome != new.outcome {
@@ -292,6 +293,16 @@ pub fn compare_verdicts(recorded: &Verdict, new: &Verdict) -> Vec<String> {
                     out.push(format!(
                         "{}: recorded passed = {}, recomputed {}",
                         c.name, c.passed, n.passed
+                    ));
+                }
+                // Files written before the attribution carry none: only a label that
+                // changed is a difference.
+                if let (Some(a), Some(b)) = (&c.attribution, &n.attribution)
+                    && a.cause != b.cause
+                {
+                    out.push(format!(
+                        "{}: recorded cause {}, recomputed {}",
+                        c.name, a.cause, b.cause
                     ));
                 }
                 if !close(c.value, n.value) || !close(c.threshold, n.threshold) {
@@ -323,11 +334,9 @@ pub fn rescore(run: &LoadedRun) -> Result<Rescore, ReportError> {
         path: run.file.path.clone(),
         source,
     };
-    let scored = Scorer::new(&run.scene)
-        .map_err(score_err)?
-        .score(&samples, &facts)
-        .map_err(score_err)?;
-    let verdict = Verdict::judge(&scored.score, &run.scene.expect, run.scene.duration_s);
+    let scorer = Scorer::new(&run.scene).map_err(score_err)?;
+    let scored = scorer.score(&samples, &facts).map_err(score_err)?;
+    let verdict = crate::score::judge(&run.scene, &scorer, &samples, &scored);
     let recorded = run.recorded.as_ref().and_then(|r| r.verdict.clone());
     let differences = match &recorded {
         Some(r) => compare_verdicts(r, &verdict),

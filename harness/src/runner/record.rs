@@ -108,8 +108,10 @@ pub fn pose_samples(o: &RunOutcome) -> Vec<PoseSample> {
 /// Scores an outcome against its scene and judges it.
 pub fn judge(scene: &Scene, o: &RunOutcome) -> Result<Judged, ScoreError> {
     let facts = run_facts(o);
-    let scored = Scorer::new(scene)?.score(&pose_samples(o), &facts)?;
-    let verdict = Verdict::judge(&scored.score, &scene.expect, scene.duration_s);
+    let scorer = Scorer::new(scene)?;
+    let samples = pose_samples(o);
+    let scored = scorer.score(&samples, &facts)?;
+    let verdict = crate::score::judge(scene, &scorer, &samples, &scored);
     Ok(Judged {
         scored,
         verdict,

@@ -13,8 +13,10 @@
 //! sweeps), `records` (per-tick records, minima, collision), `route`
 //! (waypoints, paths); `probe` counts every query and `tally` keeps what they
 //! find. The geometry (distances, shape casts, bounds, hull) is
-//! `skybench::world::query`'s.
+//! `skybench::world::query`'s. [`attribution`] then labels a failed verdict's
+//! criteria flight software or sensor-limited ([`judge`]).
 
+pub mod attribution;
 mod ground;
 mod movers;
 mod probe;
@@ -30,7 +32,8 @@ use nalgebra::UnitQuaternion;
 use serde::{Deserialize, Serialize};
 use skybench::scene::Vec3;
 
-pub use scorer::{ScoreOptions, Scorer};
+pub use attribution::{Attribution, Cause, judge};
+pub use scorer::{Minima, ScoreOptions, Scorer};
 pub use verdict::{Comparison, Criterion, Outcome, Verdict};
 
 /// Errors of scoring; each names the input at fault.

@@ -47,6 +47,17 @@ impl Default for ScoreOptions {
     }
 }
 
+/// The safety minima of a pose stream ([`Scorer::minima`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Minima {
+    /// Minimum clearance.
+    pub min_clearance: Option<super::ClearanceAt>,
+    /// Minimum safety-zone time.
+    pub min_safety_time: Option<super::SafetyTimeAt>,
+    /// First contact (the plane z = 0 has the index after the obstacles).
+    pub collision: Option<super::Collision>,
+}
+
 /// Scores runs of one scene.
 pub struct Scorer {
     scene_name: String,
@@ -153,6 +164,33 @@ impl Scorer {
             sweep_casts: tally.sweep_casts,
         };
         Ok(ScoredRun { score, ticks })
+    }
+
+    /// The safety minima of a pose stream alone (minimum clearance and safety-zone
+    /// time, first contact), with pass 2 exact only where a minimum could lie (as
+    /// `exact_within_m = 0`): what the attribution asks of a trial manoeuvre, cheaply.
+    pub fn minima(&self, samples: &[PoseSample]) -> Result<Minima, ScoreError> {
+        let track = Track::new(samples)?;
+        let views: Vec<ObstacleView<'_>> = self.world.obstacles().collect();
+        let probe = Probe {
+            hull: &self.hull,
+            paths: &self.paths,
+            track: &track,
+        };
+        let mut tally = Tally::new(track.ticks());
+        movers::score_movers(&probe, &views, &mut tally)?;
+        let statics: Vec<&ObstacleView<'_>> = views
+            .iter()
+            .filter(|v| !self.paths.is_mover(v.index))
+            .collect();
+        let sparse = statics::sample_sparsely(&probe, &statics, false, &mut tally)?;
+        statics::refine(&probe, &statics, &sparse, 0.0, &mut tally)?;
+        ground::touch_ground(&track, self.world.ground(), &mut tally);
+        Ok(Minima {
+            min_clearance: records::min_clearance(&track, &tally, &views),
+            min_safety_time: records::min_safety_time(&track, &tally, &views),
+            collision: records::collision(&track, &tally, &views),
+        })
     }
 
     /// The near margin of pass 2, metres (0 when the option is not finite).

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use skybench::scene::Expect;
 
 use super::Score;
+use super::attribution::{Attribution, ObstacleDetectability};
 
 /// How a criterion's value is compared with its threshold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -45,6 +46,10 @@ pub struct Criterion {
     pub unit: String,
     /// Human explanation: what, when, against which obstacle.
     pub detail: String,
+    /// A failed criterion's cause, flight software or sensor, with the numbers
+    /// (`None` when passed, or not attributed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attribution: Option<Attribution>,
 }
 
 /// Overall result of a run.
@@ -68,6 +73,13 @@ pub struct Verdict {
     pub outcome: Outcome,
     /// Every criterion checked, in a fixed order.
     pub criteria: Vec<Criterion>,
+    /// Every obstacle's first detectable shot along the flown path (empty when
+    /// not computed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub detectability: Vec<ObstacleDetectability>,
+    /// Why the attribution could not be computed, if it could not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attribution_error: Option<String>,
 }
 
 fn fmt_num(v: f64) -> String {
@@ -89,6 +101,7 @@ impl Verdict {
             threshold: None,
             comparison: Comparison::AtMost,
             unit: String::new(),
+            attribution: None,
             detail: if score.fsw_failed {
                 format!("flight software failed: {}", score.end_reason)
             } else {
@@ -104,6 +117,7 @@ impl Verdict {
                 threshold: Some(0.0),
                 comparison: Comparison::AtMost,
                 unit: "collisions".into(),
+                attribution: None,
                 detail: match c {
                     Some(c) => format!(
                         "hull hit `{}` at {:.3} s ({:?}) at NED ({:.1}, {:.1}, {:.1})",
@@ -127,6 +141,7 @@ impl Verdict {
                 threshold: Some(expect.min_safety_time_s),
                 comparison: Comparison::AtLeast,
                 unit: "s".into(),
+                attribution: None,
                 detail: match m {
                     Some(m) => format!(
                         "{:.2} m from `{}` at {:.2} m/s, t = {:.2} s",
@@ -145,6 +160,7 @@ impl Verdict {
                 threshold: Some(expect.min_clearance_m),
                 comparison: Comparison::AtLeast,
                 unit: "m".into(),
+                attribution: None,
                 detail: match m {
                     Some(m) => format!("closest to `{}` at t = {:.2} s", m.obstacle, m.t_s),
                     None => "no obstacle in the scene".into(),
@@ -172,6 +188,7 @@ impl Verdict {
                 threshold: Some(total as f64),
                 comparison: Comparison::AtLeast,
                 unit: "waypoints".into(),
+                attribution: None,
                 detail: if missed.is_empty() {
                     format!(
                         "all {total} reached (runner: {})",
@@ -196,6 +213,7 @@ impl Verdict {
                 threshold: Some(max),
                 comparison: Comparison::AtMost,
                 unit: "s".into(),
+                attribution: None,
                 detail: match t {
                     Some(t) => format!("mission complete at {t:.2} s"),
                     None => "mission not completed".into(),
@@ -213,12 +231,27 @@ impl Verdict {
             passed: outcome == Outcome::Passed,
             outcome,
             criteria,
+            detectability: Vec::new(),
+            attribution_error: None,
         }
     }
 
     /// The criteria that failed.
     pub fn failed(&self) -> impl Iterator<Item = &Criterion> {
         self.criteria.iter().filter(|c| !c.passed)
+    }
+
+    /// The causes of the failed criteria, short ("fsw", "sensor"), distinct, in
+    /// criterion order: what a table's "cause" column shows ("" when none).
+    pub fn cause_short(&self) -> String {
+        let mut words: Vec<&str> = Vec::new();
+        for a in self.failed().filter_map(|c| c.attribution.as_ref()) {
+            let w = a.cause.short();
+            if !words.contains(&w) {
+                words.push(w);
+            }
+        }
+        words.join("+")
     }
 
     /// A criterion by name.
@@ -266,6 +299,12 @@ impl fmt::Display for Verdict {
         }
         for c in &self.criteria {
             writeln!(f, "  {c}")?;
+            if let Some(a) = &c.attribution {
+                writeln!(f, "    cause: {a}")?;
+            }
+        }
+        if let Some(e) = &self.attribution_error {
+            writeln!(f, "  attribution: not computed: {e}")?;
         }
         Ok(())
     }

@@ -42,12 +42,35 @@ fn counts_line(rep: &SuiteReport) -> String {
     )
 }
 
-/// The table printed at the end of a suite: scene, verdict, min clearance, min safety-zone
-/// time, sim duration, wall time; then one line per failed, skipped or broken scene; then totals.
+/// The cause column of a scene: the failed criteria's attribution in short
+/// ("fsw", "sensor", "fsw+sensor"), "—" when there is none.
+fn cause_word(r: &SceneResult) -> String {
+    let w = r
+        .verdict
+        .as_ref()
+        .map(|v| v.cause_short())
+        .unwrap_or_default();
+    if w.is_empty() { "—".into() } else { w }
+}
+
+/// The failed criteria's attributions, one line each ("criterion: cause (numbers)").
+fn cause_lines(r: &SceneResult) -> Vec<String> {
+    r.verdict
+        .iter()
+        .flat_map(|v| v.failed())
+        .filter_map(|c| c.attribution.as_ref().map(|a| format!("{}: {a}", c.name)))
+        .collect()
+}
+
+/// The table printed at the end of a suite: scene, verdict, cause (of a failure:
+/// flight software or sensor-limited), min clearance, min safety-zone time, sim
+/// duration, wall time; then one line per failed, skipped or broken scene (with its
+/// causes); then totals.
 pub fn summary_table(rep: &SuiteReport) -> String {
-    let mut rows: Vec<[String; 6]> = vec![[
+    let mut rows: Vec<[String; 7]> = vec![[
         "scene".into(),
         "verdict".into(),
+        "cause".into(),
         "min clearance".into(),
         "min safety t".into(),
         "duration".into(),
@@ -57,13 +80,14 @@ pub fn summary_table(rep: &SuiteReport) -> String {
         rows.push([
             r.path.display().to_string(),
             status_word(r.status).into(),
+            cause_word(r),
             opt(r.min_clearance_m, "m"),
             opt(r.min_safety_time_s, "s"),
             opt(r.sim_time_s, "s"),
             format!("{:.1} s", r.wall_time_s),
         ]);
     }
-    let mut width = [0usize; 6];
+    let mut width = [0usize; 7];
     for row in &rows {
         for (w, c) in width.iter_mut().zip(row) {
             *w = (*w).max(c.chars().count());
@@ -74,7 +98,7 @@ pub fn summary_table(rep: &SuiteReport) -> String {
         let mut line = String::new();
         for (k, (c, w)) in row.iter().zip(width).enumerate() {
             let pad = w.saturating_sub(c.chars().count());
-            if k == 0 || k == 1 {
+            if k <= 2 {
                 let _ = write!(line, "{c}{}  ", " ".repeat(pad));
             } else {
                 let _ = write!(line, "{}{c}  ", " ".repeat(pad));
@@ -103,6 +127,9 @@ pub fn summary_table(rep: &SuiteReport) -> String {
                 r.path.display(),
                 r.message
             );
+            for line in cause_lines(r) {
+                let _ = writeln!(out, "  cause {line}");
+            }
         }
     }
     let part = rep
@@ -152,13 +179,21 @@ pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
             }
             SceneStatus::Failed => {
                 let mut s = TestCaseStatus::non_success(NonSuccessKind::Failure);
-                s.set_message(r.message.as_str()).set_type("verdict");
+                let cause = cause_word(r);
+                let message = if cause == "—" {
+                    r.message.clone()
+                } else {
+                    format!("{} [cause: {cause}]", r.message)
+                };
+                s.set_message(message).set_type("verdict");
                 if let Some(v) = &r.verdict {
-                    let lines: Vec<String> = v
-                        .criteria
-                        .iter()
-                        .map(|c| format!("{} {c}", if c.passed { "✓" } else { "✗" }))
-                        .collect();
+                    let mut lines: Vec<String> = Vec::new();
+                    for c in &v.criteria {
+                        lines.push(format!("{} {c}", if c.passed { "✓" } else { "✗" }));
+                        if let Some(a) = &c.attribution {
+                            lines.push(format!("  cause: {a}"));
+                        }
+                    }
                     s.set_description(lines.join("\n"));
                 }
                 s
@@ -183,6 +218,9 @@ pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
         }
         if let Some(c) = &r.clock {
             tc.add_property(Property::new("clock", c.as_str()));
+        }
+        if r.status == SceneStatus::Failed && cause_word(r) != "—" {
+            tc.add_property(Property::new("cause", cause_word(r)));
         }
         if let Some(e) = &r.evidence {
             tc.add_property(Property::new("evidence", e.display().to_string()));
@@ -273,7 +311,7 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
         html(&counts_line(rep)),
     );
     out.push_str(
-        "<table><tr><th>scene</th><th>verdict</th><th>min clearance</th><th>min safety t</th>\
+        "<table><tr><th>scene</th><th>verdict</th><th>cause</th><th>min clearance</th><th>min safety t</th>\
          <th>duration</th><th>end</th><th>faults</th><th>evidence</th></tr>\n",
     );
     for (i, r) in rep.results.iter().enumerate() {
@@ -297,9 +335,10 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
         };
         let _ = writeln!(
             out,
-            "<tr><td><a href=\"#s{i}\">{}</a></td><td class=\"{word}\">{word}</td><td>{clearance}</td>\
+            "<tr><td><a href=\"#s{i}\">{}</a></td><td class=\"{word}\">{word}</td><td>{}</td><td>{clearance}</td>\
              <td>{}</td><td>{}</td><td>{}</td><td>{faults}</td><td>{evidence}</td></tr>",
             html(&r.path.display().to_string()),
+            html(&cause_word(r)),
             opt(r.min_safety_time_s, "s"),
             opt(r.sim_time_s, "s"),
             html(r.end_reason.as_deref().unwrap_or("—")),
@@ -314,6 +353,14 @@ pub fn html_index(rep: &SuiteReport, out_dir: &Path) -> String {
             html(&r.path.display().to_string()),
             html(&r.message),
         );
+        let causes = cause_lines(r);
+        if !causes.is_empty() {
+            out.push_str("<ul class=\"cause\">");
+            for line in causes {
+                let _ = write!(out, "<li>cause {}</li>", html(&line));
+            }
+            out.push_str("</ul>\n");
+        }
         let Some(dir) = &r.report_dir else {
             continue;
         };
