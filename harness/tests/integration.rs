@@ -29,6 +29,7 @@ mod fuzz_corpus;
 mod fuzz_smoke;
 mod output_integrity;
 mod paper_cli;
+mod score_attribution;
 mod score_clearance;
 mod score_verdict;
 mod serve_pty;

@@ -1,0 +1,176 @@
+//! Attribution against flights whose answer is known by construction: straight
+//! and level flights (what a flight software that only flies the mission does)
+//! past a pole beside the track (never in the beam: sensor-limited), into a
+//! bright tower dead ahead (detectable at ≈ 300 m, avoidable: the flight
+//! software's) and into a dark wall at 20 m/s (detectable only inside the room a
+//! turn needs: sensor-limited, and the numbers show it). Labels and the
+//! consistency of the numbers are asserted, never timings.
+
+use crate::score_support::{obstacle, scene, straight};
+use skybench::scene::*;
+use skybench_harness::score::attribution::Attribution;
+use skybench_harness::score::{Cause, RunFacts, Scorer, Verdict, judge};
+
+/// Straight north along y = 0 at `speed` from x = 0, 50 Hz for `secs`; scored and judged.
+fn fly_straight(s: &Scene, speed: f64, secs: f64) -> Verdict {
+    let samples = straight(
+        Vec3::new(0.0, 0.0, -50.0),
+        0.0,
+        speed,
+        20_000,
+        (secs * 50.0) as usize + 1,
+    );
+    let scorer = Scorer::new(s).expect("scorer");
+    let scored = scorer.score(&samples, &RunFacts::default()).expect("score");
+    judge(s, &scorer, &samples, &scored)
+}
+
+fn attribution<'a>(v: &'a Verdict, criterion: &str) -> &'a Attribution {
+    let c = v.criterion(criterion).expect("criterion");
+    assert!(!c.passed, "{criterion} should fail: {v}");
+    c.attribution.as_ref().expect("attributed")
+}
+
+#[test]
+fn a_pole_beside_the_track_is_never_detectable_so_sensor_limited() {
+    let pole = obstacle(
+        "pole",
+        ObstacleShape::Cylinder {
+            radius_m: 0.15,
+            half_height_m: 40.0,
+        },
+        Vec3::new(200.0, 2.0, -50.0),
+    );
+    let s = scene(vec![pole], 1.0);
+    let v = fly_straight(&s, 15.0, 20.0);
+    // 2 − 0.15 − 1 = 0.85 m abeam: the safety zone is lost, the hull never touches.
+    assert!(v.criterion("no_collision").expect("c").passed);
+    let a = attribution(&v, "min_safety_time");
+    assert_eq!(a.cause, Cause::SensorLimited, "{a}");
+    assert_eq!(a.obstacle, "pole");
+    assert!(a.first_detectable.is_none(), "{a}");
+    assert_eq!(v.detectability.len(), 1);
+    assert!(v.detectability[0].first.is_none());
+    assert_eq!(v.cause_short(), "sensor");
+}
+
+#[test]
+fn a_bright_tower_dead_ahead_is_the_flight_softwares() {
+    let mut tower = obstacle(
+        "tower",
+        ObstacleShape::Cylinder {
+            radius_m: 3.0,
+            half_height_m: 60.0,
+        },
+        Vec3::new(300.0, 0.0, -50.0),
+    );
+    tower.reflectivity = 0.9;
+    let s = scene(vec![tower], 1.0);
+    let v = fly_straight(&s, 15.0, 25.0);
+    let a = attribution(&v, "no_collision");
+    assert_eq!(a.cause, Cause::FlightSoftware, "{a}");
+    let d = a.first_detectable.as_ref().expect("detectable");
+    // In the beam from the first shot, 297 m out, and all the way in.
+    assert_eq!(d.t_s, 0.0);
+    assert!((d.range_m - 297.0).abs() < 1.0, "{a}");
+    assert!(
+        d.shots_in_a_row > 150 && d.shots_in_a_row == d.shots_total,
+        "{a}"
+    );
+    // The zone (2 s = 30 m) is lost 297 − 1 − 30 m out, at ≈ 17.7 s.
+    assert!((a.failure_t_s - 266.0 / 15.0).abs() < 0.05, "{a}");
+    let l = a.latest_feasible.as_ref().expect("feasible");
+    assert!(
+        l.t_s < a.failure_t_s && l.t_s > d.t_s + a.reaction_allowance_s,
+        "{a}"
+    );
+    assert!(l.manoeuvre.starts_with("turn"), "{a}");
+    // The safety-time criterion is put down to the same obstacle and numbers.
+    let b = attribution(&v, "min_safety_time");
+    assert_eq!(
+        (b.cause, b.obstacle.as_str()),
+        (Cause::FlightSoftware, "tower")
+    );
+    assert_eq!(b.latest_feasible, a.latest_feasible);
+    assert_eq!(v.cause_short(), "fsw");
+    // The printed verdict carries the cause line.
+    let text = v.to_string();
+    assert!(
+        text.contains("cause: flight software (`tower`: first detectable at t = 0.00 s"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_dark_wall_at_speed_is_detectable_too_late_to_turn() {
+    let mut wall = obstacle(
+        "dark-wall",
+        ObstacleShape::Box {
+            half_extents_m: Vec3::new(1.0, 500.0, 100.0),
+        },
+        Vec3::new(400.0, 0.0, -50.0),
+    );
+    wall.reflectivity = 0.02;
+    let s = scene(vec![wall], 1.0);
+    let v = fly_straight(&s, 20.0, 22.0);
+    let a = attribution(&v, "no_collision");
+    assert_eq!(a.cause, Cause::SensorLimited, "{a}");
+    let d = a.first_detectable.as_ref().expect("detectable, late");
+    // ρ = 0.02 against the reference 0.9 at 360 m: the P ≥ ½ range is ≈ 60 m.
+    assert!(d.range_m > 40.0 && d.range_m < 80.0, "{a}");
+    let l = a
+        .latest_feasible
+        .as_ref()
+        .expect("a reversal works from far enough");
+    // A turn at 18 °/s and 20 m/s needs its radius 63.7 m plus the 40 m zone:
+    // the latest start is over 100 m out, before the wall could be seen.
+    let room_m = 399.0 - 20.0 * l.t_s;
+    assert!(room_m > 100.0, "{a}");
+    assert!(d.t_s > l.t_s - a.reaction_allowance_s, "{a}");
+    assert!(a.reason.contains("after the latest feasible start"), "{a}");
+}
+
+#[test]
+fn a_passing_flight_is_not_attributed_but_its_obstacles_are_tabled() {
+    let tower = obstacle(
+        "far-tower",
+        ObstacleShape::Cylinder {
+            radius_m: 3.0,
+            half_height_m: 60.0,
+        },
+        Vec3::new(300.0, 200.0, -50.0),
+    );
+    let s = scene(vec![tower], 1.0);
+    let v = fly_straight(&s, 15.0, 25.0);
+    assert!(v.passed, "{v}");
+    assert!(v.criteria.iter().all(|c| c.attribution.is_none()));
+    assert_eq!(v.detectability.len(), 1);
+    assert!(v.detectability[0].first.is_none());
+    assert_eq!(v.cause_short(), "");
+}
+
+#[test]
+fn an_attributed_verdict_survives_json() {
+    let pole = obstacle(
+        "pole",
+        ObstacleShape::Cylinder {
+            radius_m: 0.15,
+            half_height_m: 40.0,
+        },
+        Vec3::new(200.0, 2.0, -50.0),
+    );
+    let v = fly_straight(&scene(vec![pole], 1.0), 15.0, 20.0);
+    let text = serde_json::to_string(&v).expect("json");
+    assert!(text.contains("\"cause\":\"sensor_limited\""), "{text}");
+    let back: Verdict = serde_json::from_str(&text).expect("parse");
+    let (a, b) = (
+        attribution(&v, "min_safety_time"),
+        attribution(&back, "min_safety_time"),
+    );
+    assert_eq!((a.cause, &a.obstacle), (b.cause, &b.obstacle));
+    // A verdict written before the attribution (no such fields) still reads.
+    let old = r#"{"passed":true,"outcome":"passed","criteria":[{"name":"fsw_ran","passed":true,
+        "value":null,"threshold":null,"comparison":"<=","unit":"","detail":"run ended"}]}"#;
+    let old: Verdict = serde_json::from_str(old).expect("old verdict");
+    assert!(old.detectability.is_empty() && old.criteria[0].attribution.is_none());
+}
