@@ -103,67 +103,140 @@ pub fn family(scene: &Scene) -> Vec<Manoeuvre> {
     out
 }
 
-/// The trial flight of `m` from `start` for `horizon_s` seconds: the airframe
-/// starts at the sample's position, air-relative heading and airspeed (ground
-/// velocity less the mean wind), level and not turning, in the scene's mean wind
-/// without gusts (ASSUMPTION: the bench's airframe has no setter for the turn
-/// rate and climb angle, and a gust draw would make feasibility depend on a seed).
-pub fn fly(scene: &Scene, start: &PoseSample, m: &Manoeuvre, horizon_s: f64) -> Vec<PoseSample> {
-    let wind = Wind {
-        mean: scene.wind.mean,
-        gust_sigma_mps: 0.0,
-        gust_tau_s: 0.0,
-    };
-    let (_, _, heading) = start.attitude.euler_angles();
-    let mut vehicle = scene.vehicle.clone();
-    vehicle.position = start.position;
-    vehicle.heading_rad = heading;
-    let air = (start.ground_velocity - wind.mean).norm();
-    let (lo, hi) = vehicle.airspeed_range_mps;
-    vehicle.airspeed_mps = if lo <= hi { air.max(lo).min(hi) } else { air };
-    let mut af = Airframe::new(&vehicle, &wind, scene.seed);
-    let w = af.max_turn_rate_rps();
-    // The lag keeps turning for ≈ ω·τ after the rate command drops to 0.
-    let stop_at = (m.turn_rad.abs() - w * af.turn_lag_s()).max(0.0);
-    let climb = if m.climb {
-        scene.vehicle.climb_angle_limits_rad.1
-    } else {
-        0.0
-    };
-    let steps = (horizon_s / TRIAL_DT_S).ceil().max(1.0) as u64;
-    let mut out = Vec::with_capacity(steps as usize + 1);
-    let mut turned = 0.0;
-    for k in 0..=steps {
-        let s = af.state();
-        out.push(PoseSample {
-            t_us: start.t_us + (k as f64 * TRIAL_DT_S * 1e6).round() as u64,
+/// A trial flight of one manoeuvre, flown on demand (the airframe's turn lag
+/// makes every step many exact sub-arcs: a trial that fails early is not flown
+/// to its end). The airframe starts at the sample's position, air-relative
+/// heading and airspeed (ground velocity less the mean wind), level and not
+/// turning, in the scene's mean wind without gusts (ASSUMPTION: the bench's
+/// airframe has no setter for the turn rate and climb angle, and a gust draw
+/// would make feasibility depend on a seed).
+pub struct Flight {
+    af: Airframe,
+    start_us: u64,
+    turn_rad: f64,
+    /// Heading change after which the rate command drops to 0.
+    stop_at: f64,
+    climb_rad: f64,
+    turned: f64,
+    /// The samples flown so far, one per [`TRIAL_DT_S`] from the start.
+    pub samples: Vec<PoseSample>,
+}
+
+impl Flight {
+    /// The flight of `m` from `start` (its first sample is the start itself).
+    pub fn new(scene: &Scene, start: &PoseSample, m: &Manoeuvre) -> Self {
+        let wind = Wind {
+            mean: scene.wind.mean,
+            gust_sigma_mps: 0.0,
+            gust_tau_s: 0.0,
+        };
+        let (_, _, heading) = start.attitude.euler_angles();
+        let mut vehicle = scene.vehicle.clone();
+        vehicle.position = start.position;
+        vehicle.heading_rad = heading;
+        let air = (start.ground_velocity - wind.mean).norm();
+        let (lo, hi) = vehicle.airspeed_range_mps;
+        vehicle.airspeed_mps = if lo <= hi { air.max(lo).min(hi) } else { air };
+        let af = Airframe::new(&vehicle, &wind, scene.seed);
+        // The lag keeps turning for ≈ ω·τ after the rate command drops to 0.
+        let stop_at = (m.turn_rad.abs() - af.max_turn_rate_rps() * af.turn_lag_s()).max(0.0);
+        let climb_rad = if m.climb {
+            scene.vehicle.climb_angle_limits_rad.1
+        } else {
+            0.0
+        };
+        let mut f = Self {
+            af,
+            start_us: start.t_us,
+            turn_rad: m.turn_rad,
+            stop_at,
+            climb_rad,
+            turned: 0.0,
+            samples: Vec::new(),
+        };
+        f.record();
+        f
+    }
+
+    fn record(&mut self) {
+        let s = self.af.state();
+        let k = self.samples.len() as f64;
+        self.samples.push(PoseSample {
+            t_us: self.start_us + (k * TRIAL_DT_S * 1e6).round() as u64,
             position: s.position,
             attitude: s.attitude(),
             ground_velocity: s.ground_velocity,
         });
-        if k == steps {
-            break;
-        }
-        let rate = if m.turn_rad != 0.0 && turned < stop_at {
-            w * m.turn_rad.signum()
-        } else {
-            0.0
-        };
-        let cmd = FlightCommand {
-            lateral: Lateral::TurnRate { rps: rate },
-            vertical: Vertical::ClimbAngle { rad: climb },
-            airspeed_mps: None,
-        };
-        let before = af.state().heading_rad;
-        af.step(&cmd, TRIAL_DT_S);
-        turned += wrap_pi(af.state().heading_rad - before).abs();
     }
-    out
+
+    /// Flies on until `n` samples exist.
+    pub fn extend_to(&mut self, n: usize) {
+        let w = self.af.max_turn_rate_rps();
+        while self.samples.len() < n {
+            let rate = if self.turn_rad != 0.0 && self.turned < self.stop_at {
+                w * self.turn_rad.signum()
+            } else {
+                0.0
+            };
+            let cmd = FlightCommand {
+                lateral: Lateral::TurnRate { rps: rate },
+                vertical: Vertical::ClimbAngle {
+                    rad: self.climb_rad,
+                },
+                airspeed_mps: None,
+            };
+            let before = self.af.state().heading_rad;
+            self.af.step(&cmd, TRIAL_DT_S);
+            self.turned += wrap_pi(self.af.state().heading_rad - before).abs();
+            self.record();
+        }
+    }
 }
 
-/// Whether a trial flight keeps the safety zone of `expect`: no contact,
-/// safety-zone time ≥ its minimum, clearance ≥ its minimum (each when required).
+/// The whole trial flight of `m` from `start` over `horizon_s` seconds.
+pub fn fly(scene: &Scene, start: &PoseSample, m: &Manoeuvre, horizon_s: f64) -> Vec<PoseSample> {
+    let mut f = Flight::new(scene, start, m);
+    f.extend_to(samples_for(horizon_s));
+    f.samples
+}
+
+/// Samples of a trial over `horizon_s` seconds (both ends included).
+fn samples_for(horizon_s: f64) -> usize {
+    (horizon_s / TRIAL_DT_S).ceil().max(1.0) as usize + 1
+}
+
+/// Samples of the first prefix [`keeps_safety`] scores (3.2 s at 20 Hz); each
+/// further prefix is four times longer.
+const FIRST_PREFIX: usize = 64;
+
+/// Whether the trial of `m` from `start` over `horizon_s` keeps the safety zone
+/// of `expect`: no contact, safety-zone time ≥ its minimum, clearance ≥ its
+/// minimum (each when required). A failing trial mostly fails early, so it is
+/// flown and scored in prefixes of growing length (a prefix that fails decides;
+/// the whole trial decides a pass).
 pub fn keeps_safety(
+    scorer: &Scorer,
+    scene: &Scene,
+    start: &PoseSample,
+    m: &Manoeuvre,
+    horizon_s: f64,
+) -> Result<bool, ScoreError> {
+    let total = samples_for(horizon_s);
+    let mut flight = Flight::new(scene, start, m);
+    let mut n = FIRST_PREFIX;
+    while n < total {
+        flight.extend_to(n);
+        if !keeps_safety_all(scorer, &scene.expect, &flight.samples)? {
+            return Ok(false);
+        }
+        n *= 4;
+    }
+    flight.extend_to(total);
+    keeps_safety_all(scorer, &scene.expect, &flight.samples)
+}
+
+/// [`keeps_safety`] over every sample at once.
+fn keeps_safety_all(
     scorer: &Scorer,
     expect: &Expect,
     trial: &[PoseSample],
@@ -229,8 +302,7 @@ impl Search<'_> {
         let t = start.t_us as f64 * 1e-6;
         let horizon = self.horizon_s(t);
         for m in family(self.scene) {
-            let trial = fly(self.scene, start, &m, horizon);
-            if keeps_safety(self.scorer, &self.scene.expect, &trial)? {
+            if keeps_safety(self.scorer, self.scene, start, &m, horizon)? {
                 return Ok(Some((t, m)));
             }
         }
