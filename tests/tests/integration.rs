@@ -10,6 +10,8 @@
 mod support;
 
 // The tests, one module per former test binary.
+/// Attribution of failures to the flight software or the sensor, on scenes built for it.
+mod attribution_e2e;
 /// The real client libraries (MAVSDK, pymavlink, MAVProxy) against `skybench run`.
 mod clients;
 mod clock;
