@@ -25,6 +25,12 @@ fn fly_straight(s: &Scene, speed: f64, secs: f64) -> Verdict {
     judge(s, &scorer, &samples, &scored)
 }
 
+fn attributed_block(v: &Verdict) -> &Attribution {
+    let a = attribution(v, "no_collision");
+    assert_eq!(a.obstacle, "block", "{a}");
+    a
+}
+
 fn attribution<'a>(v: &'a Verdict, criterion: &str) -> &'a Attribution {
     let c = v.criterion(criterion).expect("criterion");
     assert!(!c.passed, "{criterion} should fail: {v}");
@@ -131,7 +137,7 @@ fn a_dark_wall_at_speed_is_detectable_too_late_to_turn() {
 }
 
 #[test]
-fn a_passing_flight_is_not_attributed_but_its_obstacles_are_tabled() {
+fn a_passing_flight_is_not_attributed() {
     let tower = obstacle(
         "far-tower",
         ObstacleShape::Cylinder {
@@ -143,9 +149,9 @@ fn a_passing_flight_is_not_attributed_but_its_obstacles_are_tabled() {
     let s = scene(vec![tower], 1.0);
     let v = fly_straight(&s, 15.0, 25.0);
     assert!(v.passed, "{v}");
+    // A passing run costs nothing: no table, no labels.
     assert!(v.criteria.iter().all(|c| c.attribution.is_none()));
-    assert_eq!(v.detectability.len(), 1);
-    assert!(v.detectability[0].first.is_none());
+    assert!(v.detectability.is_empty());
     assert_eq!(v.cause_short(), "");
 }
 
@@ -173,4 +179,40 @@ fn an_attributed_verdict_survives_json() {
         "value":null,"threshold":null,"comparison":"<=","unit":"","detail":"run ended"}]}"#;
     let old: Verdict = serde_json::from_str(old).expect("old verdict");
     assert!(old.detectability.is_empty() && old.criteria[0].attribution.is_none());
+}
+
+#[test]
+fn an_obstacle_behind_a_nearer_one_is_not_detectable_through_it() {
+    let mut block = obstacle(
+        "block",
+        ObstacleShape::Box {
+            half_extents_m: Vec3::new(1.0, 10.0, 20.0),
+        },
+        Vec3::new(200.0, 0.0, -50.0),
+    );
+    block.reflectivity = 0.9;
+    let mut tower = obstacle(
+        "tower",
+        ObstacleShape::Cylinder {
+            radius_m: 3.0,
+            half_height_m: 60.0,
+        },
+        Vec3::new(300.0, 0.0, -50.0),
+    );
+    tower.reflectivity = 0.9;
+    let s = scene(vec![block, tower], 1.0);
+    // Straight into the block (contact at ≈ 13.2 s): the tower stays behind it.
+    let v = fly_straight(&s, 15.0, 20.0);
+    let a = attributed_block(&v);
+    assert_eq!(a.cause, Cause::FlightSoftware, "{a}");
+    let d = &v.detectability;
+    let block = d[0].first.as_ref().expect("the block is in the beam");
+    assert_eq!(block.t_s, 0.0);
+    assert!((block.range_m - 199.0).abs() < 1.0, "{block:?}");
+    assert_eq!(block.shots_in_a_row, block.shots_total);
+    assert!(
+        d[1].first.is_none(),
+        "the tower hides behind the block: {:?}",
+        d[1]
+    );
 }

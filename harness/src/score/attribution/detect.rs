@@ -75,11 +75,12 @@ impl Casting<'_> {
 }
 
 /// Every obstacle of the world (scene order, terrain last) with its first
-/// detectable shot along `samples`.
+/// detectable shot along `samples`, among the shots up to `until_us`.
 pub fn first_detectable(
     scene: &Scene,
     mut casting: Casting<'_>,
     samples: &[PoseSample],
+    until_us: u64,
 ) -> Result<Vec<ObstacleDetectability>, BeamError> {
     let beam = Beam::new(&scene.sensor, scene.seed)?;
     let n = casting.at(0.0).obstacle_count();
@@ -87,7 +88,7 @@ pub fn first_detectable(
     // Whether obstacle i was detectable in the previous shot (for the run length).
     let mut running = vec![false; n];
     let period_us = 1e6 / scene.sensor.rate_hz;
-    let end_us = samples.last().map_or(0, |s| s.t_us);
+    let end_us = samples.last().map_or(0, |s| s.t_us).min(until_us);
     let mut cursor = 0usize;
     let mut k: u64 = 0;
     loop {

@@ -239,19 +239,18 @@ fn failure_time(scene: &Scene, scored: &ScoredRun) -> Option<f64> {
     t
 }
 
-/// Labels every failed criterion of `verdict` and fills its detectability table.
-/// First detectability is computed for every run (one beam cast per shot);
-/// feasibility only when a safety criterion failed. `casting` is the world the
-/// beam is cast in.
+/// Labels every failed criterion of `verdict`. When a safety criterion failed,
+/// the detectability table is filled from the shots up to the failure (later
+/// ones cannot change a label) and the latest feasible start searched; route
+/// criteria alone need neither. The beam is cast in the scorer's world, or,
+/// when the scene has movers, in one built here and moved through time.
 pub fn attribute(
     verdict: &mut Verdict,
     scene: &Scene,
     scorer: &Scorer,
-    casting: Casting<'_>,
     samples: &[PoseSample],
     scored: &ScoredRun,
 ) -> Result<(), AttributionError> {
-    let table = detect::first_detectable(scene, casting, samples)?;
     let failed_safety = verdict.criteria.iter().any(|c| {
         !c.passed
             && matches!(
@@ -259,8 +258,21 @@ pub fn attribute(
                 "no_collision" | "min_safety_time" | "min_clearance"
             )
     });
+    let t_fail = failure_time(scene, scored).filter(|_| failed_safety);
+    let table = match t_fail {
+        Some(t) => {
+            let until_us = (t.max(0.0) * 1e6).ceil() as u64;
+            if scene.obstacles.iter().any(|o| o.motion.is_some()) {
+                let mut w = World::build(scene)?;
+                detect::first_detectable(scene, Casting::Moving(&mut w), samples, until_us)?
+            } else {
+                detect::first_detectable(scene, Casting::Fixed(scorer.world()), samples, until_us)?
+            }
+        }
+        None => Vec::new(),
+    };
     let mut safety: Option<Attribution> = None;
-    if failed_safety && let Some(t_fail) = failure_time(scene, scored) {
+    if let Some(t_fail) = t_fail {
         let latest = feasible::Search {
             scene,
             scorer,
@@ -366,9 +378,9 @@ pub enum AttributionError {
 }
 
 /// Judges a scored run with attribution: what the runner and `skybench score`
-/// call. The beam is cast in the scorer's world, or, when the scene has movers,
-/// in one built here and moved through time. An attribution that cannot be
-/// computed leaves the verdict as judged and says why (`attribution_error`).
+/// call. A passed (or could-not-run) verdict is left as judged, at no cost; an
+/// attribution that cannot be computed leaves it as judged too and says why
+/// (`attribution_error`).
 pub fn judge(
     scene: &Scene,
     scorer: &Scorer,
@@ -376,34 +388,11 @@ pub fn judge(
     scored: &ScoredRun,
 ) -> Verdict {
     let mut verdict = Verdict::judge(&scored.score, &scene.expect, scene.duration_s);
-    if scored.score.fsw_failed {
+    if verdict.outcome != super::Outcome::Failed {
         return verdict;
     }
     let mut judged = verdict.clone();
-    let result = if scene.obstacles.iter().any(|o| o.motion.is_some()) {
-        World::build(scene)
-            .map_err(AttributionError::from)
-            .and_then(|mut w| {
-                attribute(
-                    &mut judged,
-                    scene,
-                    scorer,
-                    Casting::Moving(&mut w),
-                    samples,
-                    scored,
-                )
-            })
-    } else {
-        attribute(
-            &mut judged,
-            scene,
-            scorer,
-            Casting::Fixed(scorer.world()),
-            samples,
-            scored,
-        )
-    };
-    match result {
+    match attribute(&mut judged, scene, scorer, samples, scored) {
         Ok(()) => judged,
         Err(e) => {
             verdict.attribution_error = Some(skybench::error_chain(&e));
