@@ -34,4 +34,5 @@ mod score_clearance;
 mod score_verdict;
 mod serve_pty;
 mod signing_cli;
+mod suite_cause;
 mod suite_cli;
