@@ -216,3 +216,40 @@ fn an_obstacle_behind_a_nearer_one_is_not_detectable_through_it() {
         d[1]
     );
 }
+
+#[test]
+fn a_later_collision_is_judged_from_its_own_episode_not_an_earlier_graze() {
+    // A pole 2 m beside the track at 100 m (never detectable, the zone lost
+    // abeam at ≈ 5 s), then a tower of ρ = 0.3 dead ahead at 600 m, detectable
+    // from ≈ 230 m (≈ 24.5 s) and flown into at ≈ 39.6 s.
+    let pole = obstacle(
+        "pole",
+        ObstacleShape::Cylinder {
+            radius_m: 0.15,
+            half_height_m: 40.0,
+        },
+        Vec3::new(100.0, 2.0, -50.0),
+    );
+    let mut tower = obstacle(
+        "tower",
+        ObstacleShape::Cylinder {
+            radius_m: 3.0,
+            half_height_m: 60.0,
+        },
+        Vec3::new(600.0, 0.0, -50.0),
+    );
+    tower.reflectivity = 0.3;
+    let s = scene(vec![pole, tower], 1.0);
+    let v = fly_straight(&s, 15.0, 45.0);
+    let a = attribution(&v, "no_collision");
+    assert_eq!(a.obstacle, "tower", "{a}");
+    // The tower's zone (30 m) is lost 597 − 1 − 30 m out, not at the pole.
+    assert!((a.failure_t_s - 566.0 / 15.0).abs() < 0.05, "{a}");
+    let d = a.first_detectable.as_ref().expect("detectable");
+    let l = a.latest_feasible.as_ref().expect("feasible");
+    assert!(
+        d.t_s > 15.0 && d.t_s + a.reaction_allowance_s < l.t_s,
+        "{a}"
+    );
+    assert_eq!(a.cause, Cause::FlightSoftware, "{a}");
+}

@@ -239,6 +239,55 @@ fn failure_time(scene: &Scene, scored: &ScoredRun) -> Option<f64> {
     t
 }
 
+/// The latest time a failed safety criterion names: the contact, the minima.
+fn last_failure_time(scored: &ScoredRun) -> f64 {
+    let s = &scored.score;
+    [
+        s.collision.as_ref().map(|c| c.t_s),
+        s.min_safety_time.as_ref().map(|m| m.t_s),
+        s.min_clearance.as_ref().map(|m| m.t_s),
+    ]
+    .into_iter()
+    .flatten()
+    .fold(0.0, f64::max)
+}
+
+/// Whether a per-tick record breaks the safety zone of `expect`.
+fn breaks_zone(e: &skybench::scene::Expect, r: &super::ClearanceRecord) -> bool {
+    (e.min_safety_time_s > 0.0 && r.safety_time_s.is_some_and(|s| s < e.min_safety_time_s))
+        || (e.min_clearance_m > 0.0 && r.clearance_m.is_some_and(|c| c < e.min_clearance_m))
+}
+
+/// When the safety zone was lost against obstacle `index` in the episode that
+/// holds time `t_s` (a contact, a minimum): walking back from there over the
+/// exact per-tick records whose nearest obstacle is this one and that break the
+/// zone. A run that grazed another obstacle's zone earlier is judged against
+/// this obstacle from its own episode, not from the first graze. `t_s` itself
+/// when no record says more (the plane z = 0, records that are bounds only).
+fn episode_start(scene: &Scene, scored: &ScoredRun, index: Option<usize>, t_s: f64) -> f64 {
+    let Some(i) = index else {
+        return t_s;
+    };
+    let ticks = &scored.ticks;
+    let t_us = (t_s.max(0.0) * 1e6).round() as u64;
+    let of_this = |k: usize| {
+        ticks.get(k).is_some_and(|r| {
+            r.exact && r.obstacle == Some(i as u32) && breaks_zone(&scene.expect, r)
+        })
+    };
+    let at = ticks.partition_point(|r| r.t_us <= t_us).saturating_sub(1);
+    // A contact between ticks is recorded on the tick after it.
+    let Some(mut k) = [at, at + 1].into_iter().find(|&k| of_this(k)) else {
+        return t_s;
+    };
+    while k > 0 && of_this(k - 1) {
+        k -= 1;
+    }
+    ticks
+        .get(k)
+        .map_or(t_s, |r| (r.t_us as f64 * 1e-6).min(t_s))
+}
+
 /// Labels every failed criterion of `verdict`. When a safety criterion failed,
 /// the detectability table is filled from the shots up to the failure (later
 /// ones cannot change a label) and the latest feasible start searched; route
@@ -258,7 +307,11 @@ pub fn attribute(
                 "no_collision" | "min_safety_time" | "min_clearance"
             )
     });
-    let t_fail = failure_time(scene, scored).filter(|_| failed_safety);
+    // The beam is fired up to the last moment a failed safety criterion names
+    // (later shots cannot change a label).
+    let t_fail = failure_time(scene, scored)
+        .filter(|_| failed_safety)
+        .map(|t| last_failure_time(scored).max(t));
     let table = match t_fail {
         Some(t) => {
             let until_us = (t.max(0.0) * 1e6).ceil() as u64;
@@ -272,16 +325,53 @@ pub fn attribute(
         None => Vec::new(),
     };
     let mut safety: Option<Attribution> = None;
-    if let Some(t_fail) = t_fail {
-        let latest = feasible::Search {
-            scene,
-            scorer,
-            samples,
-            failure_t_s: t_fail,
-        }
-        .latest_feasible()?;
+    if t_fail.is_some() {
         let allowance = reaction_allowance_s(scene);
-        let label = |name: &str, index: Option<usize>| {
+        // One search per distinct failure time (the criteria of one episode share it).
+        let mut searched: Vec<(f64, Option<FeasibleStart>)> = Vec::new();
+        let mut latest_for = |t: f64| -> Result<Option<FeasibleStart>, AttributionError> {
+            if let Some((_, l)) = searched.iter().find(|(x, _)| *x == t) {
+                return Ok(l.clone());
+            }
+            let l = feasible::Search {
+                scene,
+                scorer,
+                samples,
+                failure_t_s: t,
+            }
+            .latest_feasible()?;
+            searched.push((t, l.clone()));
+            Ok(l)
+        };
+        let index_of = |name: &str| {
+            table
+                .iter()
+                .find(|d| d.obstacle == name)
+                .map(|d| d.obstacle_index)
+        };
+        let s = &scored.score;
+        for c in verdict.criteria.iter_mut().filter(|c| !c.passed) {
+            // The obstacle responsible and when: the contact's, the minimum's.
+            let who = match c.name.as_str() {
+                "no_collision" => s.collision.as_ref().map(|x| {
+                    let i = (x.obstacle_index < table.len()).then_some(x.obstacle_index);
+                    (x.obstacle.clone(), i, x.t_s)
+                }),
+                "min_safety_time" => s
+                    .min_safety_time
+                    .as_ref()
+                    .map(|x| (x.obstacle.clone(), index_of(&x.obstacle), x.t_s)),
+                "min_clearance" => s
+                    .min_clearance
+                    .as_ref()
+                    .map(|x| (x.obstacle.clone(), index_of(&x.obstacle), x.t_s)),
+                _ => None,
+            };
+            let Some((name, index, t_c)) = who else {
+                continue;
+            };
+            let failure_t_s = episode_start(scene, scored, index, t_c);
+            let latest = latest_for(failure_t_s)?;
             let first = index
                 .and_then(|i| table.get(i))
                 .and_then(|d| d.first.clone());
@@ -294,44 +384,20 @@ pub fn attribute(
                 ),
                 Some(_) => decide(first.as_ref(), latest.as_ref(), allowance),
             };
-            Attribution {
+            let a = Attribution {
                 cause,
-                obstacle: name.to_string(),
+                obstacle: name,
                 obstacle_index: index,
-                failure_t_s: t_fail,
+                failure_t_s,
                 first_detectable: first,
-                latest_feasible: latest.clone(),
+                latest_feasible: latest,
                 reaction_allowance_s: allowance,
                 reason,
-            }
-        };
-        let index_of = |name: &str| {
-            table
-                .iter()
-                .find(|d| d.obstacle == name)
-                .map(|d| d.obstacle_index)
-        };
-        let s = &scored.score;
-        for c in verdict.criteria.iter_mut().filter(|c| !c.passed) {
-            let a = match c.name.as_str() {
-                "no_collision" => s.collision.as_ref().map(|x| {
-                    let i = (x.obstacle_index < table.len()).then_some(x.obstacle_index);
-                    label(&x.obstacle, i)
-                }),
-                "min_safety_time" => s
-                    .min_safety_time
-                    .as_ref()
-                    .map(|x| label(&x.obstacle, index_of(&x.obstacle))),
-                "min_clearance" => s
-                    .min_clearance
-                    .as_ref()
-                    .map(|x| label(&x.obstacle, index_of(&x.obstacle))),
-                _ => None,
             };
             if safety.is_none() {
-                safety = a.clone();
+                safety = Some(a.clone());
             }
-            c.attribution = a;
+            c.attribution = Some(a);
         }
     }
     // The route criteria: inherited from the safety failure that ended or bent
