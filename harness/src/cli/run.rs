@@ -365,7 +365,7 @@ impl Observer for ClockConsole {
 }
 
 /// Prints the verdict: pass/fail (with `note` on that line) and every failed criterion
-/// with value and threshold.
+/// with value and threshold, and its cause (flight software or sensor-limited).
 fn print_verdict_noted(v: &crate::score::Verdict, note: &str) {
     println!(
         "  verdict:    {}{note}",
@@ -377,6 +377,12 @@ fn print_verdict_noted(v: &crate::score::Verdict, note: &str) {
     );
     for c in v.failed() {
         println!("    ✗ {c}");
+        if let Some(a) = &c.attribution {
+            println!("      cause: {a}");
+        }
+    }
+    if let Some(e) = &v.attribution_error {
+        println!("  attribution: not computed: {e}");
     }
 }
 

@@ -64,6 +64,12 @@ pub fn run(a: ScoreArgs) -> anyhow::Result<ExitCode> {
     );
     for c in r.verdict.failed() {
         println!("    ✗ {c}");
+        if let Some(a) = &c.attribution {
+            println!("      cause: {a}");
+        }
+    }
+    if let Some(e) = &r.verdict.attribution_error {
+        println!("  attribution: not computed: {e}");
     }
     println!(
         "  scene hash: {} ({})",
