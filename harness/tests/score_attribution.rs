@@ -253,3 +253,31 @@ fn a_later_collision_is_judged_from_its_own_episode_not_an_earlier_graze() {
     );
     assert_eq!(a.cause, Cause::FlightSoftware, "{a}");
 }
+
+#[test]
+fn a_mover_crossing_into_the_track_is_seen_only_when_it_is_on_it() {
+    // A 1.5 m sphere drifting west at 2 m/s along x = 300 from y = 40: it
+    // reaches the beam (y = 1.5) at 19.25 s, ≈ 10 m ahead of the aircraft, and
+    // the hull meets it at ≈ 19.8 s. A fixed forward beam cannot see a crosser
+    // before it is on the track: sensor-limited.
+    let mut mover = obstacle(
+        "crosser",
+        ObstacleShape::Sphere { radius_m: 1.5 },
+        Vec3::new(300.0, 40.0, -50.0),
+    );
+    mover.motion = Some(Motion {
+        waypoints: vec![
+            Vec3::new(300.0, 40.0, -50.0),
+            Vec3::new(300.0, -200.0, -50.0),
+        ],
+        speed_mps: 2.0,
+        looping: false,
+    });
+    let s = scene(vec![mover], 1.0);
+    let v = fly_straight(&s, 15.0, 25.0);
+    let a = attribution(&v, "no_collision");
+    assert_eq!(a.obstacle, "crosser", "{a}");
+    let d = a.first_detectable.as_ref().expect("seen on the track");
+    assert!((d.t_s - 19.25).abs() < 0.2 && d.range_m < 20.0, "{a}");
+    assert_eq!(a.cause, Cause::SensorLimited, "{a}");
+}
