@@ -55,6 +55,16 @@ fn the_suite_table_junit_json_and_index_carry_the_cause() {
         text.contains("cause min_safety_time: sensor-limited (`pole`: never detectable"),
         "{text}"
     );
+    // The totals split the failures, and the feasible runs' pass rate leaves the
+    // sensor-limited one out.
+    assert!(
+        text.contains("0 passed, 2 failed (1 flight software, 1 sensor-limited)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("feasible (all but the sensor-limited failures): 0 of 1 passed (0 %)"),
+        "{text}"
+    );
     // JUnit: the cause in the failure message and as a property.
     let xml = std::fs::read_to_string(&junit).expect("junit");
     let report = quick_junit::Report::deserialize_from_str(&xml).expect("JUnit parses");
@@ -79,6 +89,15 @@ fn the_suite_table_junit_json_and_index_carry_the_cause() {
     // JSON: the attribution with its numbers.
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).expect("json")).expect("parses");
+    assert_eq!(summary["failed_sensor_limited"], 1, "{summary}");
+    assert_eq!(
+        (
+            summary["feasible"].as_u64(),
+            summary["feasible_passed"].as_u64()
+        ),
+        (Some(1), Some(0)),
+        "{summary}"
+    );
     let scenes = summary["scenes"].as_array().expect("scenes");
     let tower = scenes
         .iter()

@@ -25,12 +25,48 @@ fn status_word(s: SceneStatus) -> &'static str {
     }
 }
 
-/// "N passed, N failed, N skipped, N could not run — T s", as the table and the index end.
+/// Whether a scene failed only for reasons the attribution calls sensor-limited: every
+/// failed criterion is attributed, and to the sensor. A failure with any criterion of
+/// the flight software's, or none attributed (the FSW crashed, a waypoint missed on
+/// its own), is the flight software's.
+pub fn sensor_limited(r: &SceneResult) -> bool {
+    r.status == SceneStatus::Failed
+        && r.verdict.as_ref().is_some_and(|v| {
+            let mut failed = v.failed().peekable();
+            failed.peek().is_some()
+                && failed.all(|c| {
+                    c.attribution
+                        .as_ref()
+                        .is_some_and(|a| a.cause == crate::score::Cause::SensorLimited)
+                })
+        })
+}
+
+/// Runs that were feasible (all but the sensor-limited failures and those that did not
+/// run) and how many of them passed: the flight software's own pass rate.
+pub fn feasible_counts(rep: &SuiteReport) -> (usize, usize) {
+    let ran = rep.count(SceneStatus::Passed) + rep.count(SceneStatus::Failed);
+    let limited = rep.results.iter().filter(|r| sensor_limited(r)).count();
+    (ran - limited, rep.count(SceneStatus::Passed))
+}
+
+/// "N passed, N failed (F flight software, S sensor-limited), N skipped, N could not run
+/// — T s", as the table and the index end.
 fn counts_line(rep: &SuiteReport) -> String {
+    let failed = rep.count(SceneStatus::Failed);
+    let limited = rep.results.iter().filter(|r| sensor_limited(r)).count();
+    let split = if failed > 0 {
+        format!(
+            " ({} flight software, {limited} sensor-limited)",
+            failed - limited
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "{} passed, {} failed, {} skipped, {} could not run — {:.1} s{}",
+        "{} passed, {} failed{split}, {} skipped, {} could not run — {:.1} s{}",
         rep.count(SceneStatus::Passed),
-        rep.count(SceneStatus::Failed),
+        failed,
         rep.count(SceneStatus::Skipped),
         rep.count(SceneStatus::Error),
         rep.wall_time_s,
@@ -153,6 +189,14 @@ pub fn summary_table(rep: &SuiteReport) -> String {
         rep.results.len(),
         counts_line(rep)
     );
+    let (feasible, passed) = feasible_counts(rep);
+    if feasible > 0 && rep.count(SceneStatus::Failed) > 0 {
+        let _ = writeln!(
+            out,
+            "feasible (all but the sensor-limited failures): {passed} of {feasible} passed ({:.0} %)",
+            100.0 * passed as f64 / feasible as f64
+        );
+    }
     out
 }
 
@@ -256,6 +300,9 @@ pub fn json_summary(rep: &SuiteReport) -> serde_json::Value {
         "total": rep.results.len(),
         "passed": rep.count(SceneStatus::Passed),
         "failed": rep.count(SceneStatus::Failed),
+        "failed_sensor_limited": rep.results.iter().filter(|r| sensor_limited(r)).count(),
+        "feasible": feasible_counts(rep).0,
+        "feasible_passed": feasible_counts(rep).1,
         "skipped": rep.count(SceneStatus::Skipped),
         "errors": rep.count(SceneStatus::Error),
         "interrupted": rep.interrupted,
