@@ -21,3 +21,5 @@ mod hostile_peer;
 mod process_tree;
 mod saa_closed_loop;
 mod saa_faults;
+/// The held-out encounter set `scenes/unseen/`: every file loads and carries the pass mark.
+mod unseen_scenes;
