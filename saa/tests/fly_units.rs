@@ -234,13 +234,15 @@ fn obstacle_right_of_path_turns_left_and_far_returns_are_ignored() {
     let (pt, _) = m.add_return(&q, r);
     let ev = av.on_return(&q, pt, r, &leg(), &m);
     assert_eq!(turn_of(&ev).map(|t| t.1), Some(Side::ChiDecreasing));
-    // Outside the corridor: nothing.
+    // Outside the corridor: nothing. The point is 150 m right at 150 m ahead:
+    // 45° off the velocity, beyond any crab the corridor credits to wind
+    // (30°: 45 m + 150 m · tan 30° = 132 m).
     let mut av2 = Avoider::new(AvoidConfig::default());
     let q2 = Pose {
-        attitude: [0.0, 0.0, (120.0f64 / 150.0).atan()],
+        attitude: [0.0, 0.0, (150.0f64 / 150.0).atan()],
         ..p
     };
-    let r2 = 150f64.hypot(120.0);
+    let r2 = 150f64.hypot(150.0);
     let (pt2, _) = m.add_return(&q2, r2);
     assert!(av2.on_return(&q2, pt2, r2, &leg(), &m).is_empty());
     assert!(!av2.is_avoiding());

@@ -11,6 +11,7 @@ mod bezier_props;
 mod distance_exact;
 mod distance_incremental;
 mod fly_confirm;
+mod fly_generalise;
 mod fly_mavlink_peer;
 mod fly_rs400_regressions;
 mod fly_units;

@@ -52,6 +52,9 @@ pub struct AvoidConfig {
     pub abeam_s: f64,
     /// Vehicle's maximum turn rate, rad/s.
     pub max_turn_rate: f64,
+    /// Cruise airspeed, m/s, for the wind estimate of [`design_speed`]
+    /// (the P 200's 55 km/h, the bench's default).
+    pub airspeed_mps: f64,
     /// Detection confirmation (M-of-N, `confirm.rs`) applied before returns reach the avoider.
     pub confirm: ConfirmConfig,
 }
@@ -69,6 +72,7 @@ impl Default for AvoidConfig {
             side_deadband_m: 3.0,
             abeam_s: pattern::ABEAM_CLEARANCE_S,
             max_turn_rate: 18f64.to_radians(),
+            airspeed_mps: 15.278,
             confirm: ConfirmConfig::default(),
         }
     }
@@ -288,6 +292,8 @@ pub struct Avoider {
     cfg: AvoidConfig,
     phase: Phase,
     speed: f64,
+    /// The fastest ground speed a plan may be flown at, m/s ([`design_speed`]).
+    design_speed: f64,
 }
 
 /// Margin added to the design safety distance for the hull and range noise, m.
@@ -315,6 +321,7 @@ impl Avoider {
             cfg,
             phase: Phase::Mission,
             speed: 15.0,
+            design_speed: 15.0,
         }
     }
 
@@ -364,20 +371,35 @@ impl Avoider {
                 }
                 Some((ahead, d))
             }
-            Phase::Turn { .. } => {
-                let u = Vec2::from_heading(pose.course());
-                let r = p - here;
-                Some((r.dot(u), -r.cross(u)))
-            }
-            Phase::Mission => {
-                let u = leg.dir();
-                let r = p - here;
-                let ahead = r.dot(u);
-                // Beyond the waypoint the path continues on the next leg, which the
-                // FSW does not know here; the straight extension is a fair proxy.
-                Some((ahead, -r.cross(u)))
-            }
+            // The predicted path: the course line while turning; the mission
+            // leg, or the course when it leaves the leg (intercepting it again
+            // after a hand-back), in the mission phase. Beyond the waypoint the
+            // path continues on the next leg, which the FSW does not know here;
+            // the straight extension is a fair proxy.
+            Phase::Turn { .. } => Some(corridor_offset(
+                here,
+                &[Vec2::from_heading(pose.course())],
+                p,
+            )),
+            Phase::Mission => Some(corridor_offset(
+                here,
+                &[leg.dir(), Vec2::from_heading(pose.course())],
+                p,
+            )),
         }
+    }
+
+    /// How far beyond `corridor_m` a return `ahead` metres out may lie and
+    /// still count: the beam looks along the heading, the aircraft goes along
+    /// its track, and in a crosswind they differ by the crab angle
+    /// asin(w⊥/V) (23° at 6 m/s): a wall across the track is met by the beam
+    /// `ahead · tan(crab)` beside it (127 m at 300 m). Zero while following a
+    /// plan (whose own check is the distance to the plan).
+    fn crab_allowance(&self, pose: &Pose, ahead: f64) -> f64 {
+        if matches!(self.phase, Phase::Follow { .. }) {
+            return 0.0;
+        }
+        crab_allowance_m(pose.attitude[2], pose.course(), ahead)
     }
 
     /// A new return (world point `point`, range `range_m`) measured at `pose`.
@@ -390,6 +412,7 @@ impl Avoider {
         mapper: &Mapper,
     ) -> Vec<Event> {
         self.speed = pose.ground_speed().max(1.0);
+        self.design_speed = design_speed(pose, self.cfg.airspeed_mps);
         let mut ev = Vec::new();
         if range_m > self.cfg.trigger_range_m || !range_m.is_finite() {
             return ev;
@@ -398,7 +421,7 @@ impl Avoider {
         let Some((ahead, lateral)) = self.path_offset(pose, leg, p) else {
             return ev;
         };
-        if ahead <= 0.0 || lateral.abs() > self.cfg.corridor_m {
+        if ahead <= 0.0 || lateral.abs() > self.cfg.corridor_m + self.crab_allowance(pose, ahead) {
             return ev;
         }
         // While following a plan, a return that the rest of the plan already
@@ -406,7 +429,7 @@ impl Avoider {
         // and any later plan is checked against it.
         let mut lateral = lateral;
         if let Phase::Follow { .. } = self.phase {
-            if lateral >= self.cfg.safety_s * self.speed + HULL_MARGIN_M {
+            if lateral >= self.cfg.safety_s * self.design_speed + HULL_MARGIN_M {
                 return ev;
             }
             // The side of the course the point lies on (right positive).
@@ -498,6 +521,7 @@ impl Avoider {
     /// One control step at `pose`: returns what to command and the events.
     pub fn step(&mut self, pose: &Pose, leg: &Leg, mapper: &Mapper) -> (Output, Vec<Event>) {
         self.speed = pose.ground_speed().max(1.0);
+        self.design_speed = design_speed(pose, self.cfg.airspeed_mps);
         let mut ev = Vec::new();
         let here = Vec2::new(pose.position[0], pose.position[1]);
         let vz = ((pose.position[2] - leg.z) * -0.2).clamp(-2.0, 2.0);
@@ -639,7 +663,9 @@ impl Avoider {
                         turn_samples(here, pose.course(), plan.turn_end, s, v / omega);
                     samples.extend(path.samples(3.0));
                     let d = min_distance_to_map(&samples, mapper);
-                    let t = d / v;
+                    // Judged at the fastest ground speed the plan may see: a
+                    // leg flown downwind is faster than the present one.
+                    let t = d / self.design_speed;
                     if t < self.cfg.safety_s {
                         if t > closest.1 {
                             closest = (d, t, format!("{:?}", plan.choice));
@@ -694,7 +720,7 @@ impl Avoider {
         // The map holds only what the beam has met: an obstacle extends past
         // its mapped points, so the blocked radius adds half a second of
         // flight to the design safety distance.
-        let safe = (self.cfg.safety_s + 0.5) * v;
+        let safe = (self.cfg.safety_s + 0.5) * self.design_speed;
         // Blocked within the hard safety radius; a cost that falls off up to
         // twice that radius keeps the path well clear where it can.
         let sq = mapper.edt().squared_distances();
@@ -774,7 +800,7 @@ impl Avoider {
         }
         let path = FollowPath::new(&sections).ok_or("degenerate A* path")?;
         let d = min_distance_to_map(&path.samples(3.0), mapper);
-        let t = d / v;
+        let t = d / self.design_speed;
         if t < pattern::SAFETY_THRESHOLD_S {
             return Err(format!(
                 "A* path passes {d:.1} m ({t:.2} s) from a mapped point"
@@ -793,6 +819,55 @@ impl Avoider {
             },
         ))
     }
+}
+
+/// The fastest ground speed the aircraft may fly at in the present wind, m/s:
+/// V + |w|, with the wind w = g − V·ĥ from the ground velocity g, the heading
+/// ĥ and the airspeed `airspeed` (ASSUMPTION: the configured cruise airspeed,
+/// since `saa fly` hears no airspeed sensor; a slower aircraft only makes the
+/// estimate conservative). Turned downwind the aircraft flies at V + |w|
+/// (21.3 m/s in a 6 m/s wind), so a plan's distances are judged at that
+/// speed. Never below the present ground speed.
+pub fn design_speed(pose: &Pose, airspeed: f64) -> f64 {
+    let h = Vec2::from_heading(pose.attitude[2]);
+    let g = Vec2::new(pose.velocity[0], pose.velocity[1]);
+    let w = g - h * airspeed;
+    (airspeed + w.norm()).max(g.norm())
+}
+
+/// Largest crab angle credited to wind, rad. ASSUMPTION: crosswinds up to
+/// half the airspeed (7.6 m/s at the P 200's 15.3 m/s, above the 3–8 m/s the
+/// encounter scenes fly in); a beam further off the velocity than asin(½) =
+/// 30° is a mount or a manoeuvre, not crab, and gets no allowance beyond it.
+pub const MAX_CRAB_RAD: f64 = std::f64::consts::FRAC_PI_6;
+
+/// The extra corridor half-width, m, for a return `ahead` metres out when
+/// the heading is `heading` and the ground course `course` (rad): `ahead ·
+/// tan(min(|heading − course|, MAX_CRAB_RAD))`.
+pub fn crab_allowance_m(heading: f64, course: f64, ahead: f64) -> f64 {
+    let crab = wrap_pi(heading - course).abs().min(MAX_CRAB_RAD);
+    ahead.max(0.0) * crab.tan()
+}
+
+/// Ahead distance and signed lateral offset (right positive) of `p` from the
+/// nearest of the lines through `here` along the unit directions `dirs`
+/// (first one wins ties). A line the point lies behind counts only if none
+/// has it ahead. `dirs` must not be empty (it returns an infinite offset).
+pub fn corridor_offset(here: Vec2, dirs: &[Vec2], p: Vec2) -> (f64, f64) {
+    let r = p - here;
+    let mut best = (f64::NEG_INFINITY, f64::INFINITY);
+    for u in dirs {
+        let (ahead, lateral) = (r.dot(*u), -r.cross(*u));
+        let better = match (ahead > 0.0, best.0 > 0.0) {
+            (true, false) => true,
+            (false, true) => false,
+            _ => lateral.abs() < best.1.abs(),
+        };
+        if better {
+            best = (ahead, lateral);
+        }
+    }
+    best
 }
 
 fn opposite(s: Side) -> Side {
