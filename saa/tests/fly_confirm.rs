@@ -142,15 +142,16 @@ fn a_dropout_burst_between_returns_does_not_break_confirmation() {
     }
     let (ok, _) = c.on_return(ret(pose(1.4, 206.0, 0.0, 0.0), 194.1));
     assert_eq!(ok.len(), 2);
-    // But a window's worth of shots later it would have been clutter.
+    // But a window's worth of shots later it would have been clutter: for a
+    // far return the window is 1 s of shots (10 at 10 Hz).
     let mut c = Confirmer::new(ConfirmConfig::default());
     let _ = c.on_return(ret(pose(1.0, 200.0, 0.0, 0.0), 200.0));
     let mut dropped = 0;
-    for k in 1..=6 {
+    for k in 1..=11 {
         dropped += c.no_target(1.0 + 0.1 * f64::from(k)).len();
     }
     assert_eq!(dropped, 1);
-    let (ok, _) = c.on_return(ret(pose(1.7, 210.5, 0.0, 0.0), 189.6));
+    let (ok, _) = c.on_return(ret(pose(2.2, 218.0, 0.0, 0.0), 182.0));
     assert!(ok.is_empty());
 }
 

@@ -1,12 +1,14 @@
 //! The rules that take `saa fly` beyond its own scenes (issue 15), each on
-//! synthetic poses, returns and maps: the crab corridor and design speed.
+//! synthetic poses, returns and maps: the crab corridor and design speed,
+//! the confirmation scaled by the sensor rate and the beam's sweep.
 
 use skybench_saa::bezier::Vec2;
 use skybench_saa::fly::avoid::{
     AvoidConfig, Avoider, Event, Leg, MAX_CRAB_RAD, corridor_offset, crab_allowance_m, design_speed,
 };
+use skybench_saa::fly::confirm::{ConfirmConfig, Confirmer, Return, expected_shots};
 use skybench_saa::fly::history::Pose;
-use skybench_saa::fly::mapper::{Mapper, Mount};
+use skybench_saa::fly::mapper::{Mapper, Mount, range_point};
 
 fn leg() -> Leg {
     Leg {
@@ -101,4 +103,92 @@ fn design_speed_is_airspeed_plus_wind() {
     assert!((design_speed(&crabbed(0.0, 0.0, va, 0.0), va) - va).abs() < 1e-9);
     // Faster than configured: never below the ground speed.
     assert!(design_speed(&crabbed(0.0, 0.0, 20.0, 0.0), va) >= 20.0);
+}
+
+// ---------------------------------------------------------------- confirmation
+
+fn ret(p: Pose, range: f64) -> Return {
+    Return {
+        pose: p,
+        range_m: range,
+        point: range_point(&p, &Mount::default(), range),
+    }
+}
+
+fn level(t: f64, x: f64, yaw: f64) -> Pose {
+    Pose {
+        t_s: t,
+        position: [x, 0.0, -50.0],
+        velocity: [15.0 * yaw.cos(), 15.0 * yaw.sin(), 0.0],
+        attitude: [0.0, 0.0, yaw],
+    }
+}
+
+/// `n` empty shots at `rate` Hz from `t0`: the confirmer learns the rate.
+fn empty_shots(c: &mut Confirmer, t0: f64, n: usize, rate: f64) -> f64 {
+    let mut t = t0;
+    for _ in 0..n {
+        c.no_target(t);
+        t += 1.0 / rate;
+    }
+    t
+}
+
+#[test]
+fn expected_shots_scale_with_rate_width_and_sweep() {
+    let w18 = 18f64.to_radians();
+    // 2 m at 200 m while turning 18 °/s: 0.01 rad / 0.314 rad/s = 32 ms.
+    let n10 = expected_shots(2.0, 200.0, w18, 10.0);
+    assert!((n10 - 0.3183).abs() < 1e-3, "{n10}");
+    assert!((expected_shots(2.0, 200.0, w18, 200.0) - 20.0 * n10).abs() < 1e-9);
+    assert!((expected_shots(2.0, 100.0, -w18, 10.0) - 2.0 * n10).abs() < 1e-9);
+    assert!(expected_shots(2.0, 200.0, 0.0, 10.0).is_infinite());
+}
+
+#[test]
+fn a_far_glimpse_in_a_fast_turn_confirms_alone_but_not_in_straight_flight() {
+    let w18 = 18f64.to_radians();
+    // Turning at 18 °/s at 10 Hz: a 2 m object at 200 m gets 0.3 shots.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    assert!((c.rate_hz().expect("rate") - 10.0).abs() < 1e-6);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 200.0), w18);
+    assert_eq!(ok.len(), 1, "a glimpse in a turn is acted on");
+    // The same return in straight flight waits for a witness.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 200.0), 0.0);
+    assert!(ok.is_empty());
+    // A near glimpse (bird, rain: below 40 m) is never confirmed alone.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 30.0), w18);
+    assert!(ok.is_empty());
+    // At 200 Hz the beam stays 6 shots on it: two are needed again.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 100, 200.0);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 200.0), w18);
+    assert!(ok.is_empty());
+}
+
+#[test]
+fn far_witnesses_count_over_a_second_whatever_the_rate() {
+    // A dim trunk seen every 7th shot at 10 Hz: 0.7 s apart, beyond the six
+    // shots a near return looks back over, inside the 1 s window.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    let (ok, _) = c.on_return(ret(level(t, 0.0, 0.0), 210.0));
+    assert!(ok.is_empty());
+    let t2 = empty_shots(&mut c, t + 0.1, 6, 10.0);
+    let (ok, _) = c.on_return(ret(level(t2, 10.5, 0.0), 199.6));
+    assert_eq!(ok.len(), 2, "both released");
+    // Near returns keep the six-shot window: a pair 0.7 s apart below 40 m
+    // with a third does not confirm when the first has left the six shots.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    c.on_return(ret(level(t, 0.0, 0.0), 30.0));
+    let t2 = empty_shots(&mut c, t + 0.1, 6, 10.0);
+    c.on_return(ret(level(t2, 10.5, 0.0), 19.6));
+    let (ok, _) = c.on_return(ret(level(t2 + 0.1, 12.0, 0.0), 18.1));
+    assert!(ok.is_empty(), "{ok:?}");
 }

@@ -127,6 +127,23 @@ impl PoseHistory {
         self.poses.is_empty()
     }
 
+    /// The yaw rate at `t_s`, rad/s (positive right), from the poses 0.2 s
+    /// apart ending there; 0 without history.
+    pub fn yaw_rate_at(&self, t_s: f64) -> f64 {
+        // Over the last 0.2 s (10 states at 50 Hz): long enough to average
+        // the state quantisation, short against a 1 s turn entry.
+        const SPAN_S: f64 = 0.2;
+        match (self.at(t_s - SPAN_S), self.at(t_s)) {
+            (Some(a), Some(b)) if b.t_s - a.t_s > 1e-3 => {
+                let d = (b.attitude[2] - a.attitude[2] + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                d / (b.t_s - a.t_s)
+            }
+            _ => 0.0,
+        }
+    }
+
     /// The pose at time `t_s`, interpolated (see the module docs).
     pub fn at(&self, t_s: f64) -> Option<Pose> {
         let first = self.poses.front()?;

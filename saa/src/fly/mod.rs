@@ -349,11 +349,14 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
             // it is mapped or shown to the avoider: a lone bird or rain echo
             // must neither turn the aircraft nor pollute the map.
             let (confirmed, clutter) = match (f.reading, history.at(t)) {
-                (Reading::Range { metres }, Some(pose)) => confirmer.on_return(Return {
-                    pose,
-                    range_m: metres,
-                    point: range_point(&pose, &cfg.mount, metres),
-                }),
+                (Reading::Range { metres }, Some(pose)) => confirmer.on_return_swept(
+                    Return {
+                        pose,
+                        range_m: metres,
+                        point: range_point(&pose, &cfg.mount, metres),
+                    },
+                    history.yaw_rate_at(t),
+                ),
                 _ => (Vec::new(), confirmer.no_target(t)),
             };
             for c in &clutter {
