@@ -1,6 +1,7 @@
 //! The rules that take `saa fly` beyond its own scenes (issue 15), each on
 //! synthetic poses, returns and maps: the crab corridor and design speed,
-//! the confirmation scaled by the sensor rate and the beam's sweep.
+//! the confirmation scaled by the sensor rate and the beam's sweep, the
+//! visibility layer and the surfaces that go on into unseen space.
 
 use skybench_saa::bezier::Vec2;
 use skybench_saa::fly::avoid::{
@@ -8,7 +9,7 @@ use skybench_saa::fly::avoid::{
 };
 use skybench_saa::fly::confirm::{ConfirmConfig, Confirmer, Return, expected_shots};
 use skybench_saa::fly::history::Pose;
-use skybench_saa::fly::mapper::{Mapper, Mount, range_point};
+use skybench_saa::fly::mapper::{Mapper, Mount, range_point, surface_of};
 
 fn leg() -> Leg {
     Leg {
@@ -191,4 +192,101 @@ fn far_witnesses_count_over_a_second_whatever_the_rate() {
     c.on_return(ret(level(t2, 10.5, 0.0), 19.6));
     let (ok, _) = c.on_return(ret(level(t2 + 0.1, 12.0, 0.0), 18.1));
     assert!(ok.is_empty(), "{ok:?}");
+}
+
+// ---------------------------------------------------------------- visibility and surfaces
+
+#[test]
+fn surface_of_takes_straight_runs_only() {
+    // Points along a line at 30° over 40 m, with ±0.5 m jitter.
+    let run: Vec<[f64; 2]> = (0..21)
+        .map(|i| {
+            let s = f64::from(i) * 2.0;
+            let j = if i % 2 == 0 { 0.5 } else { -0.5 };
+            let a = 30f64.to_radians();
+            [
+                100.0 + s * a.cos() - j * a.sin(),
+                50.0 + s * a.sin() + j * a.cos(),
+            ]
+        })
+        .collect();
+    let (a, b) = surface_of(&run).expect("a surface");
+    let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+    assert!((len - 40.0).abs() < 1.0, "{len}");
+    let dir = (b[1] - a[1])
+        .atan2(b[0] - a[0])
+        .to_degrees()
+        .rem_euclid(180.0);
+    assert!((dir - 30.0).abs() < 2.0, "{dir}");
+    // A compact cluster (a tower's face, 6 m) is no surface.
+    let tower: Vec<[f64; 2]> = (0..10).map(|i| [300.0, f64::from(i) * 0.6]).collect();
+    assert!(surface_of(&tower).is_none());
+    // Nor is a blob as wide as it is long.
+    let blob: Vec<[f64; 2]> = (0..25)
+        .map(|i| [f64::from(i % 5) * 5.0, f64::from(i / 5) * 5.0])
+        .collect();
+    assert!(surface_of(&blob).is_none());
+    assert!(surface_of(&run[..2]).is_none());
+}
+
+#[test]
+fn a_seen_wall_goes_on_into_unswept_space_and_stops_where_a_beam_passed() {
+    let mut m = mapper();
+    // A wall across the track at x = 300 seen over y = -20…20 from (100, 0).
+    for i in 0..=20 {
+        let y = -20.0 + 2.0 * f64::from(i);
+        let yaw = (y / 200.0f64).atan();
+        let p = Pose {
+            t_s: f64::from(i) * 0.1,
+            position: [100.0, 0.0, -50.0],
+            velocity: [15.0, 0.0, 0.0],
+            attitude: [0.0, 0.0, yaw],
+        };
+        let r = 200f64.hypot(y);
+        m.sweep(&p, Some(r));
+        let (_, marked) = m.add_return(&p, r);
+        assert!(marked);
+    }
+    assert!(
+        m.is_swept(200.0, 0.0),
+        "the beam crossed the space before the wall"
+    );
+    assert!(!m.is_swept(300.0, 60.0), "nothing looked there");
+    let ext = m.surface_extensions([100.0, 0.0], 400.0);
+    let east = ext.iter().filter(|p| p[1] > 21.0).count();
+    let west = ext.iter().filter(|p| p[1] < -21.0).count();
+    assert!(
+        east > 60 && west > 60,
+        "both unseen ends go on: {east} {west}"
+    );
+    assert!(
+        ext.iter().all(|p| (p[0] - 300.0).abs() < 2.0),
+        "along the wall's line"
+    );
+    // A no-target shot that passes 40 m east of the seen end, within the
+    // clear range, cuts the eastern continuation there.
+    let mut m2 = mapper();
+    for i in 0..=20 {
+        let y = -20.0 + 2.0 * f64::from(i);
+        let p = Pose {
+            t_s: f64::from(i) * 0.1,
+            position: [100.0, 0.0, -50.0],
+            velocity: [15.0, 0.0, 0.0],
+            attitude: [0.0, 0.0, (y / 200.0f64).atan()],
+        };
+        let r = 200f64.hypot(y);
+        m2.sweep(&p, Some(r));
+        m2.add_return(&p, r);
+    }
+    let q = Pose {
+        t_s: 3.0,
+        position: [250.0, 0.0, -50.0],
+        velocity: [15.0, 0.0, 0.0],
+        attitude: [0.0, 0.0, (40.0f64 / 50.0).atan()],
+    };
+    m2.sweep(&q, None);
+    let ext2 = m2.surface_extensions([100.0, 0.0], 400.0);
+    let east2 = ext2.iter().filter(|p| p[1] > 21.0).count();
+    assert!(east2 < 12, "cut near y = 40: {east2}");
+    assert!(ext2.iter().all(|p| p[1] < 42.0));
 }

@@ -314,6 +314,17 @@ pub fn min_distance_to_map(samples: &[Vec2], mapper: &Mapper) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Minimum distance from `samples` to `points` (x, y), m (infinite if none).
+pub fn min_distance_to_points(samples: &[Vec2], points: &[[f64; 2]]) -> f64 {
+    let mut best = f64::INFINITY;
+    for q in samples {
+        for p in points {
+            best = best.min((p[0] - q.x).hypot(p[1] - q.y));
+        }
+    }
+    best
+}
+
 impl Avoider {
     /// An avoider in the mission phase.
     pub fn new(cfg: AvoidConfig) -> Self {
@@ -630,8 +641,16 @@ impl Avoider {
         // is checked against *all* mapped points and the shortest that keeps
         // the design safety time wins (the current side breaks ties), so a
         // gap between obstacles is used when it is wide enough.
+        // Unseen space is not free: the unseen continuations of the surfaces
+        // seen (mapper.rs) count as mapped points for the check, and their
+        // far ends are critical points to plan around.
+        let extensions = mapper.surface_extensions([here.x, here.y], 400.0);
         let mut criticals: Vec<Vec2> = vec![obstacle];
-        for q in mapper.points() {
+        for q in extensions
+            .iter()
+            .map(|e| [e[0], e[1], 0.0])
+            .chain(mapper.points().iter().copied())
+        {
             let qv = Vec2::new(q[0], q[1]);
             let along = (qv - here).dot(u);
             let to_wp = (leg.to - qv).dot(u);
@@ -662,7 +681,8 @@ impl Avoider {
                     let mut samples =
                         turn_samples(here, pose.course(), plan.turn_end, s, v / omega);
                     samples.extend(path.samples(3.0));
-                    let d = min_distance_to_map(&samples, mapper);
+                    let d = min_distance_to_map(&samples, mapper)
+                        .min(min_distance_to_points(&samples, &extensions));
                     // Judged at the fastest ground speed the plan may see: a
                     // leg flown downwind is faster than the present one.
                     let t = d / self.design_speed;

@@ -4,6 +4,13 @@
 //! points inside the vertical band around the flight altitude mark the
 //! occupancy grid, whose exact Euclidean distance transform is kept current
 //! incrementally.
+//!
+//! Unseen space is not free (issue 15): a visibility layer records the cells
+//! each shot's beam has swept (free along the beam up to its return, or up to
+//! [`CLEAR_RANGE_M`] for a no-target shot), and a run of returns at
+//! consistent positions along a sweep is taken as a surface
+//! ([`Mapper::surface_extensions`]) that goes on beyond its seen ends until a
+//! beam has been seen to pass there.
 
 use crate::distance::{DistanceError, IncrementalEdt};
 use crate::grid::{GridError, OccupancyGrid, world_point_from_range};
@@ -67,7 +74,38 @@ pub struct Mapper {
     points: Vec<[f64; 3]>,
     mount: Mount,
     vertical_band_m: f64,
+    /// Visibility layer: cells a beam has crossed without a return, row-major.
+    swept: Vec<bool>,
 }
+
+/// How far a no-target shot proves the beam's line free, m. ASSUMPTION: the
+/// RS400's P_d 0.9 range for an effective reflectivity ρ·cos(i) = 0.05
+/// (docs/beam-model.md: 84.9 m): black paint at normal incidence, or a
+/// ρ = 0.2 wall met at 75° from its normal — which is how a turning beam
+/// meets an oblique wall; a brighter or squarer surface is seen further.
+pub const CLEAR_RANGE_M: f64 = 85.0;
+
+/// Consecutive returns closer than this belong to one run along a sweep, m:
+/// the 2 s safety zone at the P 200's 15.3 m/s (30.6 m). Two objects closer
+/// than that cannot be flown between anyway, so joining them into one
+/// surface loses no gap (a row of trees 22 m apart is a wall to the
+/// aircraft); at grazing incidence a sweeping beam's hits lie this far apart.
+pub const RUN_GAP_M: f64 = 30.6;
+
+/// A run shorter than this is a compact object, not a surface, m (ASSUMPTION:
+/// a tower's face seen across a sweep spans at most its diameter, ≤ 10 m for
+/// the towers and masts the P 200 meets).
+pub const MIN_SURFACE_M: f64 = 12.0;
+
+/// How far an extended return is taken to go on beyond its seen end, m
+/// (ASSUMPTION: the walls and wire spans of the encounters are 200–500 m;
+/// 150 m past the seen end covers the unseen part of such a surface from any
+/// point the beam meets it, unless a beam has passed there).
+pub const SURFACE_EXTENSION_M: f64 = 150.0;
+
+/// A surface: a run of returns along a straight line (its residual across the
+/// line at most this fraction of its length).
+const SURFACE_STRAIGHTNESS: f64 = 0.2;
 
 /// Largest grid side, cells (keeps the transform cheap).
 pub const MAX_CELLS_SIDE: usize = 2048;
@@ -113,7 +151,117 @@ impl Mapper {
             points: Vec::new(),
             mount,
             vertical_band_m,
+            swept: vec![false; rows * cols],
         })
+    }
+
+    /// Records the cells the beam of a shot at `pose` crossed free: up to one
+    /// cell short of its return at `range_m`, or up to [`CLEAR_RANGE_M`] for
+    /// a no-target shot (`None`); only the part of the beam inside the
+    /// vertical band around the vehicle counts.
+    pub fn sweep(&mut self, pose: &Pose, range_m: Option<f64>) {
+        let a = range_point(pose, &self.mount, 0.0);
+        let b = range_point(pose, &self.mount, 1.0);
+        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        if !d.iter().chain(a.iter()).all(|v| v.is_finite()) {
+            return;
+        }
+        let res = self.grid.resolution();
+        let mut len = match range_m {
+            Some(r) if r.is_finite() => r - 1.5 * res,
+            Some(_) => return,
+            None => CLEAR_RANGE_M,
+        };
+        if d[2].abs() > 1e-9 {
+            len = len.min(self.vertical_band_m / d[2].abs());
+        }
+        let horiz = d[0].hypot(d[1]);
+        if len <= 0.0 || horiz < 1e-6 {
+            return;
+        }
+        let step = 0.5 * res;
+        let n = (len / step).ceil().min(1e5) as usize;
+        let cols = self.grid.cols();
+        for i in 0..=n {
+            let s = (i as f64 * step).min(len);
+            if let Some((r, c)) = self.grid.world_to_cell(a[0] + d[0] * s, a[1] + d[1] * s)
+                && let Some(v) = self.swept.get_mut(r * cols + c)
+            {
+                *v = true;
+            }
+        }
+    }
+
+    /// Whether a beam has crossed the cell of world (x, y) free (false
+    /// outside the grid).
+    pub fn is_swept(&self, x: f64, y: f64) -> bool {
+        self.grid
+            .world_to_cell(x, y)
+            .and_then(|(r, c)| self.swept.get(r * self.grid.cols() + c).copied())
+            .unwrap_or(false)
+    }
+
+    /// The unseen continuations of the surfaces seen within `radius` of
+    /// `here`, as points every grid cell: each run of returns (consecutive
+    /// points closer than [`RUN_GAP_M`]) at least [`MIN_SURFACE_M`] long and
+    /// straight is a surface; beyond each seen end it is taken to go on along
+    /// its line for [`SURFACE_EXTENSION_M`], up to the first cell a beam has
+    /// crossed free (or an occupied cell, or the grid's edge).
+    pub fn surface_extensions(&self, here: [f64; 2], radius: f64) -> Vec<[f64; 2]> {
+        let near: Vec<[f64; 2]> = self
+            .points
+            .iter()
+            .filter(|p| (p[0] - here[0]).hypot(p[1] - here[1]) <= radius)
+            .map(|p| [p[0], p[1]])
+            .collect();
+        let mut out = Vec::new();
+        let mut start = 0;
+        for i in 1..=near.len() {
+            let broken = match (near.get(i), near.get(i.wrapping_sub(1))) {
+                (Some(p), Some(q)) => (p[0] - q[0]).hypot(p[1] - q[1]) > RUN_GAP_M,
+                _ => true,
+            };
+            if broken {
+                if let Some(run) = near.get(start..i)
+                    && let Some((a, b)) = surface_of(run)
+                {
+                    self.extend(a, b, &mut out);
+                    self.extend(b, a, &mut out);
+                }
+                start = i;
+            }
+        }
+        out
+    }
+
+    /// Points beyond `to` on the line `from` → `to` until a swept or occupied cell.
+    fn extend(&self, from: [f64; 2], to: [f64; 2], out: &mut Vec<[f64; 2]>) {
+        let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+        let n = dx.hypot(dy);
+        if n < 1e-9 {
+            return;
+        }
+        let (ux, uy) = (dx / n, dy / n);
+        let res = self.grid.resolution();
+        let mut s = res;
+        while s <= SURFACE_EXTENSION_M {
+            let (x, y) = (to[0] + ux * s, to[1] + uy * s);
+            let Some((r, c)) = self.grid.world_to_cell(x, y) else {
+                break;
+            };
+            if self
+                .swept
+                .get(r * self.grid.cols() + c)
+                .copied()
+                .unwrap_or(true)
+            {
+                break;
+            }
+            if self.grid.is_occupied(r, c) != Some(true) {
+                out.push([x, y]);
+            }
+            s += res;
+        }
     }
 
     /// The grid.
@@ -176,4 +324,38 @@ impl Mapper {
             .map(|p| (p[0] - x).hypot(p[1] - y))
             .fold(f64::INFINITY, f64::min)
     }
+}
+
+/// The seen ends of a run of points if it is a straight surface: at least
+/// [`MIN_SURFACE_M`] between its extreme projections on its principal axis,
+/// and an RMS distance from that axis at most [`SURFACE_STRAIGHTNESS`] of it.
+pub fn surface_of(run: &[[f64; 2]]) -> Option<([f64; 2], [f64; 2])> {
+    if run.len() < 3 {
+        return None;
+    }
+    let n = run.len() as f64;
+    let (mx, my) = run
+        .iter()
+        .fold((0.0, 0.0), |a, p| (a.0 + p[0] / n, a.1 + p[1] / n));
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in run {
+        let (x, y) = (p[0] - mx, p[1] - my);
+        sxx += x * x / n;
+        sxy += x * y / n;
+        syy += y * y / n;
+    }
+    // Principal axis of the 2 × 2 covariance.
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let (ux, uy) = (theta.cos(), theta.sin());
+    let (mut lo, mut hi, mut across) = (f64::INFINITY, f64::NEG_INFINITY, 0.0);
+    for p in run {
+        let (x, y) = (p[0] - mx, p[1] - my);
+        let t = x * ux + y * uy;
+        lo = lo.min(t);
+        hi = hi.max(t);
+        across += (x * uy - y * ux).powi(2) / n;
+    }
+    let len = hi - lo;
+    (len >= MIN_SURFACE_M && across.sqrt() <= SURFACE_STRAIGHTNESS * len)
+        .then(|| ([mx + ux * lo, my + uy * lo], [mx + ux * hi, my + uy * hi]))
 }

@@ -366,6 +366,14 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
                     point: c.point,
                 });
             }
+            // The visibility layer: every shot's beam, a return's up to it.
+            if let (Some(m), Some(pose)) = (mapper.as_mut(), history.at(t)) {
+                match f.reading {
+                    Reading::Range { metres } => m.sweep(&pose, Some(metres)),
+                    Reading::NoTarget => m.sweep(&pose, None),
+                    Reading::Error { .. } => {}
+                }
+            }
             let (Some(m), Some(leg)) = (mapper.as_mut(), leg) else {
                 continue;
             };
