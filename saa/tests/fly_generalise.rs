@@ -1,0 +1,292 @@
+//! The rules that take `saa fly` beyond its own scenes (issue 15), each on
+//! synthetic poses, returns and maps: the crab corridor and design speed,
+//! the confirmation scaled by the sensor rate and the beam's sweep, the
+//! visibility layer and the surfaces that go on into unseen space.
+
+use skybench_saa::bezier::Vec2;
+use skybench_saa::fly::avoid::{
+    AvoidConfig, Avoider, Event, Leg, MAX_CRAB_RAD, corridor_offset, crab_allowance_m, design_speed,
+};
+use skybench_saa::fly::confirm::{ConfirmConfig, Confirmer, Return, expected_shots};
+use skybench_saa::fly::history::Pose;
+use skybench_saa::fly::mapper::{Mapper, Mount, range_point, surface_of};
+
+fn leg() -> Leg {
+    Leg {
+        from: Vec2::new(0.0, 0.0),
+        to: Vec2::new(1000.0, 0.0),
+        z: -50.0,
+    }
+}
+
+fn mapper() -> Mapper {
+    Mapper::new(
+        &[[0.0, 0.0, -50.0], [1000.0, 0.0, -50.0]],
+        400.0,
+        2.0,
+        Mount::default(),
+        25.0,
+    )
+    .expect("map")
+}
+
+/// Northbound over the ground at `gs`, heading `yaw` (crab = yaw).
+fn crabbed(t: f64, x: f64, gs: f64, yaw: f64) -> Pose {
+    Pose {
+        t_s: t,
+        position: [x, 0.0, -50.0],
+        velocity: [gs, 0.0, 0.0],
+        attitude: [0.0, 0.0, yaw],
+    }
+}
+
+#[test]
+fn corridor_offset_takes_the_nearest_line_ahead() {
+    let here = Vec2::new(0.0, 0.0);
+    let north = Vec2::from_heading(0.0);
+    let east = Vec2::from_heading(90f64.to_radians());
+    // 100 m north-east-ish: 10 m east of the north line, 90 m off the east line.
+    let (ahead, lat) = corridor_offset(here, &[east, north], Vec2::new(100.0, 10.0));
+    assert!((ahead - 100.0).abs() < 1e-9 && (lat - 10.0).abs() < 1e-9);
+    // Behind the north line but ahead on the east line: the east line wins.
+    let (ahead, lat) = corridor_offset(here, &[north, east], Vec2::new(-5.0, 50.0));
+    // (5 m south of the east line: its right side.)
+    assert!(
+        (ahead - 50.0).abs() < 1e-9 && (lat - 5.0).abs() < 1e-9,
+        "{ahead} {lat}"
+    );
+}
+
+#[test]
+fn crab_allowance_grows_with_range_and_is_capped() {
+    let crab = 23f64.to_radians();
+    let a = crab_allowance_m(crab, 0.0, 300.0);
+    assert!((a - 300.0 * crab.tan()).abs() < 1e-9, "{a}");
+    // Either side, and wrapped across ±π.
+    assert!((crab_allowance_m(-crab, 0.0, 300.0) - a).abs() < 1e-9);
+    assert!((crab_allowance_m(3.0, 3.0 - crab + std::f64::consts::TAU, 300.0) - a).abs() < 1e-6);
+    // A beam 60° off the velocity is no crab: capped at 30°.
+    let capped = crab_allowance_m(60f64.to_radians(), 0.0, 100.0);
+    assert!((capped - 100.0 * MAX_CRAB_RAD.tan()).abs() < 1e-9);
+    assert_eq!(crab_allowance_m(0.0, 0.0, 300.0), 0.0);
+}
+
+#[test]
+fn a_wall_met_by_a_crabbed_beam_turns_from_far_away() {
+    // 6 m/s crosswind at V = 15.28: crab asin(6/15.28) = 23.1°, ground speed
+    // sqrt(V² − w²) = 14.05 m/s. The beam meets a wall 250 m out, 98 m beside
+    // the track: outside the 45 m corridor of the track, inside the crab's.
+    let crab = (6.0f64 / 15.28).asin();
+    let p = crabbed(10.0, 100.0, 14.05, crab);
+    let mut m = mapper();
+    let (pt, marked) = m.add_return(&p, 250.0);
+    assert!(marked);
+    assert!(pt[1] > 90.0, "the point lies beside the track: {pt:?}");
+    let mut av = Avoider::new(AvoidConfig::default());
+    let ev = av.on_return(&p, pt, 250.0, &leg(), &m);
+    assert!(ev.iter().any(|e| matches!(e, Event::Turn { .. })), "{ev:?}");
+    // Without crab (beam along the track) the same point is not on the path.
+    let calm = crabbed(10.0, 100.0, 15.28, 0.0);
+    let mut av = Avoider::new(AvoidConfig::default());
+    assert!(av.on_return(&calm, pt, 250.0, &leg(), &m).is_empty());
+}
+
+#[test]
+fn design_speed_is_airspeed_plus_wind() {
+    let va = 15.28;
+    let crab = (6.0f64 / va).asin();
+    let gs = va * crab.cos();
+    let p = crabbed(0.0, 0.0, gs, crab);
+    // A 6 m/s crosswind: turned downwind the aircraft flies at 21.28 m/s.
+    let v = design_speed(&p, va);
+    assert!((v - (va + 6.0)).abs() < 1e-6, "{v}");
+    // Calm air: the airspeed, i.e. the ground speed.
+    assert!((design_speed(&crabbed(0.0, 0.0, va, 0.0), va) - va).abs() < 1e-9);
+    // Faster than configured: never below the ground speed.
+    assert!(design_speed(&crabbed(0.0, 0.0, 20.0, 0.0), va) >= 20.0);
+}
+
+// ---------------------------------------------------------------- confirmation
+
+fn ret(p: Pose, range: f64) -> Return {
+    Return {
+        pose: p,
+        range_m: range,
+        point: range_point(&p, &Mount::default(), range),
+    }
+}
+
+fn level(t: f64, x: f64, yaw: f64) -> Pose {
+    Pose {
+        t_s: t,
+        position: [x, 0.0, -50.0],
+        velocity: [15.0 * yaw.cos(), 15.0 * yaw.sin(), 0.0],
+        attitude: [0.0, 0.0, yaw],
+    }
+}
+
+/// `n` empty shots at `rate` Hz from `t0`: the confirmer learns the rate.
+fn empty_shots(c: &mut Confirmer, t0: f64, n: usize, rate: f64) -> f64 {
+    let mut t = t0;
+    for _ in 0..n {
+        c.no_target(t);
+        t += 1.0 / rate;
+    }
+    t
+}
+
+#[test]
+fn expected_shots_scale_with_rate_width_and_sweep() {
+    let w18 = 18f64.to_radians();
+    // 2 m at 200 m while turning 18 °/s: 0.01 rad / 0.314 rad/s = 32 ms.
+    let n10 = expected_shots(2.0, 200.0, w18, 10.0);
+    assert!((n10 - 0.3183).abs() < 1e-3, "{n10}");
+    assert!((expected_shots(2.0, 200.0, w18, 200.0) - 20.0 * n10).abs() < 1e-9);
+    assert!((expected_shots(2.0, 100.0, -w18, 10.0) - 2.0 * n10).abs() < 1e-9);
+    assert!(expected_shots(2.0, 200.0, 0.0, 10.0).is_infinite());
+}
+
+#[test]
+fn a_far_glimpse_in_a_fast_turn_confirms_alone_but_not_in_straight_flight() {
+    let w18 = 18f64.to_radians();
+    // Turning at 18 °/s at 10 Hz: a 2 m object at 200 m gets 0.3 shots.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    assert!((c.rate_hz().expect("rate") - 10.0).abs() < 1e-6);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 200.0), w18);
+    assert_eq!(ok.len(), 1, "a glimpse in a turn is acted on");
+    // The same return in straight flight waits for a witness.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 200.0), 0.0);
+    assert!(ok.is_empty());
+    // A near glimpse (bird, rain: below 40 m) is never confirmed alone.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 30.0), w18);
+    assert!(ok.is_empty());
+    // At 200 Hz the beam stays 6 shots on it: two are needed again.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 100, 200.0);
+    let (ok, _) = c.on_return_swept(ret(level(t, 0.0, 0.3), 200.0), w18);
+    assert!(ok.is_empty());
+}
+
+#[test]
+fn far_witnesses_count_over_a_second_whatever_the_rate() {
+    // A dim trunk seen every 7th shot at 10 Hz: 0.7 s apart, beyond the six
+    // shots a near return looks back over, inside the 1 s window.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    let (ok, _) = c.on_return(ret(level(t, 0.0, 0.0), 210.0));
+    assert!(ok.is_empty());
+    let t2 = empty_shots(&mut c, t + 0.1, 6, 10.0);
+    let (ok, _) = c.on_return(ret(level(t2, 10.5, 0.0), 199.6));
+    assert_eq!(ok.len(), 2, "both released");
+    // Near returns keep the six-shot window: a pair 0.7 s apart below 40 m
+    // with a third does not confirm when the first has left the six shots.
+    let mut c = Confirmer::new(ConfirmConfig::default());
+    let t = empty_shots(&mut c, 0.0, 20, 10.0);
+    c.on_return(ret(level(t, 0.0, 0.0), 30.0));
+    let t2 = empty_shots(&mut c, t + 0.1, 6, 10.0);
+    c.on_return(ret(level(t2, 10.5, 0.0), 19.6));
+    let (ok, _) = c.on_return(ret(level(t2 + 0.1, 12.0, 0.0), 18.1));
+    assert!(ok.is_empty(), "{ok:?}");
+}
+
+// ---------------------------------------------------------------- visibility and surfaces
+
+#[test]
+fn surface_of_takes_straight_runs_only() {
+    // Points along a line at 30° over 40 m, with ±0.5 m jitter.
+    let run: Vec<[f64; 2]> = (0..21)
+        .map(|i| {
+            let s = f64::from(i) * 2.0;
+            let j = if i % 2 == 0 { 0.5 } else { -0.5 };
+            let a = 30f64.to_radians();
+            [
+                100.0 + s * a.cos() - j * a.sin(),
+                50.0 + s * a.sin() + j * a.cos(),
+            ]
+        })
+        .collect();
+    let (a, b) = surface_of(&run).expect("a surface");
+    let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+    assert!((len - 40.0).abs() < 1.0, "{len}");
+    let dir = (b[1] - a[1])
+        .atan2(b[0] - a[0])
+        .to_degrees()
+        .rem_euclid(180.0);
+    assert!((dir - 30.0).abs() < 2.0, "{dir}");
+    // A compact cluster (a tower's face, 6 m) is no surface.
+    let tower: Vec<[f64; 2]> = (0..10).map(|i| [300.0, f64::from(i) * 0.6]).collect();
+    assert!(surface_of(&tower).is_none());
+    // Nor is a blob as wide as it is long.
+    let blob: Vec<[f64; 2]> = (0..25)
+        .map(|i| [f64::from(i % 5) * 5.0, f64::from(i / 5) * 5.0])
+        .collect();
+    assert!(surface_of(&blob).is_none());
+    assert!(surface_of(&run[..2]).is_none());
+}
+
+#[test]
+fn a_seen_wall_goes_on_into_unswept_space_and_stops_where_a_beam_passed() {
+    let mut m = mapper();
+    // A wall across the track at x = 300 seen over y = -20…20 from (100, 0).
+    for i in 0..=20 {
+        let y = -20.0 + 2.0 * f64::from(i);
+        let yaw = (y / 200.0f64).atan();
+        let p = Pose {
+            t_s: f64::from(i) * 0.1,
+            position: [100.0, 0.0, -50.0],
+            velocity: [15.0, 0.0, 0.0],
+            attitude: [0.0, 0.0, yaw],
+        };
+        let r = 200f64.hypot(y);
+        m.sweep(&p, Some(r));
+        let (_, marked) = m.add_return(&p, r);
+        assert!(marked);
+    }
+    assert!(
+        m.is_swept(200.0, 0.0),
+        "the beam crossed the space before the wall"
+    );
+    assert!(!m.is_swept(300.0, 60.0), "nothing looked there");
+    let ext = m.surface_extensions([100.0, 0.0], 400.0);
+    let east = ext.iter().filter(|p| p[1] > 21.0).count();
+    let west = ext.iter().filter(|p| p[1] < -21.0).count();
+    assert!(
+        east > 60 && west > 60,
+        "both unseen ends go on: {east} {west}"
+    );
+    assert!(
+        ext.iter().all(|p| (p[0] - 300.0).abs() < 2.0),
+        "along the wall's line"
+    );
+    // A no-target shot that passes 40 m east of the seen end, within the
+    // clear range, cuts the eastern continuation there.
+    let mut m2 = mapper();
+    for i in 0..=20 {
+        let y = -20.0 + 2.0 * f64::from(i);
+        let p = Pose {
+            t_s: f64::from(i) * 0.1,
+            position: [100.0, 0.0, -50.0],
+            velocity: [15.0, 0.0, 0.0],
+            attitude: [0.0, 0.0, (y / 200.0f64).atan()],
+        };
+        let r = 200f64.hypot(y);
+        m2.sweep(&p, Some(r));
+        m2.add_return(&p, r);
+    }
+    let q = Pose {
+        t_s: 3.0,
+        position: [250.0, 0.0, -50.0],
+        velocity: [15.0, 0.0, 0.0],
+        attitude: [0.0, 0.0, (40.0f64 / 50.0).atan()],
+    };
+    m2.sweep(&q, None);
+    let ext2 = m2.surface_extensions([100.0, 0.0], 400.0);
+    let east2 = ext2.iter().filter(|p| p[1] > 21.0).count();
+    assert!(east2 < 12, "cut near y = 40: {east2}");
+    assert!(ext2.iter().all(|p| p[1] < 42.0));
+}
