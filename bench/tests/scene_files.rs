@@ -1,4 +1,5 @@
-//! Every shipped scene under `scenes/` loads, and the paper's scenes match the paper.
+//! Every shipped scene under `scenes/` and `encounters/` loads, and the paper's scenes
+//! match the paper.
 
 use std::path::{Path, PathBuf};
 
@@ -31,6 +32,10 @@ fn load(rel: &str) -> Scene {
 fn every_shipped_scene_loads_and_has_expectations() {
     let mut files = Vec::new();
     toml_files(&scenes_dir(), &mut files);
+    // The encounter families and the held-out set live outside `scenes/` (the main
+    // job's regression suite) but are scenes all the same, and their names must not
+    // clash with one another or with the suite's when flown together.
+    toml_files(&scenes_dir().join("../encounters"), &mut files);
     assert!(
         files.len() >= 8,
         "expected the 3 paper and 5 extra scenes, found {files:?}"

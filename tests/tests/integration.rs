@@ -23,5 +23,5 @@ mod hostile_peer;
 mod process_tree;
 mod saa_closed_loop;
 mod saa_faults;
-/// The held-out encounter set `scenes/unseen/`: every file loads and carries the pass mark.
+/// The held-out encounter set `encounters/unseen/`: every file loads and carries the pass mark.
 mod unseen_scenes;

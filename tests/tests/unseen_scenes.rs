@@ -1,8 +1,8 @@
-//! The held-out encounter set `scenes/unseen/` (issue 15, "Done when"): every
+//! The held-out encounter set `encounters/unseen/` (issue 15, "Done when"): every
 //! file loads with the loader `skybench scene check` runs
 //! (`skybench::scene::load_file`), is a closed-loop mission scene with the
 //! set's pass mark, says what it tests in a header comment, and has a seed of
-//! its own. Flying the set is `skybench suite scenes/unseen` (its README); this
+//! its own. Flying the set is `skybench suite encounters/unseen` (its README); this
 //! only keeps the files honest, so it flies nothing.
 
 use std::collections::BTreeSet;
@@ -12,7 +12,7 @@ use skybench::scene::load_file;
 
 /// The set's directory, from this package's manifest.
 fn unseen_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/unseen")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../encounters/unseen")
 }
 
 /// Every `*.toml` of the set, sorted by path (the suite's order).
@@ -30,10 +30,10 @@ fn scene_files() -> Vec<PathBuf> {
 #[test]
 fn every_unseen_scene_passes_scene_check_and_carries_the_pass_mark() {
     let files = scene_files();
-    // The issue's held-out set: 30–36 encounters (scenes/unseen/README.md).
+    // The issue's held-out set: 30–36 encounters (encounters/unseen/README.md).
     assert!(
         (30..=36).contains(&files.len()),
-        "scenes/unseen holds {} scenes, expected 30–36",
+        "encounters/unseen holds {} scenes, expected 30–36",
         files.len()
     );
     let mut seeds = BTreeSet::new();
@@ -95,7 +95,7 @@ fn the_unseen_readme_lists_every_scene() {
             .unwrap_or_default();
         assert!(
             readme.contains(&format!("`{stem}`")),
-            "scenes/unseen/README.md does not list `{stem}`"
+            "encounters/unseen/README.md does not list `{stem}`"
         );
     }
 }
