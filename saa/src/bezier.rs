@@ -57,7 +57,9 @@ impl Vec2 {
 
     /// Euclidean length.
     pub fn norm(self) -> f64 {
-        self.x.hypot(self.y)
+        // Not hypot: libm's is several times slower, and these are metres and
+        // m/s, nowhere near overflow. Planning calls this millions of times.
+        (self.x * self.x + self.y * self.y).sqrt()
     }
 
     /// Dot product.

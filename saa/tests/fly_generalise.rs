@@ -140,7 +140,7 @@ fn expected_shots_scale_with_rate_width_and_sweep() {
     let w18 = 18f64.to_radians();
     // 2 m at 200 m while turning 18 °/s: 0.01 rad / 0.314 rad/s = 32 ms.
     let n10 = expected_shots(2.0, 200.0, w18, 10.0);
-    assert!((n10 - 0.3183).abs() < 1e-3, "{n10}");
+    assert!((n10 - std::f64::consts::FRAC_1_PI).abs() < 1e-3, "{n10}");
     assert!((expected_shots(2.0, 200.0, w18, 200.0) - 20.0 * n10).abs() < 1e-9);
     assert!((expected_shots(2.0, 100.0, -w18, 10.0) - 2.0 * n10).abs() < 1e-9);
     assert!(expected_shots(2.0, 200.0, 0.0, 10.0).is_infinite());
@@ -289,4 +289,181 @@ fn a_seen_wall_goes_on_into_unswept_space_and_stops_where_a_beam_passed() {
     let east2 = ext2.iter().filter(|p| p[1] > 21.0).count();
     assert!(east2 < 12, "cut near y = 40: {east2}");
     assert!(ext2.iter().all(|p| p[1] < 42.0));
+}
+
+/// A shot from (x, y) at heading `yaw` with range `r` (None: no target),
+/// swept and, for a return, mapped.
+fn shot(m: &mut Mapper, t: f64, x: f64, y: f64, yaw: f64, r: Option<f64>) {
+    let p = Pose {
+        t_s: t,
+        position: [x, y, -50.0],
+        velocity: [15.0 * yaw.cos(), 15.0 * yaw.sin(), 0.0],
+        attitude: [0.0, 0.0, yaw],
+    };
+    m.sweep(&p, r);
+    if let Some(r) = r {
+        m.add_return(&p, r);
+    }
+}
+
+#[test]
+fn two_spots_with_nothing_seen_between_are_bridged_until_a_beam_crosses_steeply() {
+    // Two spots 120 m apart at x = 300 (y = -60 and y = 60), each seen head-on
+    // from x = 100: nothing has looked between them.
+    let mut m = mapper();
+    for i in 0..5 {
+        let t = f64::from(i) * 0.1;
+        shot(&mut m, t, 100.0, -60.0, 0.0, Some(200.0));
+        shot(&mut m, t + 0.05, 100.0, 60.0, 0.0, Some(200.0));
+    }
+    let bridges = m.unseen_bridges([100.0, 0.0], 400.0);
+    let between = bridges
+        .iter()
+        .filter(|p| (p[0] - 300.0).abs() < 1.0 && p[1].abs() < 50.0)
+        .count();
+    assert!(between > 40, "the stretch between is bridged: {between}");
+    // A bridge is a possible surface: it goes on past both spots too.
+    assert!(bridges.iter().any(|p| p[1] > 100.0) && bridges.iter().any(|p| p[1] < -100.0));
+
+    // A beam along the line between them (grazing it) proves nothing...
+    let mut grazed = mapper();
+    for i in 0..5 {
+        let t = f64::from(i) * 0.1;
+        shot(&mut grazed, t, 100.0, -60.0, 0.0, Some(200.0));
+        shot(&mut grazed, t + 0.05, 100.0, 60.0, 0.0, Some(200.0));
+    }
+    // (from (300, -130) heading east along x = 300, 5° off the line: no target)
+    shot(&mut grazed, 1.0, 300.0, -130.0, 85f64.to_radians(), None);
+    let still = grazed
+        .unseen_bridges([100.0, 0.0], 400.0)
+        .iter()
+        .filter(|p| (p[0] - 300.0).abs() < 1.0 && p[1].abs() < 50.0)
+        .count();
+    assert!(
+        still > 40,
+        "a grazing no-target beam does not cut it: {still}"
+    );
+    // ...a beam across it (from (230, 0) heading north, 90° to the line) does.
+    shot(&mut grazed, 1.1, 230.0, 0.0, 0.0, None);
+    let cut = grazed
+        .unseen_bridges([100.0, 0.0], 400.0)
+        .iter()
+        .filter(|p| (p[0] - 300.0).abs() < 1.0 && p[1].abs() < 50.0)
+        .count();
+    assert_eq!(cut, 0, "a beam passed between the two");
+}
+
+#[test]
+fn where_the_aircraft_has_flown_nothing_unseen_can_be() {
+    let mut m = mapper();
+    // A wall seen at x = 300 over y = -20..20 from (100, 0)...
+    for i in 0..=20 {
+        let y = -20.0 + 2.0 * f64::from(i);
+        shot(
+            &mut m,
+            f64::from(i) * 0.1,
+            100.0,
+            0.0,
+            (y / 200.0f64).atan(),
+            Some(200f64.hypot(y)),
+        );
+    }
+    let before = m.surface_extensions([100.0, 0.0], 400.0);
+    assert!(before.iter().any(|p| (p[1] - 60.0).abs() < 1.0));
+    // ...and the aircraft then flies across its line at y = 60 (beam pointing
+    // along the line, so only the flown cells count).
+    for k in 0..10 {
+        shot(
+            &mut m,
+            3.0 + f64::from(k) * 0.1,
+            290.0 + 2.0 * f64::from(k),
+            60.0,
+            0.0,
+            None,
+        );
+    }
+    let after = m.surface_extensions([100.0, 0.0], 400.0);
+    assert!(
+        after.iter().all(|p| p[1] < 60.0),
+        "the continuation stops where the aircraft flew"
+    );
+}
+
+#[test]
+fn a_swept_oblique_surface_points_to_its_receding_end() {
+    use skybench_saa::fly::avoid::receding_side;
+    use skybench_saa::pattern::Side;
+    let north = Vec2::from_heading(0.0);
+    // A wall at +30° to a northbound course (its far end to the east):
+    // turn right (χ increasing) to run along it.
+    let wall: Vec<Vec2> = (0..8)
+        .map(|i| {
+            let s = f64::from(i) * 5.0;
+            Vec2::new(
+                300.0 + s * 30f64.to_radians().cos(),
+                s * 30f64.to_radians().sin(),
+            )
+        })
+        .collect();
+    assert_eq!(receding_side(&wall, north), Some(Side::ChiIncreasing));
+    // The mirror wall: left.
+    let mirror: Vec<Vec2> = wall.iter().map(|p| Vec2::new(p.x, -p.y)).collect();
+    assert_eq!(receding_side(&mirror, north), Some(Side::ChiDecreasing));
+    // Square across the track, or along it: no side to prefer.
+    let square: Vec<Vec2> = (0..8)
+        .map(|i| Vec2::new(300.0, f64::from(i) * 5.0))
+        .collect();
+    assert_eq!(receding_side(&square, north), None);
+    let along: Vec<Vec2> = (0..8)
+        .map(|i| Vec2::new(300.0 + f64::from(i) * 5.0, 40.0))
+        .collect();
+    assert_eq!(receding_side(&along, north), None);
+    // Scattered points are no surface.
+    let scatter = [
+        Vec2::new(300.0, 0.0),
+        Vec2::new(310.0, 30.0),
+        Vec2::new(290.0, 12.0),
+        Vec2::new(320.0, -10.0),
+        Vec2::new(305.0, 25.0),
+    ];
+    assert_eq!(receding_side(&scatter, north), None);
+}
+
+#[test]
+fn a_head_on_spot_on_an_oblique_wall_reverses_the_turn_toward_the_receding_end() {
+    // Northbound at x = 100; the first return straight ahead at 200 m has no
+    // side, so the turn starts to the right (the tie-break). The sweep then
+    // walks the returns along a wall at -30° (far end to the west): the turn
+    // is reversed to the left once the run is a surface, and only once.
+    let mut m = mapper();
+    let mut av = Avoider::new(AvoidConfig::default());
+    let mut sides = Vec::new();
+    for i in 0..8 {
+        let t = 10.0 + f64::from(i) * 0.1;
+        let s = f64::from(i) * 4.0;
+        let target = Vec2::new(
+            300.0 + s * 30f64.to_radians().cos(),
+            -s * 30f64.to_radians().sin(),
+        );
+        let here = Vec2::new(100.0 + 1.5 * f64::from(i), 0.0);
+        let d = target - here;
+        let pose = Pose {
+            t_s: t,
+            position: [here.x, here.y, -50.0],
+            velocity: [15.0, 0.0, 0.0],
+            attitude: [0.0, 0.0, d.heading()],
+        };
+        m.sweep(&pose, Some(d.norm()));
+        let (point, _) = m.add_return(&pose, d.norm());
+        for e in av.on_return(&pose, point, d.norm(), &leg(), &m) {
+            if let Event::Turn { side, .. } = e {
+                sides.push(side);
+            }
+        }
+    }
+    use skybench_saa::pattern::Side;
+    assert_eq!(sides.first(), Some(&Side::ChiIncreasing), "{sides:?}");
+    assert_eq!(sides.last(), Some(&Side::ChiDecreasing), "{sides:?}");
+    let reversals = sides.windows(2).filter(|w| w[0] != w[1]).count();
+    assert_eq!(reversals, 1, "{sides:?}");
 }

@@ -5,10 +5,12 @@
 //! the distance transform, smoothed with Bézier sections). Both follow their
 //! curves by pure pursuit with velocity setpoints.
 //!
-//! Turn direction: away from the obstacle's side of the planned path (the
-//! sign of its lateral offset from the leg); when it lies within
-//! `side_deadband_m` of the path, toward the side with fewer mapped points
-//! within 300 m ahead; on a tie, to the right (χ increasing).
+//! Turn direction: the free side of the map when one side's turn arc runs
+//! near something mapped or unseen-but-possible and the other does not;
+//! otherwise away from the obstacle's side of the planned path (the sign of
+//! its lateral offset from the leg); when it lies within `side_deadband_m` of
+//! the path, toward the side with fewer mapped points within 300 m ahead; on
+//! a tie, toward the waypoint's side, then to the right (χ increasing).
 
 use serde::Serialize;
 
@@ -18,7 +20,8 @@ use crate::pattern::{self, Choice, Scenario, Side, TurnCategory};
 
 use super::confirm::ConfirmConfig;
 use super::history::Pose;
-use super::mapper::Mapper;
+use super::mapper::{Mapper, surface_of};
+use super::points::PointSet;
 
 /// Which strategy flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -294,6 +297,43 @@ pub struct Avoider {
     speed: f64,
     /// The fastest ground speed a plan may be flown at, m/s ([`design_speed`]).
     design_speed: f64,
+    /// Where the returns of the present turn fell, in order (the sweep).
+    turn_points: Vec<Vec2>,
+    /// Whether the present turn has already been reversed toward a surface's
+    /// receding end (once per turn: no see-saw).
+    turn_reversed: bool,
+}
+
+/// A surface swept by the turn decides the side only when it lies between
+/// these angles from the course, rad: nearer parallel (a dead end's side
+/// wall) there is nothing to turn toward, nearer square (a wall across the
+/// track) neither end recedes.
+const SURFACE_SIDE_MIN_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
+/// See [`SURFACE_SIDE_MIN_RAD`].
+const SURFACE_SIDE_MAX_RAD: f64 = 70.0 * std::f64::consts::PI / 180.0;
+
+/// The side that turns the course toward the receding end of the surface
+/// through the swept `points` (the end whose direction is within 90° of the
+/// course `u`), when they are a surface ([`surface_of`]) met at an angle
+/// between [`SURFACE_SIDE_MIN_RAD`] and [`SURFACE_SIDE_MAX_RAD`].
+pub fn receding_side(points: &[Vec2], u: Vec2) -> Option<Side> {
+    let run: Vec<[f64; 2]> = points.iter().map(|p| [p.x, p.y]).collect();
+    let (a, b) = surface_of(&run)?;
+    let mut d = Vec2::new(b[0] - a[0], b[1] - a[1]);
+    d = d * (1.0 / d.norm());
+    if d.dot(u) < 0.0 {
+        d = d * -1.0;
+    }
+    let angle = d.dot(u).clamp(-1.0, 1.0).acos();
+    if !(SURFACE_SIDE_MIN_RAD..=SURFACE_SIDE_MAX_RAD).contains(&angle) {
+        return None;
+    }
+    // Right positive, as the lateral offsets.
+    Some(if -d.cross(u) > 0.0 {
+        Side::ChiIncreasing
+    } else {
+        Side::ChiDecreasing
+    })
 }
 
 /// Margin added to the design safety distance for the hull and range noise, m.
@@ -319,10 +359,10 @@ pub fn min_distance_to_points(samples: &[Vec2], points: &[[f64; 2]]) -> f64 {
     let mut best = f64::INFINITY;
     for q in samples {
         for p in points {
-            best = best.min((p[0] - q.x).hypot(p[1] - q.y));
+            best = best.min((p[0] - q.x).powi(2) + (p[1] - q.y).powi(2));
         }
     }
-    best
+    best.sqrt()
 }
 
 impl Avoider {
@@ -333,6 +373,8 @@ impl Avoider {
             phase: Phase::Mission,
             speed: 15.0,
             design_speed: 15.0,
+            turn_points: Vec::new(),
+            turn_reversed: false,
         }
     }
 
@@ -454,6 +496,39 @@ impl Avoider {
             lateral_m: lateral,
         });
         let category = TurnCategory::from_distance(range_m).unwrap_or(TurnCategory::I);
+        // The turn sweeps the beam: when its returns line up into a surface
+        // met obliquely, the way round is along it, toward the end that
+        // recedes. A head-on oblique wall shows one spot until the sweep, so
+        // the first side was a guess. The reversal must also be the freer
+        // turn on the map (a corner of two walls lines up too, and inside a
+        // dead end neither way is free), and comes once per turn.
+        let mut reverse_to = None;
+        if let Phase::Turn {
+            side, category: c, ..
+        } = self.phase
+        {
+            self.turn_points.push(p);
+            let c = if category.turn_rate_deg_s() > c.turn_rate_deg_s() {
+                category
+            } else {
+                c
+            };
+            if let Some(toward) = (!self.turn_reversed && self.turn_points.len() >= 5)
+                .then(|| receding_side(&self.turn_points, Vec2::from_heading(pose.course())))
+                .flatten()
+                .filter(|toward| *toward != side)
+            {
+                let radius = self.design_speed / c.turn_rate_rad_s();
+                let (right, left) = self.arc_clearances(pose, p, radius, mapper);
+                let (to, from) = match toward {
+                    Side::ChiIncreasing => (right, left),
+                    Side::ChiDecreasing => (left, right),
+                };
+                if to > from {
+                    reverse_to = Some(toward);
+                }
+            }
+        }
         match &mut self.phase {
             Phase::Turn {
                 category: c,
@@ -462,13 +537,22 @@ impl Avoider {
                 side,
             } => {
                 *last_sensed_s = pose.t_s;
+                let mut changed = false;
                 if category.turn_rate_deg_s() > c.turn_rate_deg_s() {
                     *c = category;
                     *obstacle = p;
+                    changed = true;
+                }
+                if let Some(toward) = reverse_to {
+                    *side = toward;
+                    self.turn_reversed = true;
+                    changed = true;
+                }
+                if changed {
                     ev.push(Event::Turn {
                         t_s: pose.t_s,
-                        category,
-                        rate_deg_s: category.turn_rate_deg_s(),
+                        category: *c,
+                        rate_deg_s: c.turn_rate_deg_s(),
                         side: *side,
                         distance_m: range_m,
                     });
@@ -489,13 +573,39 @@ impl Avoider {
                     last_sensed_s: pose.t_s,
                     obstacle: p,
                 };
+                self.turn_points.clear();
+                self.turn_points.push(p);
+                self.turn_reversed = false;
             }
         }
         ev
     }
 
+    /// The side to turn to on a new return at `p` (lateral offset `lateral`
+    /// from the path, right positive). First the map: the turn is flown on
+    /// both sides, at the rate the range calls for, through
+    /// [`SIDE_ARC_RAD`] of heading, against every mapped point and the
+    /// unseen continuations and bridges (`mapper.rs`); when one side's arc
+    /// comes nearer to any of them than [`SIDE_NEAR_S`] of flight and the
+    /// other keeps [`SIDE_MARGIN_M`] more, that other side wins — the free
+    /// side. Otherwise the paper's rule: away from the obstacle's side of the
+    /// path; on the path, toward the side with fewer mapped points within
+    /// 300 m ahead; on a tie, toward the waypoint's side; on the waypoint's
+    /// line, to the right (χ increasing).
     fn choose_side(&self, pose: &Pose, leg: &Leg, p: Vec2, lateral: f64, mapper: &Mapper) -> Side {
-        // In Follow, keep turning the way the plan already avoids if unclear.
+        let here = Vec2::new(pose.position[0], pose.position[1]);
+        let range = p.dist(here);
+        let category = TurnCategory::from_distance(range).unwrap_or(TurnCategory::I);
+        let radius = self.design_speed / category.turn_rate_rad_s();
+        let (right, left) = self.arc_clearances(pose, p, radius, mapper);
+        let near = SIDE_NEAR_S * self.design_speed;
+        if right.min(left) < near && (right - left).abs() > SIDE_MARGIN_M {
+            return if right > left {
+                Side::ChiIncreasing
+            } else {
+                Side::ChiDecreasing
+            };
+        }
         if lateral.abs() > self.cfg.side_deadband_m {
             // Obstacle to the right (lateral > 0) → turn left (χ decreasing).
             return if lateral > 0.0 {
@@ -504,29 +614,60 @@ impl Avoider {
                 Side::ChiIncreasing
             };
         }
-        let here = Vec2::new(pose.position[0], pose.position[1]);
         let u = match self.phase {
             Phase::Mission => leg.dir(),
             _ => Vec2::from_heading(pose.course()),
         };
-        let (mut left, mut right) = (0usize, 0usize);
+        let (mut left_n, mut right_n) = (0usize, 0usize);
         for q in mapper.points() {
             let r = Vec2::new(q[0], q[1]) - here;
-            if r.norm() > 300.0 || r.dot(u) < 0.0 {
+            let off = -r.cross(u);
+            // A point on the path itself is on neither side.
+            if r.norm() > 300.0 || r.dot(u) < 0.0 || off.abs() <= self.cfg.side_deadband_m {
                 continue;
             }
-            if -r.cross(u) > 0.0 {
-                right += 1;
+            if off > 0.0 {
+                right_n += 1;
             } else {
-                left += 1;
+                left_n += 1;
             }
         }
-        let _ = p;
-        if right > left {
+        if right_n != left_n {
+            return if right_n > left_n {
+                Side::ChiDecreasing
+            } else {
+                Side::ChiIncreasing
+            };
+        }
+        // Toward the waypoint: the way back is shorter on its side.
+        let to_wp = leg.to - here;
+        if -to_wp.cross(u) < -self.cfg.side_deadband_m {
             Side::ChiDecreasing
         } else {
             Side::ChiIncreasing
         }
+    }
+
+    /// How near a turn of radius `radius` from `pose`, through
+    /// [`SIDE_ARC_RAD`] of heading, comes to anything mapped, the new return
+    /// `p`, or the unseen continuations and bridges, m: (right, left).
+    fn arc_clearances(&self, pose: &Pose, p: Vec2, radius: f64, mapper: &Mapper) -> (f64, f64) {
+        let here = Vec2::new(pose.position[0], pose.position[1]);
+        let mut obstacles = PointSet::from_points(
+            mapper
+                .points()
+                .iter()
+                .filter(|q| (q[0] - here.x).hypot(q[1] - here.y) <= 400.0)
+                .map(|q| [q[0], q[1]]),
+        );
+        obstacles.extend([[p.x, p.y]]);
+        obstacles.extend(mapper.surface_extensions([here.x, here.y], 400.0));
+        obstacles.extend(mapper.unseen_bridges([here.x, here.y], 400.0));
+        let arc = |side: Side| {
+            let samples = arc_samples(here, pose.course(), side, radius, SIDE_ARC_RAD);
+            obstacles.min_distance(&samples, QUERY_CAP_M)
+        };
+        (arc(Side::ChiIncreasing), arc(Side::ChiDecreasing))
     }
 
     /// One control step at `pose`: returns what to command and the events.
@@ -644,7 +785,13 @@ impl Avoider {
         // Unseen space is not free: the unseen continuations of the surfaces
         // seen (mapper.rs) count as mapped points for the check, and their
         // far ends are critical points to plan around.
-        let extensions = mapper.surface_extensions([here.x, here.y], 400.0);
+        let extensions = mapper.surface_extensions([here.x, here.y], PLAN_RADIUS_M);
+        let unseen = PointSet::from_points(
+            extensions
+                .iter()
+                .copied()
+                .chain(mapper.unseen_bridges([here.x, here.y], PLAN_RADIUS_M)),
+        );
         let mut criticals: Vec<Vec2> = vec![obstacle];
         for q in extensions
             .iter()
@@ -654,7 +801,7 @@ impl Avoider {
             let qv = Vec2::new(q[0], q[1]);
             let along = (qv - here).dot(u);
             let to_wp = (leg.to - qv).dot(u);
-            if along < -50.0 || to_wp < -50.0 || qv.dist(here) > 400.0 {
+            if along < -50.0 || to_wp < -50.0 || qv.dist(here) > PLAN_RADIUS_M {
                 continue;
             }
             if criticals.iter().all(|c| c.dist(qv) > 10.0) && criticals.len() < 24 {
@@ -673,8 +820,19 @@ impl Avoider {
                     let Ok(plan) = pattern::plan(&sc) else {
                         continue;
                     };
-                    // Fly the rest of the turn too: it is part of the path.
-                    let Some(path) = FollowPath::new(&plan.sections) else {
+                    // Fly the rest of the turn too: it is part of the path. It is
+                    // followed as Bézier arcs, not left to the pursuit: a long
+                    // turn's chord cuts across the inside of the turn, which is
+                    // where the pattern has not checked.
+                    let mut sections = arc_sections(
+                        here,
+                        pose.course(),
+                        plan.turn_end_heading_rad,
+                        s,
+                        v / plan.category.turn_rate_rad_s(),
+                    );
+                    sections.extend(plan.sections.iter().copied());
+                    let Some(path) = FollowPath::new(&sections) else {
                         continue;
                     };
                     let omega = plan.category.turn_rate_rad_s();
@@ -682,7 +840,7 @@ impl Avoider {
                         turn_samples(here, pose.course(), plan.turn_end, s, v / omega);
                     samples.extend(path.samples(3.0));
                     let d = min_distance_to_map(&samples, mapper)
-                        .min(min_distance_to_points(&samples, &extensions));
+                        .min(unseen.min_distance(&samples, QUERY_CAP_M));
                     // Judged at the fastest ground speed the plan may see: a
                     // leg flown downwind is faster than the present one.
                     let t = d / self.design_speed;
@@ -713,18 +871,28 @@ impl Avoider {
                 }
             }
         }
-        match best {
-            Some((_, path, ev)) => Ok((path, ev)),
-            None if closest.1.is_finite() => Err(format!(
+        let pattern_failed = match best {
+            Some((_, path, ev)) => return Ok((path, ev)),
+            None if closest.1.is_finite() => format!(
                 "best {} plan of {} critical point(s) passes {:.1} m ({:.2} s) from a mapped point, below {:.1} s",
                 closest.2,
                 criticals.len(),
                 closest.0,
                 closest.1,
                 self.cfg.safety_s
-            )),
-            None => Err("no pattern plan from here".into()),
+            ),
+            None => "no pattern plan from here".into(),
+        };
+        // The pattern goes round one critical point, abeam across the leg:
+        // along a long wall oblique to the leg every such plan crosses the
+        // wall's seen or unseen stretch. A* on the map, with the unseen
+        // stretches blocked as the mapped cells are, finds the way round
+        // the end.
+        if unseen.is_empty() {
+            return Err(pattern_failed);
         }
+        self.plan_astar_with(pose, leg, mapper, &unseen)
+            .map_err(|astar| format!("{pattern_failed}; A* with the unseen stretches: {astar}"))
     }
 
     fn plan_astar(
@@ -732,6 +900,18 @@ impl Avoider {
         pose: &Pose,
         leg: &Leg,
         mapper: &Mapper,
+    ) -> Result<(FollowPath, Event), String> {
+        self.plan_astar_with(pose, leg, mapper, &PointSet::new())
+    }
+
+    /// A* on the map, with the cells near `unseen` (points of unseen
+    /// stretches that may be surface) blocked like mapped ones.
+    fn plan_astar_with(
+        &self,
+        pose: &Pose,
+        leg: &Leg,
+        mapper: &Mapper,
+        unseen: &PointSet,
     ) -> Result<(FollowPath, Event), String> {
         let v = self.speed;
         let g = mapper.grid();
@@ -758,6 +938,9 @@ impl Avoider {
                     *p = (40.0 * (2.0 * safe - d) / safe) as f32;
                 }
             }
+        }
+        for q in unseen.points() {
+            stamp_disc(g, &mut blocked, q, safe);
         }
         let here = Vec2::new(pose.position[0], pose.position[1]);
         // Start a little ahead: the aircraft cannot turn on the spot.
@@ -819,7 +1002,9 @@ impl Avoider {
             }
         }
         let path = FollowPath::new(&sections).ok_or("degenerate A* path")?;
-        let d = min_distance_to_map(&path.samples(3.0), mapper);
+        let samples = path.samples(3.0);
+        let d =
+            min_distance_to_map(&samples, mapper).min(unseen.min_distance(&samples, QUERY_CAP_M));
         let t = d / self.design_speed;
         if t < pattern::SAFETY_THRESHOLD_S {
             return Err(format!(
@@ -888,6 +1073,101 @@ pub fn corridor_offset(here: Vec2, dirs: &[Vec2], p: Vec2) -> (f64, f64) {
         }
     }
     best
+}
+
+/// Marks the cells of `blocked` (row-major over `g`) within `radius` of `q`.
+fn stamp_disc(g: &crate::grid::OccupancyGrid, blocked: &mut [bool], q: [f64; 2], radius: f64) {
+    let res = g.resolution();
+    let n = (radius / res).ceil() as i64;
+    let cols = g.cols();
+    for i in -n..=n {
+        for j in -n..=n {
+            let (dx, dy) = (i as f64 * res, j as f64 * res);
+            if dx * dx + dy * dy > radius * radius {
+                continue;
+            }
+            if let Some((r, c)) = g.world_to_cell(q[0] + dx, q[1] + dy)
+                && let Some(b) = blocked.get_mut(r * cols + c)
+            {
+                *b = true;
+            }
+        }
+    }
+}
+
+/// The pattern plans around what is mapped within this distance, m: the
+/// whole of a 500–600 m wall met near its middle (its far end is what a plan
+/// has to go round), more than the 360 m the sensor reaches.
+const PLAN_RADIUS_M: f64 = 600.0;
+
+/// Distance queries against the unseen points look this far, m: beyond it a
+/// plan or an arc is as good as clear of them (the design safety zone is
+/// 40–55 m, the side choice's nearness 46–60 m).
+const QUERY_CAP_M: f64 = 80.0;
+
+/// Heading change over which [`Avoider::choose_side`] flies each side's turn,
+/// rad: 120°, more than the turns of the encounters take before the return
+/// is planned (the whole turn of TAB. 5's patterns is 90°).
+const SIDE_ARC_RAD: f64 = 2.0 * std::f64::consts::FRAC_PI_3;
+
+/// A side's turn arc passing nearer than this to anything mapped (s of flight
+/// at the design speed) makes the side choice the map's, not the paper's
+/// rule: 3 s, beyond the design safety zone.
+const SIDE_NEAR_S: f64 = 3.0;
+
+/// The map picks the side only when the two arcs' clearances differ by more
+/// than this, m (two grid cells and the hull: less is noise in the points).
+const SIDE_MARGIN_M: f64 = 6.0;
+
+/// The turn from `here` at `course` to the heading `to_heading` on the circle
+/// of `radius` to `side`, as cubic Bézier arcs of at most 90° each (control
+/// arms 4/3·tan(φ/4)·R: the standard circle approximation, within 0.03 % of
+/// the radius). Empty for a turn under 1°.
+fn arc_sections(
+    here: Vec2,
+    course: f64,
+    to_heading: f64,
+    side: Side,
+    radius: f64,
+) -> Vec<CubicBezier> {
+    let sign = side_sign(side);
+    let sweep = (sign * wrap_pi(to_heading - course)).rem_euclid(std::f64::consts::TAU);
+    if sweep < 1f64.to_radians() || !radius.is_finite() || radius <= 0.0 {
+        return Vec::new();
+    }
+    let centre = here + Vec2::from_heading(course).perp() * (sign * radius);
+    let n = (sweep / std::f64::consts::FRAC_PI_2).ceil().max(1.0) as usize;
+    let phi = sweep / n as f64;
+    let arm = 4.0 / 3.0 * (phi / 4.0).tan() * radius;
+    let a0 = (here - centre).heading();
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let (h0, h1) = (
+            course + sign * phi * i as f64,
+            course + sign * phi * (i + 1) as f64,
+        );
+        let p0 = centre + Vec2::from_heading(a0 + sign * phi * i as f64) * radius;
+        let p3 = centre + Vec2::from_heading(a0 + sign * phi * (i + 1) as f64) * radius;
+        let p1 = p0 + Vec2::from_heading(h0) * arm;
+        let p2 = p3 - Vec2::from_heading(h1) * arm;
+        match CubicBezier::new(p0, p1, p2, p3) {
+            Ok(c) => out.push(c),
+            Err(_) => return Vec::new(),
+        }
+    }
+    out
+}
+
+/// Points every 3 m along a turn of `sweep` rad from `here` at `course` on
+/// the circle of `radius` to `side`.
+fn arc_samples(here: Vec2, course: f64, side: Side, radius: f64, sweep: f64) -> Vec<Vec2> {
+    let sign = side_sign(side);
+    let centre = here + Vec2::from_heading(course).perp() * (sign * radius);
+    let a0 = (here - centre).heading();
+    let n = ((sweep * radius) / 3.0).ceil().max(1.0) as usize;
+    (0..=n)
+        .map(|i| centre + Vec2::from_heading(a0 + sign * sweep * i as f64 / n as f64) * radius)
+        .collect()
 }
 
 fn opposite(s: Side) -> Side {

@@ -74,8 +74,10 @@ pub struct Mapper {
     points: Vec<[f64; 3]>,
     mount: Mount,
     vertical_band_m: f64,
-    /// Visibility layer: cells a beam has crossed without a return, row-major.
-    swept: Vec<bool>,
+    /// Visibility layer: for each cell a beam has crossed without a return
+    /// (row-major), the heading of the last such beam as [`heading_code`]; 0
+    /// for a cell no beam has crossed.
+    swept: Vec<u8>,
 }
 
 /// How far a no-target shot proves the beam's line free, m. ASSUMPTION: the
@@ -84,6 +86,27 @@ pub struct Mapper {
 /// ρ = 0.2 wall met at 75° from its normal — which is how a turning beam
 /// meets an oblique wall; a brighter or squarer surface is seen further.
 pub const CLEAR_RANGE_M: f64 = 85.0;
+
+/// A no-target beam clears a stretch of a surface's line only when it crosses
+/// that line at least this steeply, rad (15°: incidence 75° from the normal,
+/// where ρ·cos i = 0.05 for ρ = 0.2 — [`CLEAR_RANGE_M`]'s own assumption).
+/// A beam along a wall at grazing incidence passes "through" it unseen.
+pub const MIN_CLEARING_ANGLE_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
+
+/// The visibility-layer code of a cell the aircraft itself has flown through.
+const FLOWN: u8 = 255;
+
+/// A beam heading (rad) as a visibility-layer code 1..=254 (0 is "not
+/// swept", [`FLOWN`] "flown through").
+fn heading_code(heading: f64) -> u8 {
+    let t = heading.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU;
+    1 + ((t * 253.0).round() as u8).min(253)
+}
+
+/// The heading (rad) a visibility-layer code stands for (±0.7°).
+fn heading_of_code(code: u8) -> f64 {
+    f64::from(code.saturating_sub(1)) / 253.0 * std::f64::consts::TAU
+}
 
 /// Consecutive returns closer than this belong to one run along a sweep, m:
 /// the 2 s safety zone at the P 200's 15.3 m/s (30.6 m). Two objects closer
@@ -102,6 +125,23 @@ pub const MIN_SURFACE_M: f64 = 12.0;
 /// 150 m past the seen end covers the unseen part of such a surface from any
 /// point the beam meets it, unless a beam has passed there).
 pub const SURFACE_EXTENSION_M: f64 = 150.0;
+
+/// Two mapped spots at most this far apart, with no beam having crossed the
+/// line between them, are taken to be joined by an unseen surface, m.
+/// ASSUMPTION: the walls and wire spans the P 200 meets are 200–500 m long,
+/// and a straight approach sees such a wall at one spot (every return on the
+/// track's line) and its next stretch only after a turn, as a second spot
+/// up to ~250 m from the first; two separate objects further apart than this
+/// leave a gap wide enough to plan through on what the beam shows later.
+pub const BRIDGE_MAX_M: f64 = 250.0;
+
+/// Mapped points closer than this are one spot for the bridges, m (the
+/// planner's critical-point spacing).
+const SPOT_SPACING_M: f64 = 10.0;
+
+/// At most this many spots take part in the bridges (nearest first), so the
+/// pairwise walk stays bounded on a dense map.
+const MAX_SPOTS: usize = 32;
 
 /// A surface: a run of returns along a straight line (its residual across the
 /// line at most this fraction of its length).
@@ -151,7 +191,7 @@ impl Mapper {
             points: Vec::new(),
             mount,
             vertical_band_m,
-            swept: vec![false; rows * cols],
+            swept: vec![0; rows * cols],
         })
     }
 
@@ -167,6 +207,16 @@ impl Mapper {
             return;
         }
         let res = self.grid.resolution();
+        // Where the aircraft is, nothing is: its own cell and those around
+        // it (the hull) are free whatever a surface's continuation says.
+        let cols = self.grid.cols();
+        for (dx, dy) in [(0.0, 0.0), (res, 0.0), (-res, 0.0), (0.0, res), (0.0, -res)] {
+            if let Some((r, c)) = self.grid.world_to_cell(a[0] + dx, a[1] + dy)
+                && let Some(v) = self.swept.get_mut(r * cols + c)
+            {
+                *v = FLOWN;
+            }
+        }
         let mut len = match range_m {
             Some(r) if r.is_finite() => r - 1.5 * res,
             Some(_) => return,
@@ -179,15 +229,16 @@ impl Mapper {
         if len <= 0.0 || horiz < 1e-6 {
             return;
         }
+        let code = heading_code(d[1].atan2(d[0]));
         let step = 0.5 * res;
         let n = (len / step).ceil().min(1e5) as usize;
-        let cols = self.grid.cols();
         for i in 0..=n {
             let s = (i as f64 * step).min(len);
             if let Some((r, c)) = self.grid.world_to_cell(a[0] + d[0] * s, a[1] + d[1] * s)
                 && let Some(v) = self.swept.get_mut(r * cols + c)
+                && *v != FLOWN
             {
-                *v = true;
+                *v = code;
             }
         }
     }
@@ -198,7 +249,7 @@ impl Mapper {
         self.grid
             .world_to_cell(x, y)
             .and_then(|(r, c)| self.swept.get(r * self.grid.cols() + c).copied())
-            .unwrap_or(false)
+            .is_some_and(|v| v != 0)
     }
 
     /// The unseen continuations of the surfaces seen within `radius` of
@@ -234,6 +285,97 @@ impl Mapper {
         out
     }
 
+    /// The unseen stretches between mapped spots within `radius` of `here`, as
+    /// points every grid cell: for two spots (points merged within 10 m)
+    /// farther apart than [`RUN_GAP_M`] (closer ones are one run already) and
+    /// at most [`BRIDGE_MAX_M`], when no cell on the segment between them has
+    /// been crossed free by a beam, the segment may be the part of one
+    /// surface the beam did not see (an oblique wall met head-on shows one
+    /// spot; its next stretch appears only after a turn). A plan through it
+    /// is a plan through unseen space, refused like one through a surface's
+    /// continuation, and such a surface goes on past both spots as a seen one
+    /// does ([`SURFACE_EXTENSION_M`], until a beam crossed its line). One
+    /// cell crossed steeply enough ([`MIN_CLEARING_ANGLE_RAD`]) breaks a
+    /// bridge: a beam passed between the two.
+    pub fn unseen_bridges(&self, here: [f64; 2], radius: f64) -> Vec<[f64; 2]> {
+        let mut near: Vec<([f64; 2], f64)> = self
+            .points
+            .iter()
+            .map(|p| ([p[0], p[1]], (p[0] - here[0]).hypot(p[1] - here[1])))
+            .filter(|(_, d)| *d <= radius)
+            .collect();
+        near.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let mut spots: Vec<[f64; 2]> = Vec::new();
+        for (p, _) in near {
+            if spots.len() >= MAX_SPOTS {
+                break;
+            }
+            if spots
+                .iter()
+                .all(|q| (p[0] - q[0]).hypot(p[1] - q[1]) > SPOT_SPACING_M)
+            {
+                spots.push(p);
+            }
+        }
+        let res = self.grid.resolution();
+        let mut out = Vec::new();
+        let mut segment = Vec::new();
+        for (i, a) in spots.iter().enumerate() {
+            for b in spots.iter().skip(i + 1) {
+                let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+                if len <= RUN_GAP_M || len > BRIDGE_MAX_M {
+                    continue;
+                }
+                segment.clear();
+                let n = (len / res).ceil() as usize;
+                let crossed = (1..n).any(|k| {
+                    let t = k as f64 / n as f64;
+                    let (x, y) = (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t);
+                    // The beams that hit a spot sweep up to 1.5 cells short of
+                    // it, so the cells next to either end prove nothing.
+                    let inside = (t * len).min((1.0 - t) * len) > 3.0 * res;
+                    match self.grid.world_to_cell(x, y) {
+                        Some((r, c)) => {
+                            if self.grid.is_occupied(r, c) != Some(true) {
+                                segment.push([x, y]);
+                            }
+                            inside && self.cleared_across(r, c, b[0] - a[0], b[1] - a[1])
+                        }
+                        // Off the grid is outside the mission's area: not bridged.
+                        None => true,
+                    }
+                });
+                if !crossed {
+                    out.extend_from_slice(&segment);
+                    // A surface through both spots would go on past them too.
+                    self.extend(*a, *b, &mut out);
+                    self.extend(*b, *a, &mut out);
+                }
+            }
+        }
+        out
+    }
+
+    /// Whether a beam crossed cell (r, c) free at an angle from a surface along
+    /// (dx, dy) wide enough to have seen that surface: at least
+    /// [`MIN_CLEARING_ANGLE_RAD`]. A beam that grazed the line proves nothing
+    /// about it — it would have missed a wall there too. Off the grid counts
+    /// as cleared (nothing to plan there).
+    fn cleared_across(&self, r: usize, c: usize, dx: f64, dy: f64) -> bool {
+        match self.swept.get(r * self.grid.cols() + c).copied() {
+            None => true,
+            Some(0) => false,
+            Some(FLOWN) => true,
+            Some(code) => {
+                let beam = heading_of_code(code);
+                let line = dy.atan2(dx);
+                // Angle between two undirected lines, in [0, π/2].
+                let a = (beam - line).rem_euclid(std::f64::consts::PI);
+                a.min(std::f64::consts::PI - a) >= MIN_CLEARING_ANGLE_RAD
+            }
+        }
+    }
+
     /// Points beyond `to` on the line `from` → `to` until a swept or occupied cell.
     fn extend(&self, from: [f64; 2], to: [f64; 2], out: &mut Vec<[f64; 2]>) {
         let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
@@ -249,12 +391,7 @@ impl Mapper {
             let Some((r, c)) = self.grid.world_to_cell(x, y) else {
                 break;
             };
-            if self
-                .swept
-                .get(r * self.grid.cols() + c)
-                .copied()
-                .unwrap_or(true)
-            {
+            if self.cleared_across(r, c, ux, uy) {
                 break;
             }
             if self.grid.is_occupied(r, c) != Some(true) {
@@ -319,10 +456,13 @@ impl Mapper {
     /// Exact minimum distance from (x, y) to the mapped points, metres (brute
     /// force over the points within `radius`; infinite if none).
     pub fn nearest_point_distance(&self, x: f64, y: f64) -> f64 {
+        // Squared distances, one root at the end: this runs for every sample
+        // of every candidate plan, and libm's hypot was a third of it.
         self.points
             .iter()
-            .map(|p| (p[0] - x).hypot(p[1] - y))
+            .map(|p| (p[0] - x).powi(2) + (p[1] - y).powi(2))
             .fold(f64::INFINITY, f64::min)
+            .sqrt()
     }
 }
 
@@ -357,5 +497,5 @@ pub fn surface_of(run: &[[f64; 2]]) -> Option<([f64; 2], [f64; 2])> {
     }
     let len = hi - lo;
     (len >= MIN_SURFACE_M && across.sqrt() <= SURFACE_STRAIGHTNESS * len)
-        .then(|| ([mx + ux * lo, my + uy * lo], [mx + ux * hi, my + uy * hi]))
+        .then_some(([mx + ux * lo, my + uy * lo], [mx + ux * hi, my + uy * hi]))
 }

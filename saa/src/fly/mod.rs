@@ -10,6 +10,7 @@ pub mod confirm;
 pub mod history;
 pub mod mapper;
 pub mod mavlink_client;
+pub mod points;
 pub mod rs400;
 pub mod serial;
 
