@@ -467,3 +467,66 @@ fn a_head_on_spot_on_an_oblique_wall_reverses_the_turn_toward_the_receding_end()
     let reversals = sides.windows(2).filter(|w| w[0] != w[1]).count();
     assert_eq!(reversals, 1, "{sides:?}");
 }
+
+/// Feeds the avoider returns from `targets` (one per 0.1 s) while flying
+/// north at `z`; returns the last step's output.
+fn feed(
+    av: &mut Avoider,
+    m: &mut Mapper,
+    targets: &[Vec2],
+    z: f64,
+    t0: f64,
+) -> skybench_saa::fly::avoid::Output {
+    let mut out = skybench_saa::fly::avoid::Output::Mission;
+    for (i, target) in targets.iter().enumerate() {
+        let t = t0 + i as f64 * 0.1;
+        let here = Vec2::new(100.0 + 1.5 * i as f64, 0.0);
+        let d = *target - here;
+        let pose = Pose {
+            t_s: t,
+            position: [here.x, here.y, z],
+            velocity: [15.0, 0.0, 0.0],
+            attitude: [0.0, 0.0, d.heading()],
+        };
+        m.sweep(&pose, Some(d.norm()));
+        let (point, _) = m.add_return(&pose, d.norm());
+        av.on_return(&pose, point, d.norm(), &leg(), m);
+        out = av.step(&pose, &leg(), m).0;
+    }
+    out
+}
+
+#[test]
+fn a_surface_being_avoided_is_climbed_over_and_a_compact_obstacle_is_not() {
+    use skybench_saa::fly::avoid::Output;
+    // A surface square across the track 200 m out, swept by the turn: the
+    // turn climbs (vz < 0, NED) toward two design zones above its returns.
+    let wall: Vec<Vec2> = (0..8)
+        .map(|i| Vec2::new(300.0, f64::from(i) * 4.0))
+        .collect();
+    let (mut av, mut m) = (Avoider::new(AvoidConfig::default()), mapper());
+    match feed(&mut av, &mut m, &wall, -50.0, 10.0) {
+        Output::TurnRate { vz, .. } => assert!(vz < -3.0, "climbs at ~15°: {vz}"),
+        o => panic!("{o:?}"),
+    }
+    // Already two zones above it: hold (no further climb).
+    let (mut av2, mut m2) = (Avoider::new(AvoidConfig::default()), mapper());
+    feed(&mut av2, &mut m2, &wall, -50.0, 10.0);
+    let high = Pose {
+        t_s: 11.0,
+        position: [112.0, 0.0, -150.0],
+        velocity: [15.0, 0.0, 0.0],
+        attitude: [0.0, 0.0, 0.0],
+    };
+    match av2.step(&high, &leg(), &m2).0 {
+        Output::TurnRate { vz, .. } => assert_eq!(vz, 0.0),
+        o => panic!("{o:?}"),
+    }
+    // A tower: every return on one spot, no surface, a level turn.
+    let tower = vec![Vec2::new(300.0, 0.0); 8];
+    let (mut av3, mut m3) = (Avoider::new(AvoidConfig::default()), mapper());
+    match feed(&mut av3, &mut m3, &tower, -50.0, 10.0) {
+        Output::TurnRate { vz, .. } => assert_eq!(vz, 0.0),
+        o => panic!("{o:?}"),
+    }
+}

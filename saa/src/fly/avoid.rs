@@ -302,7 +302,24 @@ pub struct Avoider {
     /// Whether the present turn has already been reversed toward a surface's
     /// receding end (once per turn: no see-saw).
     turn_reversed: bool,
+    /// Vertical avoidance: while avoiding a surface, the altitude (NED z) to
+    /// climb to — the highest return of it plus the design safety distance.
+    /// Dropped at hand-back (the mission's altitude is the autopilot's).
+    climb_floor_z: Option<f64>,
 }
+
+/// How many design safety distances the climb floor lies above the highest
+/// return of the surface: the beam, pitched up by the climb, stops finding
+/// the surface before it has seen its top, so one zone above the last return
+/// is not one zone above the crest (a 25° slope rises 19 m in the 41 m zone).
+const CLIMB_MARGIN_ZONES: f64 = 2.0;
+
+/// The highest the climb floor goes above the leg's altitude, m.
+const MAX_CLIMB_ABOVE_LEG_M: f64 = 150.0;
+
+/// The climb angle of vertical avoidance, rad: the P 200's limit (the
+/// bench's default airframe).
+const CLIMB_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
 
 /// A surface swept by the turn decides the side only when it lies between
 /// these angles from the course, rad: nearer parallel (a dead end's side
@@ -375,6 +392,7 @@ impl Avoider {
             design_speed: 15.0,
             turn_points: Vec::new(),
             turn_reversed: false,
+            climb_floor_z: None,
         }
     }
 
@@ -495,6 +513,13 @@ impl Avoider {
             point,
             lateral_m: lateral,
         });
+        // Climbing over a surface: every return of it ahead, higher on it as
+        // the climbing beam rises, raises the floor.
+        if let Some(f) = self.climb_floor_z {
+            let above = point[2]
+                - CLIMB_MARGIN_ZONES * (self.cfg.safety_s * self.design_speed + HULL_MARGIN_M);
+            self.climb_floor_z = Some(f.min(above.max(leg.z - MAX_CLIMB_ABOVE_LEG_M)));
+        }
         let category = TurnCategory::from_distance(range_m).unwrap_or(TurnCategory::I);
         // The turn sweeps the beam: when its returns line up into a surface
         // met obliquely, the way round is along it, toward the end that
@@ -508,6 +533,20 @@ impl Avoider {
         } = self.phase
         {
             self.turn_points.push(p);
+            // Vertical avoidance: a surface (the turn's returns line up) may
+            // be terrain or a wall too long to go round; climb over the
+            // highest of it seen so far plus the design safety distance, and
+            // keep climbing while the rising beam finds more of it.
+            if self.turn_points.len() >= 5 {
+                let run: Vec<[f64; 2]> = self.turn_points.iter().map(|q| [q.x, q.y]).collect();
+                if surface_of(&run).is_some() {
+                    let above = point[2]
+                        - CLIMB_MARGIN_ZONES
+                            * (self.cfg.safety_s * self.design_speed + HULL_MARGIN_M);
+                    let floor = above.max(leg.z - MAX_CLIMB_ABOVE_LEG_M);
+                    self.climb_floor_z = Some(self.climb_floor_z.map_or(floor, |f| f.min(floor)));
+                }
+            }
             let c = if category.turn_rate_deg_s() > c.turn_rate_deg_s() {
                 category
             } else {
@@ -676,7 +715,18 @@ impl Avoider {
         self.design_speed = design_speed(pose, self.cfg.airspeed_mps);
         let mut ev = Vec::new();
         let here = Vec2::new(pose.position[0], pose.position[1]);
-        let vz = ((pose.position[2] - leg.z) * -0.2).clamp(-2.0, 2.0);
+        let climb_vz = -self.speed * CLIMB_RAD.sin();
+        let below_floor = self
+            .climb_floor_z
+            .is_some_and(|f| pose.position[2] > f + 1.0);
+        let vz = if below_floor {
+            climb_vz
+        } else if self.climb_floor_z.is_some() {
+            // At the floor: hold it.
+            0.0
+        } else {
+            ((pose.position[2] - leg.z) * -0.2).clamp(-2.0, 2.0)
+        };
         // Replace a finished plan or decide to plan.
         let mut next: Option<Phase> = None;
         if let Phase::Turn {
@@ -714,6 +764,7 @@ impl Avoider {
                         position: pose.position,
                     });
                     next = Some(Phase::Mission);
+                    self.climb_floor_z = None;
                 }
             }
         }
@@ -738,10 +789,11 @@ impl Avoider {
                     ev,
                 )
             }
+            // A level turn holds altitude in the bench (vz 0: yaw rate only).
             Phase::Turn { side, category, .. } => (
                 Output::TurnRate {
                     rate: side_sign(*side) * category.turn_rate_rad_s(),
-                    vz,
+                    vz: if below_floor { climb_vz } else { 0.0 },
                 },
                 ev,
             ),

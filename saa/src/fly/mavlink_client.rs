@@ -467,7 +467,38 @@ impl MavClient {
         self.send_setpoint(time_boot_ms, MASK_YAW_RATE, [0.0; 3], yaw_rate);
     }
 
+    /// A BODY_FRD velocity + yaw-rate setpoint (type_mask 1479): turn at
+    /// `yaw_rate` (a body frame's yaw rate is the turn rate) at `forward_mps`
+    /// while climbing at NED `vz` — the turn with a climb a yaw-rate-only
+    /// setpoint cannot ask for.
+    pub fn send_body_turn(&mut self, time_boot_ms: u32, forward_mps: f64, vz: f64, yaw_rate: f64) {
+        self.send_setpoint_in(
+            time_boot_ms,
+            MASK_VELOCITY_YAW_RATE,
+            [forward_mps, 0.0, vz],
+            yaw_rate,
+            MavFrame::MAV_FRAME_BODY_FRD,
+        );
+    }
+
     fn send_setpoint(&mut self, time_boot_ms: u32, mask: u16, v: [f64; 3], yaw_rate: f64) {
+        self.send_setpoint_in(
+            time_boot_ms,
+            mask,
+            v,
+            yaw_rate,
+            MavFrame::MAV_FRAME_LOCAL_NED,
+        );
+    }
+
+    fn send_setpoint_in(
+        &mut self,
+        time_boot_ms: u32,
+        mask: u16,
+        v: [f64; 3],
+        yaw_rate: f64,
+        frame: MavFrame,
+    ) {
         let (target_system, target_component) = self.target;
         self.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
             SET_POSITION_TARGET_LOCAL_NED_DATA {
@@ -479,7 +510,7 @@ impl MavClient {
                 type_mask: PositionTargetTypemask::from_bits_retain(mask),
                 target_system,
                 target_component,
-                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                coordinate_frame: frame,
                 ..Default::default()
             },
         ));

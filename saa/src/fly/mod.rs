@@ -399,6 +399,12 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
         };
         match output {
             Output::Mission => mav.send_ack(t_state),
+            // A turn that also climbs (vertical avoidance) needs the body
+            // frame's velocity; a level one keeps the yaw-rate-only setpoint.
+            Output::TurnRate { rate, vz } if vz != 0.0 => {
+                let forward = history.latest().map_or(15.0, |p| p.ground_speed());
+                mav.send_body_turn(t_state, forward, vz, rate)
+            }
             Output::TurnRate { rate, .. } => mav.send_yaw_rate(t_state, rate),
             Output::Velocity { v, yaw_rate } => mav.send_velocity(t_state, v, yaw_rate),
         }
