@@ -91,6 +91,42 @@ fn ridge_passes() {
     assert_passes("scenes/extra/ridge.toml");
 }
 
+// The issue-15 rules, each on the family scene that shows it (docs/saa-fly.md,
+// "Beyond the paper's scenes"): before them, each of these failed.
+
+/// The map picks the side and the bridges keep the plan off the unseen
+/// stretch of a head-on oblique wall.
+#[test]
+fn oblique_wall_met_head_on_passes() {
+    assert_passes("encounters/families/oblique/oblique-wall-01.toml");
+}
+
+/// The turn's sweep lines up into a surface and reverses toward its
+/// receding end.
+#[test]
+fn oblique_wall_with_its_near_end_beside_the_track_passes() {
+    assert_passes("encounters/families/oblique/oblique-wall-10.toml");
+}
+
+/// A* with the unseen stretches blocked goes round a long oblique wall.
+#[test]
+fn long_oblique_wall_passes_by_the_astar_fallback() {
+    assert_passes("encounters/families/oblique/oblique-wall-06.toml");
+}
+
+/// Vertical avoidance: a ridge too long to go round is climbed over.
+#[test]
+fn ridge_across_the_track_is_climbed_over() {
+    assert_passes("encounters/families/terrain/ridge-60-w400.toml");
+}
+
+/// A lone object first seen close may be a crosser: the plan keeps its zone
+/// from where it could have moved to.
+#[test]
+fn crossing_mover_from_the_left_passes() {
+    assert_passes("encounters/families/movers/mover-left-3mps-60.toml");
+}
+
 #[test]
 fn fig14_short_passes_with_astar() {
     assert_passes_with("scenes/paper/fig14-short.toml", "astar");

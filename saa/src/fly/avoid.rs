@@ -306,7 +306,43 @@ pub struct Avoider {
     /// climb to — the highest return of it plus the design safety distance.
     /// Dropped at hand-back (the mission's altitude is the autopilot's).
     climb_floor_z: Option<f64>,
+    /// Where and when turns were started by a return that has not lined up
+    /// into a surface: compact objects, which a fixed beam cannot tell from
+    /// crossing movers (see [`MOVER_SPEED_MPS`]).
+    compact_sightings: Vec<(Vec2, f64)>,
 }
+
+/// A compact object may be a mover crossing the beam at up to this speed,
+/// m/s: a plan must keep its safety distance from where such a mover could
+/// be by the time the plan passes, not only from where it was seen.
+/// ASSUMPTION: walkers, vehicles and slow aircraft crossing at 1.5–4 m/s;
+/// a fixed beam sees a crosser for a few shots, all on its own line, so the
+/// direction it crosses in is not known and both sides pay.
+pub const MOVER_SPEED_MPS: f64 = 3.0;
+
+/// The farthest a compact sighting is taken to have moved, m: about 7 s of
+/// crossing — the plans of these encounters pass it within that — and a
+/// bound, so an old sighting does not grow until no plan passes it.
+const MOVER_MAX_DRIFT_M: f64 = 20.0;
+
+/// A compact sighting is lone when nothing is mapped between
+/// [`LONE_RADIUS_OWN_M`] (its own returns) and this distance of it, m
+/// (two 2 s zones: a group closer than that is flown round as one).
+const LONE_RADIUS_M: f64 = 60.0;
+
+/// Mapped points this near a sighting are its own object's, m.
+const LONE_RADIUS_OWN_M: f64 = 10.0;
+
+/// A compact object first seen closer than this may be a mover that has
+/// crossed into the beam, m: the P_d 0.9 range of ρ·cos i = 0.16 (a dark
+/// vehicle or a bird, docs/beam-model.md). A static object on a line the beam
+/// has watched is seen from further out unless darker than that; a mover
+/// steps into the beam wherever it crosses. Farther first sightings (a tower
+/// at 250 m, a trunk at 170 m) are static and get no allowance.
+const MOVER_FIRST_SEEN_M: f64 = 150.0;
+
+/// Sightings older than this no longer shape plans, s.
+const SIGHTING_MEMORY_S: f64 = 30.0;
 
 /// How many design safety distances the climb floor lies above the highest
 /// return of the surface: the beam, pitched up by the climb, stops finding
@@ -393,6 +429,7 @@ impl Avoider {
             turn_points: Vec::new(),
             turn_reversed: false,
             climb_floor_z: None,
+            compact_sightings: Vec::new(),
         }
     }
 
@@ -540,6 +577,11 @@ impl Avoider {
             if self.turn_points.len() >= 5 {
                 let run: Vec<[f64; 2]> = self.turn_points.iter().map(|q| [q.x, q.y]).collect();
                 if surface_of(&run).is_some() {
+                    // Not compact after all: a surface does not cross.
+                    if let Some(first) = self.turn_points.first() {
+                        let first = *first;
+                        self.compact_sightings.retain(|(q, _)| q.dist(first) > 1e-6);
+                    }
                     let above = point[2]
                         - CLIMB_MARGIN_ZONES
                             * (self.cfg.safety_s * self.design_speed + HULL_MARGIN_M);
@@ -615,6 +657,14 @@ impl Avoider {
                 self.turn_points.clear();
                 self.turn_points.push(p);
                 self.turn_reversed = false;
+                self.compact_sightings
+                    .retain(|(_, t)| pose.t_s - t <= SIGHTING_MEMORY_S);
+                // Only an object that appears late: the beam has been looking
+                // along this line, and a static object of ordinary brightness
+                // would have shown from further out.
+                if range_m < MOVER_FIRST_SEEN_M {
+                    self.compact_sightings.push((p, pose.t_s));
+                }
             }
         }
         ev
@@ -707,6 +757,45 @@ impl Avoider {
             obstacles.min_distance(&samples, QUERY_CAP_M)
         };
         (arc(Side::ChiIncreasing), arc(Side::ChiDecreasing))
+    }
+
+    /// The nearest `samples` (flown in order at `v` from `now`) come to
+    /// where a compact sighting could be by the time each is reached, if it
+    /// crosses at [`MOVER_SPEED_MPS`], m.
+    fn mover_margin(&self, samples: &[Vec2], v: f64, now: f64, mapper: &Mapper) -> f64 {
+        // A lone compact object may be a mover; one with other objects
+        // mapped round it (a forest, a row, a second tower) is taken to be
+        // part of a static group: there the wider detour the allowance asks
+        // for leads into what has not been seen.
+        let lone: Vec<(Vec2, f64)> = self
+            .compact_sightings
+            .iter()
+            .filter(|(seen, _)| {
+                !mapper.points().iter().any(|p| {
+                    let d = Vec2::new(p[0], p[1]).dist(*seen);
+                    d > LONE_RADIUS_OWN_M && d <= LONE_RADIUS_M
+                })
+            })
+            .copied()
+            .collect();
+        if lone.is_empty() {
+            return f64::INFINITY;
+        }
+        let mut best = f64::INFINITY;
+        let mut along = 0.0;
+        let mut prev: Option<Vec2> = None;
+        for q in samples {
+            if let Some(p) = prev {
+                along += p.dist(*q);
+            }
+            prev = Some(*q);
+            let t = now + along / v.max(1.0);
+            for (seen, t_seen) in &lone {
+                let drift = (MOVER_SPEED_MPS * (t - t_seen).max(0.0)).min(MOVER_MAX_DRIFT_M);
+                best = best.min(q.dist(*seen) - drift);
+            }
+        }
+        best
     }
 
     /// One control step at `pose`: returns what to command and the events.
@@ -862,64 +951,78 @@ impl Avoider {
         }
         let mut best: Option<(f64, FollowPath, Event)> = None;
         let mut closest = (f64::INFINITY, f64::NEG_INFINITY, String::new());
-        for critical in &criticals {
-            for s in [side, opposite(side)] {
-                for factor in [0.55, 0.75, 1.0, 1.4, 2.0] {
-                    let mut sc = Scenario::new(here, pose.course(), *critical, leg.to, v);
-                    sc.leg_heading_rad = u.heading();
-                    sc.side = s;
-                    sc.abeam_clearance_m = self.cfg.abeam_s * v * factor;
-                    let Ok(plan) = pattern::plan(&sc) else {
-                        continue;
-                    };
-                    // Fly the rest of the turn too: it is part of the path. It is
-                    // followed as Bézier arcs, not left to the pursuit: a long
-                    // turn's chord cuts across the inside of the turn, which is
-                    // where the pattern has not checked.
-                    let mut sections = arc_sections(
-                        here,
-                        pose.course(),
-                        plan.turn_end_heading_rad,
-                        s,
-                        v / plan.category.turn_rate_rad_s(),
-                    );
-                    sections.extend(plan.sections.iter().copied());
-                    let Some(path) = FollowPath::new(&sections) else {
-                        continue;
-                    };
-                    let omega = plan.category.turn_rate_rad_s();
-                    let mut samples =
-                        turn_samples(here, pose.course(), plan.turn_end, s, v / omega);
-                    samples.extend(path.samples(3.0));
-                    let d = min_distance_to_map(&samples, mapper)
-                        .min(unseen.min_distance(&samples, QUERY_CAP_M));
-                    // Judged at the fastest ground speed the plan may see: a
-                    // leg flown downwind is faster than the present one.
-                    let t = d / self.design_speed;
-                    if t < self.cfg.safety_s {
-                        if t > closest.1 {
-                            closest = (d, t, format!("{:?}", plan.choice));
+        // First with the allowance for compact sightings that may be
+        // crossing movers; when no plan keeps it (an obstacle met late, as in
+        // FIG. 14), the paper's check alone.
+        for with_movers in [true, false] {
+            if best.is_some() || (!with_movers && self.compact_sightings.is_empty()) {
+                break;
+            }
+            closest = (f64::INFINITY, f64::NEG_INFINITY, String::new());
+            for critical in &criticals {
+                for s in [side, opposite(side)] {
+                    for factor in [0.55, 0.75, 1.0, 1.4, 2.0] {
+                        let mut sc = Scenario::new(here, pose.course(), *critical, leg.to, v);
+                        sc.leg_heading_rad = u.heading();
+                        sc.side = s;
+                        sc.abeam_clearance_m = self.cfg.abeam_s * v * factor;
+                        let Ok(plan) = pattern::plan(&sc) else {
+                            continue;
+                        };
+                        // Fly the rest of the turn too: it is part of the path. It is
+                        // followed as Bézier arcs, not left to the pursuit: a long
+                        // turn's chord cuts across the inside of the turn, which is
+                        // where the pattern has not checked.
+                        let mut sections = arc_sections(
+                            here,
+                            pose.course(),
+                            plan.turn_end_heading_rad,
+                            s,
+                            v / plan.category.turn_rate_rad_s(),
+                        );
+                        sections.extend(plan.sections.iter().copied());
+                        let Some(path) = FollowPath::new(&sections) else {
+                            continue;
+                        };
+                        let omega = plan.category.turn_rate_rad_s();
+                        let mut samples =
+                            turn_samples(here, pose.course(), plan.turn_end, s, v / omega);
+                        samples.extend(path.samples(3.0));
+                        let d = min_distance_to_map(&samples, mapper)
+                            .min(unseen.min_distance(&samples, QUERY_CAP_M))
+                            .min(if with_movers {
+                                self.mover_margin(&samples, v, pose.t_s, mapper)
+                            } else {
+                                f64::INFINITY
+                            });
+                        // Judged at the fastest ground speed the plan may see: a
+                        // leg flown downwind is faster than the present one.
+                        let t = d / self.design_speed;
+                        if t < self.cfg.safety_s {
+                            if t > closest.1 {
+                                closest = (d, t, format!("{:?}", plan.choice));
+                            }
+                            continue;
                         }
-                        continue;
+                        // Prefer the side already turning to: switching costs a reversal.
+                        let cost = plan.length_m + if s == side { 0.0 } else { 60.0 };
+                        if best.as_ref().is_some_and(|b| b.0 <= cost) {
+                            continue;
+                        }
+                        best = Some((
+                            cost,
+                            path,
+                            Event::Plan {
+                                t_s: pose.t_s,
+                                strategy: Strategy::Pattern,
+                                choice: Some(plan.choice),
+                                sections: plan.sections.len(),
+                                min_distance_m: d,
+                                safety_time_s: t,
+                                length_m: plan.length_m,
+                            },
+                        ));
                     }
-                    // Prefer the side already turning to: switching costs a reversal.
-                    let cost = plan.length_m + if s == side { 0.0 } else { 60.0 };
-                    if best.as_ref().is_some_and(|b| b.0 <= cost) {
-                        continue;
-                    }
-                    best = Some((
-                        cost,
-                        path,
-                        Event::Plan {
-                            t_s: pose.t_s,
-                            strategy: Strategy::Pattern,
-                            choice: Some(plan.choice),
-                            sections: plan.sections.len(),
-                            min_distance_m: d,
-                            safety_time_s: t,
-                            length_m: plan.length_m,
-                        },
-                    ));
                 }
             }
         }
