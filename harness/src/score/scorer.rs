@@ -114,21 +114,8 @@ impl Scorer {
     pub fn score(&self, samples: &[PoseSample], facts: &RunFacts) -> Result<ScoredRun, ScoreError> {
         let track = Track::new(samples)?;
         let views: Vec<ObstacleView<'_>> = self.world.obstacles().collect();
-        let probe = Probe {
-            hull: &self.hull,
-            paths: &self.paths,
-            track: &track,
-        };
-        let mut tally = Tally::new(track.ticks());
-        let movers = movers::score_movers(&probe, &views, &mut tally)?;
-        let statics: Vec<&ObstacleView<'_>> = views
-            .iter()
-            .filter(|v| !self.paths.is_mover(v.index))
-            .collect();
-        let sparse =
-            statics::sample_sparsely(&probe, &statics, self.options.exhaustive, &mut tally)?;
-        statics::refine(&probe, &statics, &sparse, self.near_m(), &mut tally)?;
-        ground::touch_ground(&track, self.world.ground(), &mut tally);
+        let (tally, movers) =
+            self.passes(&track, &views, self.options.exhaustive, self.near_m())?;
         let ticks = records::tick_records(&track, &tally);
         let route = self.route.score(samples, facts);
         let n = track.ticks();
@@ -172,25 +159,40 @@ impl Scorer {
     pub fn minima(&self, samples: &[PoseSample]) -> Result<Minima, ScoreError> {
         let track = Track::new(samples)?;
         let views: Vec<ObstacleView<'_>> = self.world.obstacles().collect();
-        let probe = Probe {
-            hull: &self.hull,
-            paths: &self.paths,
-            track: &track,
-        };
-        let mut tally = Tally::new(track.ticks());
-        movers::score_movers(&probe, &views, &mut tally)?;
-        let statics: Vec<&ObstacleView<'_>> = views
-            .iter()
-            .filter(|v| !self.paths.is_mover(v.index))
-            .collect();
-        let sparse = statics::sample_sparsely(&probe, &statics, false, &mut tally)?;
-        statics::refine(&probe, &statics, &sparse, 0.0, &mut tally)?;
-        ground::touch_ground(&track, self.world.ground(), &mut tally);
+        let (tally, _) = self.passes(&track, &views, false, 0.0)?;
         Ok(Minima {
             min_clearance: records::min_clearance(&track, &tally, &views),
             min_safety_time: records::min_safety_time(&track, &tally, &views),
             collision: records::collision(&track, &tally, &views),
         })
+    }
+
+    /// The passes over a track, in the order ties depend on: movers, static
+    /// pass 1 (sparse, or every tick when `exhaustive`), static pass 2 (exact
+    /// within `near_m` of a minimum), the ground. Returns the tally and the
+    /// movers' scores.
+    fn passes(
+        &self,
+        track: &Track,
+        views: &[ObstacleView<'_>],
+        exhaustive: bool,
+        near_m: f64,
+    ) -> Result<(Tally, Vec<super::MoverScore>), ScoreError> {
+        let probe = Probe {
+            hull: &self.hull,
+            paths: &self.paths,
+            track,
+        };
+        let mut tally = Tally::new(track.ticks());
+        let movers = movers::score_movers(&probe, views, &mut tally)?;
+        let statics: Vec<&ObstacleView<'_>> = views
+            .iter()
+            .filter(|v| !self.paths.is_mover(v.index))
+            .collect();
+        let sparse = statics::sample_sparsely(&probe, &statics, exhaustive, &mut tally)?;
+        statics::refine(&probe, &statics, &sparse, near_m, &mut tally)?;
+        ground::touch_ground(track, self.world.ground(), &mut tally);
+        Ok((tally, movers))
     }
 
     /// The near margin of pass 2, metres (0 when the option is not finite).
