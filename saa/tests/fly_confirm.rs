@@ -4,10 +4,11 @@
 //! real tower is still avoided in time under dropouts, spurious echoes and
 //! GNSS jitter; the pose history bridges lost state messages.
 
+use crate::fly_support::{leg, mapper};
 use rand::{RngExt as _, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skybench_saa::bezier::Vec2;
-use skybench_saa::fly::avoid::{AvoidConfig, Avoider, Event, Leg, Output};
+use skybench_saa::fly::avoid::{AvoidConfig, Avoider, Event, Output};
 use skybench_saa::fly::confirm::{ConfirmConfig, Confirmer, Return};
 use skybench_saa::fly::history::{Pose, PoseHistory};
 use skybench_saa::fly::mapper::{Mapper, Mount, range_point};
@@ -27,25 +28,6 @@ fn ret(p: Pose, range: f64) -> Return {
         range_m: range,
         point: range_point(&p, &Mount::default(), range),
     }
-}
-
-fn leg() -> Leg {
-    Leg {
-        from: Vec2::new(0.0, 0.0),
-        to: Vec2::new(1000.0, 0.0),
-        z: -50.0,
-    }
-}
-
-fn mapper() -> Mapper {
-    Mapper::new(
-        &[[0.0, 0.0, -50.0], [1000.0, 0.0, -50.0]],
-        400.0,
-        2.0,
-        Mount::default(),
-        25.0,
-    )
-    .expect("map")
 }
 
 /// Confirmed returns → map → avoider, as `saa fly`'s loop does; true if a turn began.

@@ -3,32 +3,14 @@
 //! the confirmation scaled by the sensor rate and the beam's sweep, the
 //! visibility layer and the surfaces that go on into unseen space.
 
+use crate::fly_support::{leg, mapper};
 use skybench_saa::bezier::Vec2;
 use skybench_saa::fly::avoid::{
-    AvoidConfig, Avoider, Event, Leg, MAX_CRAB_RAD, corridor_offset, crab_allowance_m, design_speed,
+    AvoidConfig, Avoider, Event, MAX_CRAB_RAD, corridor_offset, crab_allowance_m, design_speed,
 };
 use skybench_saa::fly::confirm::{ConfirmConfig, Confirmer, Return, expected_shots};
 use skybench_saa::fly::history::Pose;
 use skybench_saa::fly::mapper::{Mapper, Mount, range_point, surface_of};
-
-fn leg() -> Leg {
-    Leg {
-        from: Vec2::new(0.0, 0.0),
-        to: Vec2::new(1000.0, 0.0),
-        z: -50.0,
-    }
-}
-
-fn mapper() -> Mapper {
-    Mapper::new(
-        &[[0.0, 0.0, -50.0], [1000.0, 0.0, -50.0]],
-        400.0,
-        2.0,
-        Mount::default(),
-        25.0,
-    )
-    .expect("map")
-}
 
 /// Northbound over the ground at `gs`, heading `yaw` (crab = yaw).
 fn crabbed(t: f64, x: f64, gs: f64, yaw: f64) -> Pose {

@@ -3,8 +3,8 @@
 //! eq. (5)/(6) mapping at a known pose, and the avoidance decisions on
 //! synthetic scenarios.
 
-use skybench_saa::bezier::Vec2;
-use skybench_saa::fly::avoid::{AvoidConfig, Avoider, Event, Leg, Output};
+use crate::fly_support::{leg, mapper};
+use skybench_saa::fly::avoid::{AvoidConfig, Avoider, Event, Output};
 use skybench_saa::fly::history::{Pose, PoseHistory, frame_time};
 use skybench_saa::fly::mapper::{Mapper, Mount, range_point};
 use skybench_saa::fly::rs400::{Reading, Rs400Parser};
@@ -150,25 +150,6 @@ fn mapping_eq6_and_eq5_at_a_known_pose() {
         ..north
     };
     assert!(!m.add_return(&down, 100.0).1);
-}
-
-fn leg() -> Leg {
-    Leg {
-        from: Vec2::new(0.0, 0.0),
-        to: Vec2::new(1000.0, 0.0),
-        z: -50.0,
-    }
-}
-
-fn mapper() -> Mapper {
-    Mapper::new(
-        &[[0.0, 0.0, -50.0], [1000.0, 0.0, -50.0]],
-        400.0,
-        2.0,
-        Mount::default(),
-        25.0,
-    )
-    .expect("map")
 }
 
 /// Feeds a wall of returns ahead at `range` (points from −`half`..`half` east of the path).

@@ -14,6 +14,7 @@ mod fly_confirm;
 mod fly_generalise;
 mod fly_mavlink_peer;
 mod fly_rs400_regressions;
+mod fly_support;
 mod fly_units;
 mod map_cli;
 mod path_cli;

@@ -372,6 +372,11 @@ const SURFACE_SIDE_MAX_RAD: f64 = 70.0 * std::f64::consts::PI / 180.0;
 pub fn receding_side(points: &[Vec2], u: Vec2) -> Option<Side> {
     let run: Vec<[f64; 2]> = points.iter().map(|p| [p.x, p.y]).collect();
     let (a, b) = surface_of(&run)?;
+    receding_side_of(a, b, u)
+}
+
+/// [`receding_side`] of the surface with seen ends `a` and `b`.
+fn receding_side_of(a: [f64; 2], b: [f64; 2], u: Vec2) -> Option<Side> {
     let mut d = Vec2::new(b[0] - a[0], b[1] - a[1]);
     d = d * (1.0 / d.norm());
     if d.dot(u) < 0.0 {
@@ -405,17 +410,6 @@ pub fn min_distance_to_map(samples: &[Vec2], mapper: &Mapper) -> f64 {
         .iter()
         .map(|q| mapper.nearest_point_distance(q.x, q.y))
         .fold(f64::INFINITY, f64::min)
-}
-
-/// Minimum distance from `samples` to `points` (x, y), m (infinite if none).
-pub fn min_distance_to_points(samples: &[Vec2], points: &[[f64; 2]]) -> f64 {
-    let mut best = f64::INFINITY;
-    for q in samples {
-        for p in points {
-            best = best.min((p[0] - q.x).powi(2) + (p[1] - q.y).powi(2));
-        }
-    }
-    best.sqrt()
 }
 
 impl Avoider {
@@ -570,33 +564,36 @@ impl Avoider {
         } = self.phase
         {
             self.turn_points.push(p);
-            // Vertical avoidance: a surface (the turn's returns line up) may
-            // be terrain or a wall too long to go round; climb over the
-            // highest of it seen so far plus the design safety distance, and
-            // keep climbing while the rising beam finds more of it.
-            if self.turn_points.len() >= 5 {
+            // The turn's returns so far, if (five or more) they line up.
+            let surface = if self.turn_points.len() >= 5 {
                 let run: Vec<[f64; 2]> = self.turn_points.iter().map(|q| [q.x, q.y]).collect();
-                if surface_of(&run).is_some() {
-                    // Not compact after all: a surface does not cross.
-                    if let Some(first) = self.turn_points.first() {
-                        let first = *first;
-                        self.compact_sightings.retain(|(q, _)| q.dist(first) > 1e-6);
-                    }
-                    let above = point[2]
-                        - CLIMB_MARGIN_ZONES
-                            * (self.cfg.safety_s * self.design_speed + HULL_MARGIN_M);
-                    let floor = above.max(leg.z - MAX_CLIMB_ABOVE_LEG_M);
-                    self.climb_floor_z = Some(self.climb_floor_z.map_or(floor, |f| f.min(floor)));
+                surface_of(&run)
+            } else {
+                None
+            };
+            // Vertical avoidance: a surface may be terrain or a wall too long
+            // to go round; climb over the highest of it seen so far plus the
+            // design safety distance, and keep climbing while the rising beam
+            // finds more of it.
+            if surface.is_some() {
+                // Not compact after all: a surface does not cross.
+                if let Some(first) = self.turn_points.first() {
+                    let first = *first;
+                    self.compact_sightings.retain(|(q, _)| q.dist(first) > 1e-6);
                 }
+                let above = point[2]
+                    - CLIMB_MARGIN_ZONES * (self.cfg.safety_s * self.design_speed + HULL_MARGIN_M);
+                let floor = above.max(leg.z - MAX_CLIMB_ABOVE_LEG_M);
+                self.climb_floor_z = Some(self.climb_floor_z.map_or(floor, |f| f.min(floor)));
             }
             let c = if category.turn_rate_deg_s() > c.turn_rate_deg_s() {
                 category
             } else {
                 c
             };
-            if let Some(toward) = (!self.turn_reversed && self.turn_points.len() >= 5)
-                .then(|| receding_side(&self.turn_points, Vec2::from_heading(pose.course())))
-                .flatten()
+            if let Some(toward) = surface
+                .filter(|_| !self.turn_reversed)
+                .and_then(|(a, b)| receding_side_of(a, b, Vec2::from_heading(pose.course())))
                 .filter(|toward| *toward != side)
             {
                 let radius = self.design_speed / c.turn_rate_rad_s();
@@ -1340,13 +1337,7 @@ fn turn_samples(here: Vec2, course: f64, turn_end: Vec2, side: Side, radius: f64
     let a0 = (here - centre).heading();
     let a1 = (turn_end - centre).heading();
     let sweep = (sign * wrap_pi(a1 - a0)).rem_euclid(std::f64::consts::TAU);
-    let n = ((sweep * radius) / 3.0).ceil().max(1.0) as usize;
-    (0..=n)
-        .map(|i| {
-            let a = a0 + sign * sweep * i as f64 / n as f64;
-            centre + Vec2::from_heading(a) * radius
-        })
-        .collect()
+    arc_samples(here, course, side, radius, sweep)
 }
 
 fn wrap_pi(a: f64) -> f64 {
