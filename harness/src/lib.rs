@@ -1,5 +1,6 @@
 //! `skybench-harness` library: the parts of the CLI that other binaries and tests reuse.
 
+pub mod campaign;
 pub mod cli;
 pub mod evidence;
 pub mod output;

@@ -1,0 +1,10 @@
+//! Encounter campaigns (`skybench campaign`): a base scene and the parameters to vary
+//! over it (grid sweeps, seeded random draws, constraints), expanded into ordinary
+//! scene files, flown as a suite, and summed up as statistics a safety engineer can
+//! sign: P(pass) per parameter bin with its 95 % interval, split by whose failure it
+//! was. See `docs/campaigns.md`.
+
+pub mod record;
+pub mod stats;
+
+pub use record::{Binning, FailureCause, ParamAxis, ParamValue, RunRecord, RunStatus};

@@ -1,0 +1,1 @@
+//! Campaign statistics (to be written).
