@@ -49,7 +49,7 @@ impl SceneError {
     }
 
     /// Builds a located error for a byte span of `text`.
-    pub(crate) fn at(origin: &str, text: &str, span: Range<usize>, message: String) -> Self {
+    pub fn at(origin: &str, text: &str, span: Range<usize>, message: String) -> Self {
         let start = floor_char_boundary(text, span.start);
         let end = floor_char_boundary(text, span.end.max(start));
         let line_start = text

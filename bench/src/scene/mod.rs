@@ -14,6 +14,7 @@ pub use load::{
     DEFAULT_AIRSPEED_MPS, FAULT_PRESETS, Ridge, default_mix, load_file, load_str, override_faults,
 };
 pub use model::*;
+pub use raw::Sp;
 
 /// The JSON Schema (draft 2020-12) of the scene file format, pretty-printed.
 pub fn json_schema() -> String {

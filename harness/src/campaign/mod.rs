@@ -4,7 +4,12 @@
 //! sign: P(pass) per parameter bin with its 95 % interval, split by whose failure it
 //! was. See `docs/campaigns.md`.
 
+pub mod expand;
+pub mod expr;
+pub mod file;
+pub mod path;
 pub mod record;
 pub mod stats;
+pub mod template;
 
 pub use record::{Binning, FailureCause, ParamAxis, ParamValue, RunRecord, RunStatus};
