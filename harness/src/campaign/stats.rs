@@ -1,1 +1,0 @@
-//! Campaign statistics (to be written).
