@@ -4,11 +4,13 @@
 //! Drawing goes through `plotters` so the same code renders both formats;
 //! this module only decides what goes on the page.
 
+mod campaign;
 mod detection;
 mod grid_image;
 mod series;
 mod top_view;
 
+pub use campaign::{draw_heat_map, draw_pass_rate};
 pub use detection::{DetectionCurve, DetectionPlot, draw_detection_plot};
 pub use grid_image::{GreyMaps, GreyPanel, draw_grey_maps, equal_scale};
 pub use series::{Series, Threshold, TimePlot, draw_time_plot};
