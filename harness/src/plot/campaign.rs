@@ -14,7 +14,7 @@ use crate::campaign::stats::{BinStats, PairStats, ParamStats};
 /// Draws P(pass) of each bin of `stats` against the parameter to `path` (`.svg` or
 /// `.png`): points and line with the Wilson 95 % band shaded, the feasible-only P(pass)
 /// (sensor-limited failures left out) dashed beside it, and each bin's run count in a
-/// row under the axis. Numeric bins sit at their value or centre; other bins (texts)
+/// row above it. Numeric bins sit at their value or centre; other bins (texts)
 /// one per slot, in order. A bin without a judged run leaves a gap.
 pub fn draw_pass_rate(stats: &ParamStats, path: &Path, title: &str) -> Result<(), PlotError> {
     draw_picture(&PassRate { stats, title }, path, (900, 520))
@@ -52,6 +52,13 @@ fn axis_name(name: &str, unit: &str) -> String {
     } else {
         format!("{name} [{unit}]")
     }
+}
+
+/// A numeric tick without the float noise of its computation (`0.30000000000000004`).
+fn tick_number(v: f64) -> String {
+    let s = format!("{v:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
 }
 
 /// The label of slot `v` of a categorical axis (slots at 0, 1, …), empty between them.
@@ -108,8 +115,10 @@ fn segments(
     out
 }
 
-/// The y value of the row of run counts under the P(pass) axis.
-const COUNT_ROW: f64 = -0.1;
+/// The y value of the row of run counts above P(pass) = 1 (a tick there says "runs");
+/// above, not below, so that the legend in the lower right (where pass rates seldom
+/// are) never hides a count.
+const COUNT_ROW: f64 = 1.1;
 
 impl Picture for PassRate<'_> {
     fn render<DB: DrawingBackend>(
@@ -135,21 +144,21 @@ impl Picture for PassRate<'_> {
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(60)
-            // Below 0 the row of run counts, one tick labelled "runs" beside it.
-            .build_cartesian_2d(x0..x1, -0.16..1.05)
+            // Above 1 the row of run counts, its tick labelled "runs".
+            .build_cartesian_2d(x0..x1, -0.03..1.17)
             .map_err(e)?;
         let x_name = |v: &f64| {
             if numeric {
-                format!("{v}")
+                tick_number(*v)
             } else {
                 slot_label(&labels, *v)
             }
         };
         let y_name = |v: &f64| {
-            if *v < -1e-9 {
+            if *v > 1.0 + 1e-9 {
                 "runs".to_string()
             } else {
-                format!("{v:.1}")
+                format!("{:.1}", v + 0.0)
             }
         };
         let mut mesh = chart.configure_mesh();
@@ -408,6 +417,7 @@ fn colour_bar<DB: DrawingBackend>(
         .disable_mesh()
         .disable_x_axis()
         .y_labels(12)
+        .y_label_style(("sans-serif", 12))
         .y_label_formatter(&y_name)
         .draw()
         .map_err(e)?;
@@ -437,6 +447,14 @@ mod tests {
         assert_eq!(ramp(f64::NAN), RAMP[0]);
         assert_eq!(text_colour(RAMP[2]), BLACK);
         assert_eq!(text_colour(RGBColor(20, 20, 60)), WHITE);
+    }
+
+    #[test]
+    fn ticks() {
+        assert_eq!(tick_number(0.30000000000000004), "0.3");
+        assert_eq!(tick_number(150.0), "150");
+        assert_eq!(tick_number(-0.0000001), "0");
+        assert_eq!(tick_number(-12.5), "-12.5");
     }
 
     #[test]
