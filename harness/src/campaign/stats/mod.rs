@@ -25,7 +25,7 @@ mod tally;
 mod text;
 
 pub use interval::{Z_95, clopper_pearson, wilson_interval};
-pub use text::{stats_csv, stats_json};
+pub use text::{CSV_HEADER, stats_csv, stats_json};
 
 use serde::{Deserialize, Serialize};
 
