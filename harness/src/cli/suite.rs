@@ -189,6 +189,7 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         repeat: a.repeat,
         signing_key,
         seeds,
+        all_scenes: all.clone(),
         ..SuiteConfig::default()
     };
     if let Some(j) = a.jobs {

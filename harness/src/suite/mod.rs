@@ -214,6 +214,10 @@ pub struct SuiteConfig {
     /// Seeds to run every scene with, each in place of the scene's own `seed`
     /// (`--seeds`; empty: the scene's seed, one run).
     pub seeds: Vec<u64>,
+    /// Every scene discovered before partitioning. Evidence names are chosen over this
+    /// list, so a scene's files are named alike on every share and in the whole run
+    /// (`suite merge` puts the shares together); empty: over the scenes run.
+    pub all_scenes: Vec<PathBuf>,
 }
 
 impl Default for SuiteConfig {
@@ -236,6 +240,7 @@ impl Default for SuiteConfig {
             repeat: 1,
             signing_key: None,
             seeds: Vec::new(),
+            all_scenes: Vec::new(),
         }
     }
 }
@@ -354,7 +359,8 @@ impl SuiteReport {
     }
 }
 
-/// Evidence file names: the scene's file stem, or `parent-stem` where two scenes share a stem.
+/// Evidence file names: the scene's file stem, or `parent-stem` where two scenes share a stem
+/// (the parents' directory names joined by `-`, so a name is never a path).
 pub fn evidence_names(scenes: &[PathBuf]) -> Vec<String> {
     let stem = |p: &Path| {
         p.file_stem()
@@ -370,12 +376,16 @@ pub fn evidence_names(scenes: &[PathBuf]) -> Vec<String> {
         .map(|p| {
             let s = stem(p);
             if seen.get(&s).copied().unwrap_or(0) > 1 {
+                // Only the directory names: `/`, `.` and `..` would turn the name into a
+                // path (`/-abs-x` joined onto DIR is the root's `/-abs-x`).
                 let parents: Vec<String> = p
                     .parent()
                     .into_iter()
                     .flat_map(|d| d.components())
-                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                    .filter(|c| c != "." && c != "..")
+                    .filter_map(|c| match c {
+                        std::path::Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+                        _ => None,
+                    })
                     .collect();
                 format!("{}-{s}", parents.join("-"))
             } else {
@@ -415,7 +425,7 @@ pub fn run_suite(
         }
     }
     let started = Instant::now();
-    let cases = cases(scenes, &cfg.seeds);
+    let cases = cases(scenes, &cfg.all_scenes, &cfg.seeds);
     let next = AtomicUsize::new(0);
     let slots: Mutex<Vec<Option<SceneResult>>> = Mutex::new(vec![None; cases.len()]);
     let bar = progress_bar(cfg.progress, cases.len());
@@ -479,9 +489,18 @@ struct Case {
 }
 
 /// The runs of a suite in order: every scene, once per seed of `--seeds` (scene by scene,
-/// seeds in the order given), or once with its own seed.
-fn cases(scenes: &[PathBuf], seeds: &[u64]) -> Vec<Case> {
-    let names = evidence_names(scenes);
+/// seeds in the order given), or once with its own seed. Names are chosen over `all` (the
+/// scenes before partitioning) when it holds every scene run, else over `scenes`.
+fn cases(scenes: &[PathBuf], all: &[PathBuf], seeds: &[u64]) -> Vec<Case> {
+    let by_path: BTreeMap<&PathBuf, String> = all.iter().zip(evidence_names(all)).collect();
+    let names: Vec<String> = match scenes
+        .iter()
+        .map(|s| by_path.get(s).cloned())
+        .collect::<Option<Vec<String>>>()
+    {
+        Some(names) if !all.is_empty() => names,
+        _ => evidence_names(scenes),
+    };
     let mut out = Vec::with_capacity(scenes.len() * seeds.len().max(1));
     for (path, name) in scenes.iter().zip(names) {
         for &seed in seeds {
@@ -871,7 +890,7 @@ mod tests {
     fn cases_run_each_scene_once_per_seed_in_order() {
         let scenes = [PathBuf::from("a/x.toml"), PathBuf::from("b/y.toml")];
         let names = |seeds: &[u64]| -> Vec<(String, Option<u64>)> {
-            cases(&scenes, seeds)
+            cases(&scenes, &[], seeds)
                 .into_iter()
                 .map(|c| (c.name, c.seed))
                 .collect()
@@ -927,6 +946,31 @@ mod tests {
             PathBuf::from("scenes/b/y.toml"),
         ]);
         assert_eq!(names, vec!["scenes-a-x", "scenes-b-x", "y"]);
+        // Absolute and dotted parents give names, never paths.
+        let names = evidence_names(&[PathBuf::from("/abs/a/x.toml"), PathBuf::from("../b/x.toml")]);
+        assert_eq!(names, vec!["abs-a-x", "b-x"]);
+    }
+
+    /// A share names its scenes as the whole run does: two `x.toml` in different shares
+    /// are still `a-x` and `b-x`.
+    #[test]
+    fn evidence_names_of_a_share_are_those_of_the_whole_run() {
+        let all = [
+            PathBuf::from("a/x.toml"),
+            PathBuf::from("b/x.toml"),
+            PathBuf::from("c/y.toml"),
+        ];
+        let share = Partition { index: 2, count: 2 }.select(&all);
+        let names: Vec<String> = cases(&share, &all, &[])
+            .into_iter()
+            .map(|c| c.name)
+            .collect();
+        assert_eq!(names, ["b-x"]);
+        let names: Vec<String> = cases(&share, &[], &[])
+            .into_iter()
+            .map(|c| c.name)
+            .collect();
+        assert_eq!(names, ["x"], "without the whole list, over the share");
     }
 
     /// A file changed after the suite wrote it (another writer in the directory): no
