@@ -25,13 +25,14 @@ pub struct SuiteArgs {
     /// Run only share K of N (`K/N` or `count:K/N`): scene i of the sorted list goes to share i mod N + 1.
     #[arg(long)]
     pub partition: Option<String>,
-    /// Write JUnit XML here.
+    /// Write JUnit XML here (with --out, DIR/junit.xml is written as well).
     #[arg(long)]
     pub junit: Option<PathBuf>,
-    /// Write the JSON summary here.
+    /// Write the JSON summary here (with --out, DIR/suite.json is written as well).
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Write one evidence file per scene, DIR/<scene>.mcap.
+    /// Write one evidence file per scene, DIR/<scene>.mcap, its pictures, index.html,
+    /// junit.xml, suite.json and SHA256SUMS.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Flight software command line; placeholders {rs400} {baud} {mavlink} {scene}

@@ -12,12 +12,12 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 use skybench::scene::{self, Scene};
 
 pub use output::{
-    CHECKSUMS_NAME, INDEX_NAME, SuiteOutputs, finish_outputs, html_index, json_summary, junit_xml,
-    summary_table, write_checksums,
+    CHECKSUMS_NAME, INDEX_NAME, JUNIT_NAME, SUMMARY_NAME, SuiteOutputs, finish_outputs, html_index,
+    json_summary, junit_xml, summary_table, write_checksums,
 };
 
 use crate::runner::record::{self, Judged};
@@ -100,7 +100,7 @@ fn walk(dir: &Path, found: &mut BTreeSet<PathBuf>) -> Result<(), SuiteError> {
 }
 
 /// One share of a suite: partition `index` (1-based) of `count`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Partition {
     /// This machine's share, 1 ≤ index ≤ count.
     pub index: usize,
@@ -246,7 +246,7 @@ impl Default for SuiteConfig {
 }
 
 /// Result class of one scene.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SceneStatus {
     /// Ran and every criterion of the verdict holds.
@@ -259,8 +259,8 @@ pub enum SceneStatus {
     Error,
 }
 
-/// The result of one scene.
-#[derive(Debug, Clone, Serialize)]
+/// The result of one scene, as the JSON summary holds it (read back by `suite merge`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SceneResult {
     /// Scene file.
     pub path: PathBuf,
@@ -285,6 +285,7 @@ pub struct SceneResult {
     /// Simulated time flown, seconds.
     pub sim_time_s: Option<f64>,
     /// Wall time of the scene, seconds.
+    #[serde(deserialize_with = "null_as_nan")]
     pub wall_time_s: f64,
     /// Why the run ended.
     pub end_reason: Option<String>,
@@ -309,18 +310,43 @@ pub struct SceneResult {
     pub outputs: Vec<(PathBuf, String)>,
 }
 
-/// The results of a suite.
-#[derive(Debug, Clone, Serialize)]
+/// An `f64` that may be `null`: serde_json writes a non-finite number as `null`, so what
+/// was NaN or infinite reads back as NaN (and is written as `null` again) instead of
+/// making the whole summary unreadable.
+fn null_as_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// The results of a suite. Its fields are those of the JSON summary ([`json_summary`],
+/// `DIR/suite.json`), which reads back into it ([`load_partial`]); the counts there are
+/// derived from the results.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SuiteReport {
     /// Suite name.
+    #[serde(rename = "suite")]
     pub name: String,
-    /// The share run, if partitioned.
+    /// The share run, if partitioned (`None` after `suite merge`).
     pub partition: Option<Partition>,
     /// Scenes discovered before partitioning.
     pub discovered: usize,
-    /// One result per scene of the share, in sorted order.
+    /// Git revision of the bench that ran ([`crate::evidence::git_revision`], as in the
+    /// evidence metadata); `None` if unknown. Shares of one suite must agree on it.
+    #[serde(default)]
+    pub git_revision: Option<String>,
+    /// Version of the bench that ran (`CARGO_PKG_VERSION`).
+    #[serde(default)]
+    pub bench_version: String,
+    /// The seeds of `--seeds` every scene ran with, in order (empty: each scene's own).
+    #[serde(default)]
+    pub seeds: Vec<u64>,
+    /// The `[faults]` overrides of every scene (`--faults`, `--fault`), as given.
+    #[serde(default)]
+    pub fault_overrides: Vec<String>,
+    /// One result per run of the share, in sorted order (a scene's seeds together).
+    #[serde(rename = "scenes")]
     pub results: Vec<SceneResult>,
-    /// Wall time of the whole suite, seconds.
+    /// Wall time of the whole suite, seconds (after `suite merge`: the slowest share's).
+    #[serde(deserialize_with = "null_as_nan")]
     pub wall_time_s: f64,
     /// Ctrl-C stopped the suite.
     pub interrupted: bool,
@@ -409,9 +435,9 @@ pub fn run_suite(
             path: dir.clone(),
             source,
         })?;
-        // An earlier suite's checksums and index must not vouch for this one's files while
-        // it runs, nor after it dies: they are written anew, last.
-        for name in [CHECKSUMS_NAME, INDEX_NAME] {
+        // An earlier suite's checksums, index and summaries must not vouch for this one's
+        // files while it runs, nor after it dies: they are written anew, last.
+        for name in [CHECKSUMS_NAME, INDEX_NAME, SUMMARY_NAME, JUNIT_NAME] {
             let old = dir.join(name);
             match std::fs::remove_file(&old) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
@@ -473,6 +499,10 @@ pub fn run_suite(
         name: cfg.name.clone(),
         partition,
         discovered,
+        git_revision: crate::evidence::git_revision(),
+        bench_version: env!("CARGO_PKG_VERSION").to_string(),
+        seeds: cfg.seeds.clone(),
+        fault_overrides: cfg.fault_overrides.clone(),
         results,
         wall_time_s: started.elapsed().as_secs_f64(),
         interrupted: signals::stop_requested(),
@@ -989,6 +1019,10 @@ mod tests {
             name: "t".into(),
             partition: None,
             discovered: 1,
+            git_revision: None,
+            bench_version: String::new(),
+            seeds: Vec::new(),
+            fault_overrides: Vec::new(),
             results: vec![r],
             wall_time_s: 0.0,
             interrupted: false,
@@ -1018,12 +1052,62 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// The JSON summary reads back into the report it was made from; numbers JSON cannot
+    /// hold (written as `null`) come back as none, or NaN for a wall time.
+    #[test]
+    fn the_json_summary_reads_back_into_the_report() {
+        let mut r = base(Path::new("d/a.toml"), SceneStatus::Failed, "x".into());
+        r.seed = Some(3);
+        r.min_clearance_m = Some(f64::INFINITY);
+        r.sim_time_s = Some(12.5);
+        r.wall_time_s = f64::NAN;
+        r.evidence = Some(PathBuf::from("out/a-seed3.mcap"));
+        let rep = SuiteReport {
+            name: "t".into(),
+            partition: Some(Partition { index: 2, count: 3 }),
+            discovered: 7,
+            git_revision: Some("abc".into()),
+            bench_version: "0.1.0".into(),
+            seeds: vec![3],
+            fault_overrides: vec!["preset=default-mix".into()],
+            results: vec![r],
+            wall_time_s: 4.0,
+            interrupted: false,
+            output_errors: Vec::new(),
+        };
+        let text = serde_json::to_string(&json_summary(&rep)).expect("json");
+        let back: SuiteReport = serde_json::from_str(&text).expect("reads back");
+        assert_eq!(back.name, "t");
+        assert_eq!(back.partition, rep.partition);
+        assert_eq!(back.discovered, 7);
+        assert_eq!(back.git_revision.as_deref(), Some("abc"));
+        assert_eq!(back.seeds, [3]);
+        assert_eq!(back.fault_overrides, rep.fault_overrides);
+        let b = &back.results[0];
+        assert_eq!(
+            (b.status, b.seed, b.sim_time_s),
+            (SceneStatus::Failed, Some(3), Some(12.5))
+        );
+        assert_eq!(b.min_clearance_m, None, "∞ is written as null");
+        assert!(b.wall_time_s.is_nan());
+        assert_eq!(b.evidence, rep.results[0].evidence);
+        // … and is written as it was read.
+        assert_eq!(
+            serde_json::to_string(&json_summary(&back)).expect("json"),
+            text
+        );
+    }
+
     #[test]
     fn exit_codes_rank_error_over_failure() {
         let mut rep = SuiteReport {
             name: "t".into(),
             partition: None,
             discovered: 2,
+            git_revision: None,
+            bench_version: String::new(),
+            seeds: Vec::new(),
+            fault_overrides: Vec::new(),
             results: vec![
                 base(Path::new("a.toml"), SceneStatus::Passed, String::new()),
                 base(Path::new("b.toml"), SceneStatus::Skipped, String::new()),

@@ -200,13 +200,19 @@ pub fn summary_table(rep: &SuiteReport) -> String {
     out
 }
 
+/// `seconds` as a duration for JUnit, whatever the number (a NaN, negative or huge wall
+/// time read back from a summary must not panic `Duration::from_secs_f64`).
+fn junit_time(seconds: f64) -> Duration {
+    Duration::try_from_secs_f64(seconds.max(0.0)).unwrap_or_default()
+}
+
 /// JUnit XML: one `<testsuite>` named after the suite, one `<testcase>` per scene
 /// (classname = the scene's directory, name = its file stem). Failures carry the failed
 /// criteria as message and every criterion as description; errors the load or run error;
 /// skips their reason; `system-out` the FSW's last output lines.
 pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
     let mut suite = TestSuite::new(rep.name.as_str());
-    suite.set_time(Duration::from_secs_f64(rep.wall_time_s.max(0.0)));
+    suite.set_time(junit_time(rep.wall_time_s));
     if let Some(p) = rep.partition {
         suite.add_property(Property::new(
             "partition",
@@ -250,7 +256,7 @@ pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
         };
         let mut tc = TestCase::new(r.name.as_str(), status);
         tc.set_classname(r.group.as_str());
-        tc.set_time(Duration::from_secs_f64(r.wall_time_s.max(0.0)));
+        tc.set_time(junit_time(r.wall_time_s));
         for (k, v) in [
             ("min_clearance_m", r.min_clearance_m),
             ("min_safety_time_s", r.min_safety_time_s),
@@ -291,12 +297,18 @@ pub fn junit_xml(rep: &SuiteReport) -> Result<String, SuiteError> {
         .map_err(|e| SuiteError::Junit(e.to_string()))
 }
 
-/// The JSON summary: counts, exit code and every scene's result.
+/// The JSON summary: counts, exit code and every scene's result, with what `suite merge`
+/// checks the shares of a suite against each other by (revision, version, seeds, fault
+/// overrides). It reads back into a [`SuiteReport`] (the counts are derived).
 pub fn json_summary(rep: &SuiteReport) -> serde_json::Value {
     serde_json::json!({
         "suite": rep.name,
         "partition": rep.partition,
         "discovered": rep.discovered,
+        "git_revision": rep.git_revision,
+        "bench_version": rep.bench_version,
+        "seeds": rep.seeds,
+        "fault_overrides": rep.fault_overrides,
         "total": rep.results.len(),
         "passed": rep.count(SceneStatus::Passed),
         "failed": rep.count(SceneStatus::Failed),
@@ -433,6 +445,13 @@ pub const CHECKSUMS_NAME: &str = "SHA256SUMS";
 /// Name of the suite's HTML index in its output directory.
 pub const INDEX_NAME: &str = "index.html";
 
+/// Name of the JSON summary a suite always writes into its output directory (what
+/// `--json` writes; `suite merge` reads it).
+pub const SUMMARY_NAME: &str = "suite.json";
+
+/// Name of the JUnit XML a suite always writes into its output directory.
+pub const JUNIT_NAME: &str = "junit.xml";
+
 /// Writes `dir/SHA256SUMS` (atomically): the SHA-256 of each of `files` (the files this
 /// suite wrote, as hashed when written), sorted by path relative to `dir`, in the format
 /// `sha256sum -c` checks — so what lands in a certification file can be shown to be what
@@ -476,7 +495,8 @@ fn rel_in(path: &Path, dir: &Path) -> Option<PathBuf> {
 }
 
 /// Writes what a suite hands over after its scenes ran — `DIR/index.html`, the JUnit XML
-/// and the JSON summary (each atomically: complete under its final name or absent) — then
+/// and the JSON summary, into `DIR` (`junit.xml`, `suite.json`) and where `junit` and
+/// `json` say (each atomically: complete under its final name or absent) — then
 /// checks every file the suite wrote into `DIR` (still there, the same bytes as written)
 /// and only then writes `DIR/SHA256SUMS`, last. A failure is
 /// recorded in `rep.output_errors` (the suite then exits 3); a suite with any failed or
@@ -509,27 +529,41 @@ pub fn finish_outputs(
             done.index = Some(index);
         }
     }
-    if let Some(path) = junit {
+    let junit_paths = targets(out_dir, JUNIT_NAME, junit);
+    if !junit_paths.is_empty() {
         match junit_xml(rep) {
             Ok(xml) => {
-                put(rep, path, xml.as_bytes());
+                for path in &junit_paths {
+                    put(rep, path, xml.as_bytes());
+                }
             }
-            Err(e) => rep.output_errors.push(format!(
-                "{}: NOT written: {}",
-                path.display(),
-                skybench::error_chain(&e)
-            )),
+            Err(e) => {
+                for path in &junit_paths {
+                    rep.output_errors.push(format!(
+                        "{}: NOT written: {}",
+                        path.display(),
+                        skybench::error_chain(&e)
+                    ));
+                }
+            }
         }
     }
-    if let Some(path) = json {
+    let json_paths = targets(out_dir, SUMMARY_NAME, json);
+    if !json_paths.is_empty() {
         // The exit code in the summary counts every failure up to here.
         match serde_json::to_string_pretty(&json_summary(rep)) {
             Ok(text) => {
-                put(rep, path, (text + "\n").as_bytes());
+                let text = text + "\n";
+                for path in &json_paths {
+                    put(rep, path, text.as_bytes());
+                }
             }
-            Err(e) => rep
-                .output_errors
-                .push(format!("{}: NOT written: {e}", path.display())),
+            Err(e) => {
+                for path in &json_paths {
+                    rep.output_errors
+                        .push(format!("{}: NOT written: {e}", path.display()));
+                }
+            }
         }
     }
     let Some(dir) = out_dir else {
@@ -565,6 +599,19 @@ pub fn finish_outputs(
             .push(format!("NOT written: {}", skybench::error_chain(&e))),
     }
     done
+}
+
+/// Where one of the suite's files goes: `DIR/name` (always, with an output directory) and
+/// the command line's `extra` unless it is that same file.
+fn targets(out_dir: Option<&Path>, name: &str, extra: Option<&Path>) -> Vec<PathBuf> {
+    let mut paths: Vec<PathBuf> = out_dir.map(|d| d.join(name)).into_iter().collect();
+    if let Some(extra) = extra {
+        let same = out_dir.is_some_and(|d| rel_in(extra, d).is_some_and(|r| r == Path::new(name)));
+        if !same {
+            paths.push(extra.to_path_buf());
+        }
+    }
+    paths
 }
 
 /// Why the file the suite wrote at `path` with SHA-256 `sha` is no longer that file, if so:
