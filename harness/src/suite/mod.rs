@@ -3,6 +3,7 @@
 //! runs (each with its own pty and ephemeral MAVLink port), evidence per scene, a summary table,
 //! JUnit XML and a JSON summary. See `docs/suites.md`.
 
+pub mod merge;
 mod output;
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -15,6 +16,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Deserializer, Serialize};
 use skybench::scene::{self, Scene};
 
+pub use merge::{MergeError, load_partial, merge};
 pub use output::{
     CHECKSUMS_NAME, INDEX_NAME, JUNIT_NAME, SUMMARY_NAME, SuiteOutputs, finish_outputs, html_index,
     json_summary, junit_xml, summary_table, write_checksums,
