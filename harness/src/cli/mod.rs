@@ -39,7 +39,11 @@ enum Command {
     Paper(paper::PaperArgs),
     /// Closed-loop run with a flight software (lockstep or realtime).
     Run(run::RunArgs),
-    /// Every scene under the paths, closed-loop and in parallel: summary, JUnit, JSON, evidence.
+    /// Every scene under the paths, closed-loop and in parallel: summary, JUnit, JSON, evidence;
+    /// `suite merge` puts the shares of a partitioned suite together.
+    // `suite merge DIR…` is a subcommand while `suite PATHS…` stays as it was: a first
+    // argument `merge` is the subcommand (a scene directory of that name is `./merge`).
+    #[command(args_conflicts_with_subcommands = true)]
     Suite(suite::SuiteArgs),
     /// Re-score a run from its evidence file alone; compare with the recorded verdict and scene hash.
     Score(score::ScoreArgs),

@@ -1,5 +1,6 @@
 //! `skybench suite`: every scene under the paths, closed-loop, in parallel; a summary table,
-//! JUnit XML, a JSON summary and evidence per scene. See `docs/suites.md`.
+//! JUnit XML, a JSON summary and evidence per scene; `suite merge`, the shares of a
+//! partitioned suite put together. See `docs/suites.md`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -17,6 +18,9 @@ use super::run::{default_fsw, seconds};
 /// Arguments of `skybench suite`.
 #[derive(clap::Args)]
 pub struct SuiteArgs {
+    /// `suite merge` (none: run the suite).
+    #[command(subcommand)]
+    pub command: Option<SuiteCommand>,
     /// Scene files or directories (searched recursively for *.toml; default: scenes).
     pub paths: Vec<PathBuf>,
     /// Scenes run at the same time (default: the number of cores).
@@ -73,8 +77,96 @@ pub struct SuiteArgs {
     pub faults: FaultArgs,
 }
 
-/// Runs `skybench suite`.
+/// Subcommands of `skybench suite`.
+#[derive(clap::Subcommand)]
+pub enum SuiteCommand {
+    /// Put the shares of a partitioned suite back together: the output directories of
+    /// `suite --partition K/N --out DIR`, every K of N once, merged into one directory as
+    /// the suite writes it on one machine (checked against each share's SHA256SUMS).
+    Merge(MergeArgs),
+}
+
+/// Arguments of `skybench suite merge`.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// The shares' output directories (each a `suite --partition K/N --out DIR`).
+    #[arg(required = true, value_name = "DIR")]
+    pub partials: Vec<PathBuf>,
+    /// The merged output directory: evidence, pictures, index.html, junit.xml,
+    /// suite.json, SHA256SUMS.
+    #[arg(long, value_name = "OUT")]
+    pub out: PathBuf,
+    /// Also write the merged JUnit XML here.
+    #[arg(long)]
+    pub junit: Option<PathBuf>,
+    /// Also write the merged JSON summary here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// Runs `skybench suite merge`: the merged table and the suite's exit code; a refused
+/// merge exits 2 naming the files, an output that cannot be written 3.
+pub fn run_merge(a: MergeArgs) -> anyhow::Result<ExitCode> {
+    // Refused before the lock creates OUT, which could be inside a partial.
+    if let Err(e) = suite::merge::check_output(&a.partials, &a.out) {
+        eprintln!("skybench: error: {}", skybench::error_chain(&e));
+        return Ok(ExitCode::from(2));
+    }
+    let lock = match output::lock_dir(&a.out) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+    };
+    let merged = suite::merge::merge_locked(
+        &a.partials,
+        &a.out,
+        &lock,
+        a.junit.as_deref(),
+        a.json.as_deref(),
+    );
+    let (report, written) = match merged {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(if e.is_output() {
+                output::EXIT_OUTPUT
+            } else {
+                2
+            }));
+        }
+    };
+    eprintln!(
+        "suite merge: {} shares of {} scenes into {}",
+        a.partials.len(),
+        report.discovered,
+        a.out.display()
+    );
+    Ok(print_report(&report, &written))
+}
+
+/// The summary table, the outputs not written, where the index and checksums went; the
+/// suite's exit code.
+fn print_report(report: &suite::SuiteReport, written: &suite::SuiteOutputs) -> ExitCode {
+    print!("{}", suite::summary_table(report));
+    for e in &report.output_errors {
+        eprintln!("skybench: error: {e}");
+    }
+    if let Some(index) = &written.index {
+        println!("report: {}", index.display());
+    }
+    if let Some(sums) = &written.checksums {
+        println!("checksums: {}", sums.display());
+    }
+    ExitCode::from(report.exit_code())
+}
+
+/// Runs `skybench suite` (or `suite merge`).
 pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
+    if let Some(SuiteCommand::Merge(m)) = a.command {
+        return run_merge(m);
+    }
     // A bad --fault is the user's input error: stop before any scene runs.
     if let Err(e) = a.faults.check() {
         eprintln!("{}", skybench::error_chain(&e));
@@ -230,15 +322,5 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         a.junit.as_deref(),
         a.json.as_deref(),
     );
-    print!("{}", suite::summary_table(&report));
-    for e in &report.output_errors {
-        eprintln!("skybench: error: {e}");
-    }
-    if let Some(index) = &written.index {
-        println!("report: {}", index.display());
-    }
-    if let Some(sums) = &written.checksums {
-        println!("checksums: {}", sums.display());
-    }
-    Ok(ExitCode::from(report.exit_code()))
+    Ok(print_report(&report, &written))
 }
