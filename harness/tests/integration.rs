@@ -36,3 +36,4 @@ mod serve_pty;
 mod signing_cli;
 mod suite_cause;
 mod suite_cli;
+mod suite_merge;

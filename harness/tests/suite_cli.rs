@@ -12,7 +12,7 @@ fn temp_dir(name: &str) -> PathBuf {
     common::temp_dir("suite", name)
 }
 
-const PASSING: &str = r#"
+pub(crate) const PASSING: &str = r#"
 name = "short-pass"
 seed = 1
 duration_s = 20
@@ -28,7 +28,7 @@ all_waypoints = true
 "#;
 
 /// The mission runs straight through a tower: the autopilot hits it.
-const FAILING: &str = r#"
+pub(crate) const FAILING: &str = r#"
 name = "tower-hit"
 seed = 2
 duration_s = 20
