@@ -3,6 +3,7 @@
 //! runs (each with its own pty and ephemeral MAVLink port), evidence per scene, a summary table,
 //! JUnit XML and a JSON summary. See `docs/suites.md`.
 
+pub mod merge;
 mod output;
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -12,12 +13,13 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 use skybench::scene::{self, Scene};
 
+pub use merge::{MergeError, load_partial, merge};
 pub use output::{
-    CHECKSUMS_NAME, INDEX_NAME, SuiteOutputs, finish_outputs, html_index, json_summary, junit_xml,
-    summary_table, write_checksums,
+    CHECKSUMS_NAME, INDEX_NAME, JUNIT_NAME, SUMMARY_NAME, SuiteOutputs, finish_outputs, html_index,
+    json_summary, junit_xml, summary_table, write_checksums,
 };
 
 use crate::runner::record::{self, Judged};
@@ -100,7 +102,7 @@ fn walk(dir: &Path, found: &mut BTreeSet<PathBuf>) -> Result<(), SuiteError> {
 }
 
 /// One share of a suite: partition `index` (1-based) of `count`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Partition {
     /// This machine's share, 1 ≤ index ≤ count.
     pub index: usize,
@@ -214,6 +216,10 @@ pub struct SuiteConfig {
     /// Seeds to run every scene with, each in place of the scene's own `seed`
     /// (`--seeds`; empty: the scene's seed, one run).
     pub seeds: Vec<u64>,
+    /// Every scene discovered before partitioning. Evidence names are chosen over this
+    /// list, so a scene's files are named alike on every share and in the whole run
+    /// (`suite merge` puts the shares together); empty: over the scenes run.
+    pub all_scenes: Vec<PathBuf>,
 }
 
 impl Default for SuiteConfig {
@@ -236,12 +242,13 @@ impl Default for SuiteConfig {
             repeat: 1,
             signing_key: None,
             seeds: Vec::new(),
+            all_scenes: Vec::new(),
         }
     }
 }
 
 /// Result class of one scene.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SceneStatus {
     /// Ran and every criterion of the verdict holds.
@@ -254,8 +261,8 @@ pub enum SceneStatus {
     Error,
 }
 
-/// The result of one scene.
-#[derive(Debug, Clone, Serialize)]
+/// The result of one scene, as the JSON summary holds it (read back by `suite merge`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SceneResult {
     /// Scene file.
     pub path: PathBuf,
@@ -280,6 +287,7 @@ pub struct SceneResult {
     /// Simulated time flown, seconds.
     pub sim_time_s: Option<f64>,
     /// Wall time of the scene, seconds.
+    #[serde(deserialize_with = "null_as_nan")]
     pub wall_time_s: f64,
     /// Why the run ended.
     pub end_reason: Option<String>,
@@ -304,18 +312,43 @@ pub struct SceneResult {
     pub outputs: Vec<(PathBuf, String)>,
 }
 
-/// The results of a suite.
-#[derive(Debug, Clone, Serialize)]
+/// An `f64` that may be `null`: serde_json writes a non-finite number as `null`, so what
+/// was NaN or infinite reads back as NaN (and is written as `null` again) instead of
+/// making the whole summary unreadable.
+fn null_as_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// The results of a suite. Its fields are those of the JSON summary ([`json_summary`],
+/// `DIR/suite.json`), which reads back into it ([`load_partial`]); the counts there are
+/// derived from the results.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SuiteReport {
     /// Suite name.
+    #[serde(rename = "suite")]
     pub name: String,
-    /// The share run, if partitioned.
+    /// The share run, if partitioned (`None` after `suite merge`).
     pub partition: Option<Partition>,
     /// Scenes discovered before partitioning.
     pub discovered: usize,
-    /// One result per scene of the share, in sorted order.
+    /// Git revision of the bench that ran ([`crate::evidence::git_revision`], as in the
+    /// evidence metadata); `None` if unknown. Shares of one suite must agree on it.
+    #[serde(default)]
+    pub git_revision: Option<String>,
+    /// Version of the bench that ran (`CARGO_PKG_VERSION`).
+    #[serde(default)]
+    pub bench_version: String,
+    /// The seeds of `--seeds` every scene ran with, in order (empty: each scene's own).
+    #[serde(default)]
+    pub seeds: Vec<u64>,
+    /// The `[faults]` overrides of every scene (`--faults`, `--fault`), as given.
+    #[serde(default)]
+    pub fault_overrides: Vec<String>,
+    /// One result per run of the share, in sorted order (a scene's seeds together).
+    #[serde(rename = "scenes")]
     pub results: Vec<SceneResult>,
-    /// Wall time of the whole suite, seconds.
+    /// Wall time of the whole suite, seconds (after `suite merge`: the slowest share's).
+    #[serde(deserialize_with = "null_as_nan")]
     pub wall_time_s: f64,
     /// Ctrl-C stopped the suite.
     pub interrupted: bool,
@@ -354,7 +387,8 @@ impl SuiteReport {
     }
 }
 
-/// Evidence file names: the scene's file stem, or `parent-stem` where two scenes share a stem.
+/// Evidence file names: the scene's file stem, or `parent-stem` where two scenes share a stem
+/// (the parents' directory names joined by `-`, so a name is never a path).
 pub fn evidence_names(scenes: &[PathBuf]) -> Vec<String> {
     let stem = |p: &Path| {
         p.file_stem()
@@ -370,12 +404,16 @@ pub fn evidence_names(scenes: &[PathBuf]) -> Vec<String> {
         .map(|p| {
             let s = stem(p);
             if seen.get(&s).copied().unwrap_or(0) > 1 {
+                // Only the directory names: `/`, `.` and `..` would turn the name into a
+                // path (`/-abs-x` joined onto DIR is the root's `/-abs-x`).
                 let parents: Vec<String> = p
                     .parent()
                     .into_iter()
                     .flat_map(|d| d.components())
-                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                    .filter(|c| c != "." && c != "..")
+                    .filter_map(|c| match c {
+                        std::path::Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+                        _ => None,
+                    })
                     .collect();
                 format!("{}-{s}", parents.join("-"))
             } else {
@@ -399,9 +437,9 @@ pub fn run_suite(
             path: dir.clone(),
             source,
         })?;
-        // An earlier suite's checksums and index must not vouch for this one's files while
-        // it runs, nor after it dies: they are written anew, last.
-        for name in [CHECKSUMS_NAME, INDEX_NAME] {
+        // An earlier suite's checksums, index and summaries must not vouch for this one's
+        // files while it runs, nor after it dies: they are written anew, last.
+        for name in [CHECKSUMS_NAME, INDEX_NAME, SUMMARY_NAME, JUNIT_NAME] {
             let old = dir.join(name);
             match std::fs::remove_file(&old) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
@@ -415,7 +453,7 @@ pub fn run_suite(
         }
     }
     let started = Instant::now();
-    let cases = cases(scenes, &cfg.seeds);
+    let cases = cases(scenes, &cfg.all_scenes, &cfg.seeds);
     let next = AtomicUsize::new(0);
     let slots: Mutex<Vec<Option<SceneResult>>> = Mutex::new(vec![None; cases.len()]);
     let bar = progress_bar(cfg.progress, cases.len());
@@ -463,6 +501,10 @@ pub fn run_suite(
         name: cfg.name.clone(),
         partition,
         discovered,
+        git_revision: crate::evidence::git_revision(),
+        bench_version: env!("CARGO_PKG_VERSION").to_string(),
+        seeds: cfg.seeds.clone(),
+        fault_overrides: cfg.fault_overrides.clone(),
         results,
         wall_time_s: started.elapsed().as_secs_f64(),
         interrupted: signals::stop_requested(),
@@ -479,9 +521,18 @@ struct Case {
 }
 
 /// The runs of a suite in order: every scene, once per seed of `--seeds` (scene by scene,
-/// seeds in the order given), or once with its own seed.
-fn cases(scenes: &[PathBuf], seeds: &[u64]) -> Vec<Case> {
-    let names = evidence_names(scenes);
+/// seeds in the order given), or once with its own seed. Names are chosen over `all` (the
+/// scenes before partitioning) when it holds every scene run, else over `scenes`.
+fn cases(scenes: &[PathBuf], all: &[PathBuf], seeds: &[u64]) -> Vec<Case> {
+    let by_path: BTreeMap<&PathBuf, String> = all.iter().zip(evidence_names(all)).collect();
+    let names: Vec<String> = match scenes
+        .iter()
+        .map(|s| by_path.get(s).cloned())
+        .collect::<Option<Vec<String>>>()
+    {
+        Some(names) if !all.is_empty() => names,
+        _ => evidence_names(scenes),
+    };
     let mut out = Vec::with_capacity(scenes.len() * seeds.len().max(1));
     for (path, name) in scenes.iter().zip(names) {
         for &seed in seeds {
@@ -871,7 +922,7 @@ mod tests {
     fn cases_run_each_scene_once_per_seed_in_order() {
         let scenes = [PathBuf::from("a/x.toml"), PathBuf::from("b/y.toml")];
         let names = |seeds: &[u64]| -> Vec<(String, Option<u64>)> {
-            cases(&scenes, seeds)
+            cases(&scenes, &[], seeds)
                 .into_iter()
                 .map(|c| (c.name, c.seed))
                 .collect()
@@ -927,6 +978,31 @@ mod tests {
             PathBuf::from("scenes/b/y.toml"),
         ]);
         assert_eq!(names, vec!["scenes-a-x", "scenes-b-x", "y"]);
+        // Absolute and dotted parents give names, never paths.
+        let names = evidence_names(&[PathBuf::from("/abs/a/x.toml"), PathBuf::from("../b/x.toml")]);
+        assert_eq!(names, vec!["abs-a-x", "b-x"]);
+    }
+
+    /// A share names its scenes as the whole run does: two `x.toml` in different shares
+    /// are still `a-x` and `b-x`.
+    #[test]
+    fn evidence_names_of_a_share_are_those_of_the_whole_run() {
+        let all = [
+            PathBuf::from("a/x.toml"),
+            PathBuf::from("b/x.toml"),
+            PathBuf::from("c/y.toml"),
+        ];
+        let share = Partition { index: 2, count: 2 }.select(&all);
+        let names: Vec<String> = cases(&share, &all, &[])
+            .into_iter()
+            .map(|c| c.name)
+            .collect();
+        assert_eq!(names, ["b-x"]);
+        let names: Vec<String> = cases(&share, &[], &[])
+            .into_iter()
+            .map(|c| c.name)
+            .collect();
+        assert_eq!(names, ["x"], "without the whole list, over the share");
     }
 
     /// A file changed after the suite wrote it (another writer in the directory): no
@@ -945,6 +1021,10 @@ mod tests {
             name: "t".into(),
             partition: None,
             discovered: 1,
+            git_revision: None,
+            bench_version: String::new(),
+            seeds: Vec::new(),
+            fault_overrides: Vec::new(),
             results: vec![r],
             wall_time_s: 0.0,
             interrupted: false,
@@ -974,12 +1054,62 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// The JSON summary reads back into the report it was made from; numbers JSON cannot
+    /// hold (written as `null`) come back as none, or NaN for a wall time.
+    #[test]
+    fn the_json_summary_reads_back_into_the_report() {
+        let mut r = base(Path::new("d/a.toml"), SceneStatus::Failed, "x".into());
+        r.seed = Some(3);
+        r.min_clearance_m = Some(f64::INFINITY);
+        r.sim_time_s = Some(12.5);
+        r.wall_time_s = f64::NAN;
+        r.evidence = Some(PathBuf::from("out/a-seed3.mcap"));
+        let rep = SuiteReport {
+            name: "t".into(),
+            partition: Some(Partition { index: 2, count: 3 }),
+            discovered: 7,
+            git_revision: Some("abc".into()),
+            bench_version: "0.1.0".into(),
+            seeds: vec![3],
+            fault_overrides: vec!["preset=default-mix".into()],
+            results: vec![r],
+            wall_time_s: 4.0,
+            interrupted: false,
+            output_errors: Vec::new(),
+        };
+        let text = serde_json::to_string(&json_summary(&rep)).expect("json");
+        let back: SuiteReport = serde_json::from_str(&text).expect("reads back");
+        assert_eq!(back.name, "t");
+        assert_eq!(back.partition, rep.partition);
+        assert_eq!(back.discovered, 7);
+        assert_eq!(back.git_revision.as_deref(), Some("abc"));
+        assert_eq!(back.seeds, [3]);
+        assert_eq!(back.fault_overrides, rep.fault_overrides);
+        let b = &back.results[0];
+        assert_eq!(
+            (b.status, b.seed, b.sim_time_s),
+            (SceneStatus::Failed, Some(3), Some(12.5))
+        );
+        assert_eq!(b.min_clearance_m, None, "∞ is written as null");
+        assert!(b.wall_time_s.is_nan());
+        assert_eq!(b.evidence, rep.results[0].evidence);
+        // … and is written as it was read.
+        assert_eq!(
+            serde_json::to_string(&json_summary(&back)).expect("json"),
+            text
+        );
+    }
+
     #[test]
     fn exit_codes_rank_error_over_failure() {
         let mut rep = SuiteReport {
             name: "t".into(),
             partition: None,
             discovered: 2,
+            git_revision: None,
+            bench_version: String::new(),
+            seeds: Vec::new(),
+            fault_overrides: Vec::new(),
             results: vec![
                 base(Path::new("a.toml"), SceneStatus::Passed, String::new()),
                 base(Path::new("b.toml"), SceneStatus::Skipped, String::new()),
