@@ -269,6 +269,47 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     written
 }
 
+/// Writes many files into one directory as [`write_atomic`] would each, for thousands
+/// of small files (a campaign's scenes): every file into a temporary name, one
+/// `syncfs` of the file system instead of an `fsync` per file, then the renames and
+/// one `fsync` of the directory. A file under its final name is still always complete;
+/// on failure the temporary files are removed and the error names the file.
+pub fn write_many_atomic(dir: &Path, files: &[(PathBuf, &[u8])]) -> Result<(), OutputError> {
+    let mut temps: Vec<PathBuf> = Vec::with_capacity(files.len());
+    let cleanup = |temps: &[PathBuf]| {
+        for t in temps {
+            let _ = std::fs::remove_file(t);
+        }
+    };
+    for (path, bytes) in files {
+        let tmp = temp_path(path);
+        let written = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .and_then(|mut f| f.write_all(bytes));
+        temps.push(tmp);
+        if let Err(e) = written {
+            cleanup(&temps);
+            return Err(io_err(path, "cannot write")(e));
+        }
+    }
+    let synced = File::open(dir).and_then(|d| nix::unistd::syncfs(&d).map_err(io::Error::from));
+    if let Err(e) = synced {
+        cleanup(&temps);
+        return Err(io_err(dir, "cannot sync the file system")(e));
+    }
+    for (k, ((path, _), tmp)) in files.iter().zip(&temps).enumerate() {
+        if let Err(e) = std::fs::rename(tmp, path) {
+            cleanup(&temps[k..]);
+            return Err(io_err(path, "cannot rename into place")(e));
+        }
+    }
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(io_err(dir, "cannot sync the directory"))
+}
+
 /// Writes the file that `write` produces at a temporary path, then renames it to `path`
 /// (as [`write_atomic`], for writers that want a path: plotters, image encoders).
 pub fn write_atomic_with<E>(

@@ -20,6 +20,7 @@ mod score_support;
 
 // The tests, one module per former test binary.
 mod bad_input_cli;
+mod campaign_cli;
 mod campaign_stats;
 mod evidence_roundtrip;
 mod evidence_run_cli;

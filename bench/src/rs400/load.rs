@@ -11,12 +11,17 @@ use super::profile::{BUILTIN_TOML, Profile, ProfileError, merge};
 impl Profile {
     /// The built-in profile.
     pub fn builtin() -> Profile {
-        // The embedded file is tested to parse and validate; falling back to a
-        // literal copy keeps this infallible without a panic path.
-        match Self::from_toml_over_builtin("", "built-in") {
-            Ok(p) => p,
-            Err(_) => Self::fallback(),
-        }
+        // Parsed and validated once per process: every scene load asks for it, and
+        // the round-trip check alone costs ~50 µs (a 10,000-run campaign checks
+        // 10,000 scenes). The embedded file is tested to parse and validate; falling
+        // back to a literal copy keeps this infallible without a panic path.
+        static BUILTIN: std::sync::OnceLock<Profile> = std::sync::OnceLock::new();
+        BUILTIN
+            .get_or_init(|| match Self::from_toml_over_builtin("", "built-in") {
+                Ok(p) => p,
+                Err(_) => Self::fallback(),
+            })
+            .clone()
     }
 
     /// Loads `path` merged over the built-in profile, or the built-in one for `None`.

@@ -171,10 +171,15 @@ impl<'a> Prepared<'a> {
 
     /// Draws one value of a random parameter.
     fn draw(&self, p: usize, rng: &mut ChaCha8Rng) -> Level {
-        let number = |x: f64| Level {
-            number: Some(x),
-            value: number_value(x),
-            label: ParamValue::Number(x),
+        // Six significant digits: a drawn 7.607952203152088 m reads 7.60795 m in the
+        // scene, the file name and the report, and flies the same.
+        let number = |x: f64| {
+            let x = round_to(x, 6);
+            Level {
+                number: Some(x),
+                value: number_value(x),
+                label: ParamValue::Number(x),
+            }
         };
         match &self.c.params[p].source {
             Source::Uniform(lo, hi) => number(lo + (hi - lo) * rng.random::<f64>()),
@@ -395,6 +400,12 @@ fn axes(c: &Campaign, runs: &[Run]) -> Vec<ParamAxis> {
                 Source::Sweep(l) | Source::Choice(l, _) => Binning::Values {
                     values: l.iter().map(|l| l.label.clone()).collect(),
                 },
+                Source::Uniform(lo, hi) => Binning::Edges {
+                    // The distribution's own range, so the bins read -20, -10, 0, …
+                    edges: (0..=p.bins)
+                        .map(|k| round_to(lo + (hi - lo) * f64::from(k) / f64::from(p.bins), 9))
+                        .collect(),
+                },
                 _ => {
                     let xs = runs
                         .iter()
@@ -432,6 +443,16 @@ fn axes(c: &Campaign, runs: &[Run]) -> Vec<ParamAxis> {
             }
         })
         .collect()
+}
+
+/// `x` to `digits` significant digits.
+fn round_to(x: f64, digits: usize) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    format!("{x:.*e}", digits.saturating_sub(1))
+        .parse()
+        .unwrap_or(x)
 }
 
 /// Checks every run's scene with the scene loader `run` uses (on all cores): the first
@@ -478,19 +499,76 @@ pub fn check_scenes(c: &Campaign, runs: &[Run]) -> Result<(), CampaignError> {
     }
 }
 
-/// Writes the runs' scenes into `dir` (`<name>.toml`, each atomically), returning the
-/// paths in run order.
+/// Writes the runs' scenes into `dir` (`<name>.toml`, each complete under its name or
+/// absent: see [`crate::output::write_many_atomic`]), returning the paths in run order.
 pub fn write_scenes(runs: &[&Run], dir: &Path) -> Result<Vec<PathBuf>, crate::output::OutputError> {
-    std::fs::create_dir_all(dir).map_err(|e| crate::output::OutputError::Io {
+    std::fs::create_dir_all(dir).map_err(|source| crate::output::OutputError::Io {
         path: dir.to_path_buf(),
         what: "cannot create the directory",
-        source: e,
+        source,
     })?;
-    let mut out = Vec::with_capacity(runs.len());
-    for r in runs {
-        let path = dir.join(format!("{}.toml", r.name));
-        crate::output::write_atomic(&path, r.scene.as_bytes())?;
-        out.push(path);
+    let files: Vec<(PathBuf, &[u8])> = runs
+        .iter()
+        .map(|r| (dir.join(format!("{}.toml", r.name)), r.scene.as_bytes()))
+        .collect();
+    crate::output::write_many_atomic(dir, &files)?;
+    Ok(files.into_iter().map(|(p, _)| p).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped(name: &str) -> Campaign {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../campaigns")
+            .join(name);
+        match super::super::file::load_file(&path) {
+            Ok(c) => c,
+            Err(e) => panic!("{}", skybench::error_chain(&e)),
+        }
     }
-    Ok(out)
+
+    /// Every shipped campaign expands, and every scene it expands to checks.
+    #[test]
+    fn shipped_campaigns_expand_into_scenes_that_check() {
+        for (file, runs) in [
+            ("wires.toml", 54),
+            ("towers.toml", 32),
+            ("wind.toml", 25),
+            ("movers.toml", 24),
+        ] {
+            let c = shipped(file);
+            let exp = expand(&c).unwrap_or_else(|e| panic!("{}", skybench::error_chain(&e)));
+            assert_eq!(exp.runs.len(), runs, "{file}");
+            if let Err(e) = check_scenes(&c, &exp.runs) {
+                panic!("{}", skybench::error_chain(&e));
+            }
+        }
+    }
+
+    /// The same file expands to the same bytes; another seed draws other values.
+    #[test]
+    fn expansion_is_deterministic_and_seeded() {
+        let c = shipped("towers.toml");
+        let a = expand(&c).ok().map(|e| e.runs).unwrap_or_default();
+        let b = expand(&c).ok().map(|e| e.runs).unwrap_or_default();
+        assert!(!a.is_empty());
+        assert!(
+            a.iter()
+                .zip(&b)
+                .all(|(x, y)| x.scene == y.scene && x.sha256 == y.sha256)
+        );
+        let mut other = c.clone();
+        other.seed += 1;
+        let d = expand(&other).ok().map(|e| e.runs).unwrap_or_default();
+        assert!(a.iter().zip(&d).any(|(x, y)| x.params != y.params));
+        // Runs are named in order and their scenes carry their names.
+        assert_eq!(a[7].name, "towers-0007");
+        assert!(
+            a[7].scene.contains("name = \"towers-0007\""),
+            "{}",
+            a[7].scene
+        );
+    }
 }

@@ -54,6 +54,33 @@ pub struct RawCampaign {
     pub set: BTreeMap<String, Sp<toml::Value>>,
     /// Which pictures to draw besides P(pass) against each parameter.
     pub plots: Option<RawPlots>,
+    /// What the campaign as a whole must show for `campaign run` to exit 0. Without
+    /// it, any failed run makes the exit code 1, as in a suite.
+    pub expect: Option<RawCampaignExpect>,
+}
+
+/// The campaign's pass criteria, on its statistics rather than on each run.
+#[derive(Debug, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RawCampaignExpect {
+    /// Least P(pass) over all scored runs, 0–1 (the point estimate).
+    pub p_pass_min: Option<Sp<f64>>,
+    /// Least P(pass | feasible), sensor-limited failures left out, 0–1.
+    pub p_pass_feasible_min: Option<Sp<f64>>,
+    /// Least lower bound of P(pass)'s Wilson 95 % interval, 0–1: "P(pass) ≥ x with 95 %
+    /// confidence".
+    pub p_pass_lower_bound_min: Option<Sp<f64>>,
+}
+
+/// Checked campaign criteria (each 0–1, `None`: not asked).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CampaignExpect {
+    /// Least P(pass).
+    pub p_pass_min: Option<f64>,
+    /// Least P(pass | feasible).
+    pub p_pass_feasible_min: Option<f64>,
+    /// Least Wilson lower bound of P(pass).
+    pub p_pass_lower_bound_min: Option<f64>,
 }
 
 /// Pictures of a campaign besides P(pass) against each parameter.
@@ -176,6 +203,8 @@ pub struct Campaign {
     pub sets: Vec<(String, Located<toml::Value>)>,
     /// Heat maps to draw, as parameter name pairs.
     pub heat_maps: Vec<(String, String)>,
+    /// The campaign's own pass criteria, if any.
+    pub expect: Option<CampaignExpect>,
     /// SHA-256 of the campaign file and its base scene file: partial results with
     /// another hash are not the same campaign and are refused by the merge.
     pub sha256: String,
@@ -368,6 +397,36 @@ pub fn load_file(path: &Path) -> Result<Campaign, CampaignError> {
             format!("name must be letters, digits, `-` and `_` (it names files), got {name:?}"),
         ));
     }
+    let expect = match &raw.expect {
+        None => None,
+        Some(e) => {
+            let mut out = CampaignExpect::default();
+            for (slot, v, key) in [
+                (&mut out.p_pass_min, &e.p_pass_min, "p_pass_min"),
+                (
+                    &mut out.p_pass_feasible_min,
+                    &e.p_pass_feasible_min,
+                    "p_pass_feasible_min",
+                ),
+                (
+                    &mut out.p_pass_lower_bound_min,
+                    &e.p_pass_lower_bound_min,
+                    "p_pass_lower_bound_min",
+                ),
+            ] {
+                if let Some(v) = v {
+                    if !(0.0..=1.0).contains(v.v()) {
+                        return Err(err(
+                            v.span(),
+                            format!("expect.{key} is a probability, 0–1, got {}", v.v()),
+                        ));
+                    }
+                    *slot = Some(*v.v());
+                }
+            }
+            Some(out)
+        }
+    };
     let mut hasher = <sha2::Sha256 as sha2::Digest>::new();
     sha2::Digest::update(&mut hasher, b"skybench-campaign-v1\n");
     sha2::Digest::update(&mut hasher, text.as_bytes());
@@ -391,6 +450,7 @@ pub fn load_file(path: &Path) -> Result<Campaign, CampaignError> {
         constraints,
         sets,
         heat_maps,
+        expect,
         sha256,
     };
     super::expand::check_size(&campaign).map_err(|why| err(raw.name.span(), why))?;

@@ -7,9 +7,17 @@
 pub mod expand;
 pub mod expr;
 pub mod file;
+pub mod merge;
+pub mod output;
 pub mod path;
 pub mod record;
 pub mod stats;
 pub mod template;
 
 pub use record::{Binning, FailureCause, ParamAxis, ParamValue, RunRecord, RunStatus};
+
+/// The JSON Schema (draft 2020-12) of the campaign file format, pretty-printed.
+pub fn json_schema() -> String {
+    let schema = schemars::schema_for!(file::RawCampaign);
+    serde_json::to_string_pretty(&schema).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod campaign;
 mod clock;
 mod faults;
 mod listen;
@@ -45,6 +46,10 @@ enum Command {
     // argument `merge` is the subcommand (a scene directory of that name is `./merge`).
     #[command(args_conflicts_with_subcommands = true)]
     Suite(suite::SuiteArgs),
+    /// Encounter campaigns: parameters swept or drawn over a base scene, flown, and summed up
+    /// as P(pass) with confidence intervals per parameter bin.
+    #[command(subcommand)]
+    Campaign(campaign::CampaignCommand),
     /// Re-score a run from its evidence file alone; compare with the recorded verdict and scene hash.
     Score(score::ScoreArgs),
     /// Pictures of a run from its evidence file (top view, clearance, safety time, ranges).
@@ -78,6 +83,7 @@ pub fn main() -> ExitCode {
         Command::Paper(a) => paper::run(a),
         Command::Run(a) => run::run(a),
         Command::Suite(a) => suite::run(a),
+        Command::Campaign(c) => campaign::run(c),
         Command::Score(a) => score::run(a),
         Command::Report(a) => report::run(a),
         Command::Serve(a) => serve::run(a),

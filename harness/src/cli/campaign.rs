@@ -1,0 +1,487 @@
+//! `skybench campaign schema|check|expand|run|merge`: encounter campaigns, expanded
+//! into scenes, flown as a suite, summed up as statistics. See `docs/campaigns.md`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context;
+
+use crate::campaign::expand::{self, Expansion, Run};
+use crate::campaign::file::{self, Campaign};
+use crate::campaign::output::{self as out, CampaignResults, RESULTS_FORMAT};
+use crate::suite::{self, Partition, SuiteConfig};
+use crate::{output, signals};
+
+use super::clock::ClockArgs;
+use super::faults::FaultArgs;
+use super::run::{default_fsw, seconds};
+
+/// `skybench campaign …` subcommands.
+#[derive(clap::Subcommand)]
+pub enum CampaignCommand {
+    /// Print the JSON Schema of the campaign file format.
+    Schema,
+    /// Check a campaign file: expand it and check every scene (exit 2 on any error).
+    Check {
+        /// The campaign file (TOML).
+        file: PathBuf,
+    },
+    /// Write every run's scene file (DIR/scenes/<name>.toml) and DIR/manifest.json.
+    Expand {
+        /// The campaign file (TOML).
+        file: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Expand and fly a campaign (or one share of it): statistics, plots, index, evidence.
+    Run(Box<CampaignRunArgs>),
+    /// Draw a campaign directory's statistics, plots and index again from its
+    /// campaign.json (after a change of the report code, or of the [expect] criteria).
+    Report {
+        /// A `campaign run` or `campaign merge` output directory.
+        dir: PathBuf,
+    },
+    /// Combine the output directories of `campaign run --partition K/N` into one.
+    Merge {
+        /// The partitions' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The merged output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// Arguments of `skybench campaign run`.
+#[derive(clap::Args)]
+pub struct CampaignRunArgs {
+    /// The campaign file (TOML).
+    pub file: PathBuf,
+    /// Output directory: statistics, plots, index.html, scenes, runs' evidence.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Runs flown at the same time (default: the number of cores).
+    #[arg(short = 'j', long)]
+    pub jobs: Option<usize>,
+    /// Fly only share K of N (`K/N` or `count:K/N`): run i goes to share i mod N + 1.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Flight software command line; placeholders {rs400} {baud} {mavlink} {scene}
+    /// (default: the bundled `saa fly` next to skybench).
+    #[arg(long)]
+    pub fsw: Option<String>,
+    #[command(flatten)]
+    pub clock: ClockArgs,
+    /// The autopilot the bench poses as: px4 or ardupilot.
+    #[arg(long, value_parser = super::clock::parse_autopilot, default_value = "px4")]
+    pub autopilot: skybench::link::Autopilot,
+    /// Lockstep watchdog: seconds to wait for one answer before "stalled".
+    #[arg(long, default_value_t = 5.0)]
+    pub stall_timeout: f64,
+    /// Seconds to wait for the FSW's first MAVLink message.
+    #[arg(long, default_value_t = 10.0)]
+    pub connect_timeout: f64,
+    /// List the runs (after partitioning) with their parameters and exit.
+    #[arg(long)]
+    pub list: bool,
+    #[command(flatten)]
+    pub faults: FaultArgs,
+}
+
+/// Runs a `campaign` subcommand.
+pub fn run(c: CampaignCommand) -> anyhow::Result<ExitCode> {
+    match c {
+        CampaignCommand::Schema => {
+            println!("{}", crate::campaign::json_schema());
+            Ok(ExitCode::SUCCESS)
+        }
+        CampaignCommand::Check { file } => {
+            let Some((c, exp)) = load_and_expand(&file) else {
+                return Ok(ExitCode::from(2));
+            };
+            println!(
+                "{}: ok: campaign `{}`, {} runs ({} parameters{}), every scene checks; sha256 {}",
+                file.display(),
+                c.name,
+                exp.runs.len(),
+                c.params.len(),
+                rejected_note(&exp),
+                c.sha256
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        CampaignCommand::Expand { file, out } => expand_cmd(&file, &out),
+        CampaignCommand::Run(a) => run_cmd(*a),
+        CampaignCommand::Merge { dirs, out } => merge_cmd(&dirs, &out),
+        CampaignCommand::Report { dir } => report_cmd(&dir),
+    }
+}
+
+fn rejected_note(exp: &Expansion) -> String {
+    if exp.rejected > 0 {
+        format!(", {} grid points left out by the constraints", exp.rejected)
+    } else {
+        String::new()
+    }
+}
+
+/// Loads, expands and checks a campaign; prints the located error and returns `None`.
+fn load_and_expand(path: &Path) -> Option<(Campaign, Expansion)> {
+    let t0 = std::time::Instant::now();
+    let result = file::load_file(path).and_then(|c| {
+        let exp = expand::expand(&c)?;
+        let t1 = std::time::Instant::now();
+        expand::check_scenes(&c, &exp.runs)?;
+        tracing::info!(
+            "campaign {}: {} runs expanded in {:.3} s, checked in {:.3} s",
+            c.name,
+            exp.runs.len(),
+            (t1 - t0).as_secs_f64(),
+            t1.elapsed().as_secs_f64()
+        );
+        Ok((c, exp))
+    });
+    match result {
+        Ok(v) => Some(v),
+        Err(e) => {
+            eprintln!("{}", skybench::error_chain(&e));
+            None
+        }
+    }
+}
+
+fn expand_cmd(file: &Path, dir: &Path) -> anyhow::Result<ExitCode> {
+    let t0 = std::time::Instant::now();
+    let Some((c, exp)) = load_and_expand(file) else {
+        return Ok(ExitCode::from(2));
+    };
+    let _lock = match output::lock_dir(dir) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+    };
+    let runs: Vec<&Run> = exp.runs.iter().collect();
+    let written = expand::write_scenes(&runs, &dir.join("scenes"))
+        .and_then(|_| write_manifest(&c, &exp, dir));
+    if let Err(e) = written {
+        eprintln!("skybench: error: {}", skybench::error_chain(&e));
+        return Ok(ExitCode::from(output::EXIT_OUTPUT));
+    }
+    println!(
+        "campaign `{}`: {} scenes in {}{} ({:.2} s)",
+        c.name,
+        exp.runs.len(),
+        dir.join("scenes").display(),
+        rejected_note(&exp),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `DIR/manifest.json`: every run's name, scene file, hash and parameters.
+fn write_manifest(c: &Campaign, exp: &Expansion, dir: &Path) -> Result<(), output::OutputError> {
+    let runs: Vec<serde_json::Value> = exp
+        .runs
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "index": r.index,
+                "name": r.name,
+                "scene": format!("scenes/{}.toml", r.name),
+                "scene_sha256": r.sha256,
+                "params": r.params,
+            })
+        })
+        .collect();
+    let doc = serde_json::json!({
+        "campaign": c.name,
+        "campaign_sha256": c.sha256,
+        "total_runs": exp.runs.len(),
+        "rejected": exp.rejected,
+        "axes": exp.axes,
+        "runs": runs,
+    });
+    let text = serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n";
+    output::write_atomic(&dir.join("manifest.json"), text.as_bytes())
+}
+
+fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
+    if let Err(e) = a.faults.check() {
+        eprintln!("{}", skybench::error_chain(&e));
+        return Ok(ExitCode::from(2));
+    }
+    if let Err(why) = a.clock.check() {
+        eprintln!("{why}");
+        return Ok(ExitCode::from(2));
+    }
+    if a.jobs == Some(0) {
+        eprintln!("-j 0: expected at least one job");
+        return Ok(ExitCode::from(2));
+    }
+    let partition = match a.partition.as_deref().map(str::parse::<Partition>) {
+        None => None,
+        Some(Ok(p)) => Some(p),
+        Some(Err(e)) => {
+            eprintln!("{}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let t0 = std::time::Instant::now();
+    let Some((c, exp)) = load_and_expand(&a.file) else {
+        return Ok(ExitCode::from(2));
+    };
+    let expand_s = t0.elapsed().as_secs_f64();
+    let selected: Vec<&Run> = exp
+        .runs
+        .iter()
+        .filter(|r| partition.is_none_or(|p| r.index % p.count + 1 == p.index))
+        .collect();
+    if a.list {
+        for r in &selected {
+            println!("{}  {}", r.name, params_of(r));
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let fsw_command = match &a.fsw {
+        Some(c) => c.clone(),
+        None => match default_fsw() {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("{e:#}");
+                return Ok(ExitCode::from(2));
+            }
+        },
+    };
+    let _lock = match output::lock_dir(&a.out) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+    };
+    // An earlier run's checksums must not vouch for this one's files while it runs.
+    let _ = std::fs::remove_file(a.out.join(suite::CHECKSUMS_NAME));
+    let scenes = match expand::write_scenes(&selected, &a.out.join("scenes")) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+    };
+    signals::install().context("installing the Ctrl-C handler")?;
+    let runs_dir = a.out.join("runs");
+    let mut cfg = SuiteConfig {
+        fsw_command,
+        autopilot: a.autopilot,
+        clock: a.clock.fixed_choice(),
+        speed: a.clock.speed,
+        timesync: a.clock.timesync,
+        clock_probe: Duration::from_secs_f64(a.clock.clock_probe),
+        out_dir: Some(runs_dir.clone()),
+        stall_timeout: seconds("stall-timeout", a.stall_timeout)?,
+        connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
+        progress: true,
+        fault_overrides: a.faults.settings(),
+        name: c.name.clone(),
+        ..SuiteConfig::default()
+    };
+    if let Some(j) = a.jobs {
+        cfg.jobs = j;
+    }
+    eprintln!(
+        "campaign `{}`: {} runs{}{} with {} job(s), expanded and checked in {:.2} s: {}",
+        c.name,
+        selected.len(),
+        partition
+            .map(|p| format!(" (partition {}/{} of {})", p.index, p.count, exp.runs.len()))
+            .unwrap_or_default(),
+        rejected_note(&exp),
+        cfg.jobs.min(selected.len().max(1)),
+        expand_s,
+        cfg.fsw_command
+    );
+    let started = std::time::Instant::now();
+    let mut report = match suite::run_suite(&scenes, &cfg, partition, exp.runs.len(), &|_| {}) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+    };
+    let wall = started.elapsed().as_secs_f64();
+    // A run's scene is named as in every share (`scenes/<name>.toml`, under the
+    // campaign's directory), not by this share's output path: the suite's JSON and
+    // JUnit are then the same on one machine or merged from N, and the merge can
+    // check the shares' order.
+    for r in &mut report.results {
+        if let Some(name) = r.path.file_name() {
+            r.path = Path::new("scenes").join(name);
+        }
+        r.group = c.name.clone();
+    }
+    // runs/ gets the suite's index, junit.xml, suite.json and SHA256SUMS.
+    suite::finish_outputs(&mut report, Some(&runs_dir), None, None);
+    let records = selected
+        .iter()
+        .zip(&report.results)
+        .map(|(run, r)| out::record(run, r, &a.out))
+        .collect();
+    let res = CampaignResults {
+        format: RESULTS_FORMAT,
+        campaign: c.name.clone(),
+        description: c.description.clone(),
+        campaign_sha256: c.sha256.clone(),
+        code_revision: crate::evidence::git_revision(),
+        skybench_version: env!("CARGO_PKG_VERSION").to_string(),
+        partition,
+        total_runs: exp.runs.len(),
+        rejected: exp.rejected,
+        axes: exp.axes.clone(),
+        heat_maps: c.heat_maps.clone(),
+        expect: c.expect,
+        runs: records,
+    };
+    let sim: f64 = report.results.iter().filter_map(|r| r.sim_time_s).sum();
+    let code = finish(&a.out, &res, &mut report.output_errors, &scenes);
+    let verdict = verdict_code(&res, report.exit_code());
+    println!(
+        "{} runs in {wall:.1} s: {:.2} runs/s, {:.0}× real time over all jobs",
+        report.results.len(),
+        report.results.len() as f64 / wall.max(1e-9),
+        sim / wall.max(1e-9)
+    );
+    Ok(ExitCode::from(code.max(verdict)))
+}
+
+/// The exit code of the flights: with a campaign `[expect]`, 1 when it fails and 0
+/// when it holds (a failed run is then a data point, not a failure); without one, the
+/// suite's rule (1 on any failed run). Errors (2) and interrupts (130) always count.
+fn verdict_code(res: &CampaignResults, suite_exit: u8) -> u8 {
+    let st = out::statistics(res);
+    match out::judge(res, &st) {
+        None => suite_exit,
+        Some((lines, holds)) => {
+            for l in &lines {
+                println!("expect: {l}");
+            }
+            match suite_exit {
+                0 | 1 => u8::from(!holds),
+                other => other,
+            }
+        }
+    }
+}
+
+fn params_of(r: &Run) -> String {
+    r.params
+        .iter()
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Writes the campaign's reports and `SHA256SUMS`, prints the summary; returns the
+/// exit code the outputs ask for (0, or 3 when one could not be written).
+fn finish(dir: &Path, res: &CampaignResults, errors: &mut Vec<String>, scenes: &[PathBuf]) -> u8 {
+    let (mut written, report_errors) = out::write_reports(dir, res);
+    errors.extend(report_errors);
+    let st = out::statistics(res);
+    print!("{}", out::summary_text(&st));
+    // SHA256SUMS covers the scenes, the reports and everything under runs/.
+    for p in scenes {
+        if let Ok(bytes) = std::fs::read(p) {
+            written.push((p.clone(), crate::evidence::sha256_hex(&bytes)));
+        }
+    }
+    let runs_sums = dir.join("runs").join(suite::CHECKSUMS_NAME);
+    match std::fs::read_to_string(&runs_sums) {
+        Ok(text) => {
+            for line in text.lines() {
+                if let Some((sha, name)) = line.split_once("  ") {
+                    written.push((dir.join("runs").join(name), sha.to_string()));
+                }
+            }
+            written.push((
+                runs_sums.clone(),
+                crate::evidence::sha256_hex(text.as_bytes()),
+            ));
+        }
+        Err(_) => errors.push(format!(
+            "{}: missing: the runs' outputs are incomplete",
+            runs_sums.display()
+        )),
+    }
+    for e in errors.iter() {
+        eprintln!("skybench: error: {e}");
+    }
+    if !errors.is_empty() {
+        eprintln!(
+            "skybench: error: {}: NOT written: the campaign's outputs are incomplete (above)",
+            dir.join(suite::CHECKSUMS_NAME).display()
+        );
+        return output::EXIT_OUTPUT;
+    }
+    match suite::write_checksums(dir, &written) {
+        Ok(p) => {
+            println!("report: {}", dir.join("index.html").display());
+            println!("checksums: {}", p.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            output::EXIT_OUTPUT
+        }
+    }
+}
+
+fn merge_cmd(dirs: &[PathBuf], out_dir: &Path) -> anyhow::Result<ExitCode> {
+    let _lock = match output::lock_dir(out_dir) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+    };
+    let _ = std::fs::remove_file(out_dir.join(suite::CHECKSUMS_NAME));
+    let merged = match crate::campaign::merge::merge(dirs, out_dir) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let mut errors = merged.errors;
+    let code = finish(out_dir, &merged.results, &mut errors, &merged.scenes);
+    let verdict = verdict_code(&merged.results, merged.suite_exit);
+    Ok(ExitCode::from(code.max(verdict)))
+}
+
+fn report_cmd(dir: &Path) -> anyhow::Result<ExitCode> {
+    let res = match crate::campaign::merge::load_partial(dir) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let _lock = match output::lock_dir(dir) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("skybench: error: {}", skybench::error_chain(&e));
+            return Ok(ExitCode::from(output::EXIT_OUTPUT));
+        }
+    };
+    let _ = std::fs::remove_file(dir.join(suite::CHECKSUMS_NAME));
+    let scenes: Vec<PathBuf> = res
+        .runs
+        .iter()
+        .map(|r| dir.join("scenes").join(format!("{}.toml", r.name)))
+        .collect();
+    let mut errors = Vec::new();
+    let code = finish(dir, &res, &mut errors, &scenes);
+    Ok(ExitCode::from(code))
+}
