@@ -577,6 +577,38 @@ impl MavClient {
         }
     }
 
+    /// Blocks until the link has bytes (or a connection) waiting, or for at
+    /// most `timeout_ms`: the idle wait of the loop, woken by the bench's
+    /// next state the moment it arrives instead of after a fixed sleep (the
+    /// sleep was most of a lockstep tick's round trip).
+    pub fn wait_readable(&self, timeout_ms: u16) {
+        use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+        use std::os::fd::AsFd;
+        let mut fds: Vec<PollFd<'_>> = Vec::with_capacity(2);
+        match &self.transport {
+            Transport::Udp { sock, .. } => fds.push(PollFd::new(sock.as_fd(), PollFlags::POLLIN)),
+            Transport::TcpOut { stream, .. } => {
+                if let Some(s) = stream {
+                    fds.push(PollFd::new(s.as_fd(), PollFlags::POLLIN));
+                }
+            }
+            Transport::TcpIn { listener, stream } => {
+                fds.push(PollFd::new(listener.as_fd(), PollFlags::POLLIN));
+                if let Some(s) = stream {
+                    fds.push(PollFd::new(s.as_fd(), PollFlags::POLLIN));
+                }
+            }
+        }
+        if fds.is_empty() {
+            // Not connected yet (tcpout retries its connect): nothing to wait on.
+            std::thread::sleep(std::time::Duration::from_millis(1));
+            return;
+        }
+        // EINTR (a signal: Ctrl-C) and errors just end the wait; the loop
+        // checks its signals and polls again.
+        let _ = poll(&mut fds, PollTimeout::from(timeout_ms));
+    }
+
     /// Reads and decodes everything waiting.
     pub fn poll(&mut self, now_ms: u64) -> Polled {
         let mut out = Polled {

@@ -328,7 +328,9 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
         }
         let Some(t_state) = polled.max_time_boot_ms else {
             if !polled.any {
-                std::thread::sleep(Duration::from_micros(250));
+                // Wait for the bench, at most 10 ms: heartbeats (1 Hz), the
+                // mission download's retries (500 ms) and signals stay on time.
+                mav.wait_readable(10);
             }
             continue;
         };
