@@ -14,6 +14,25 @@
 //! duration its assertion allows. The programs print `check NAME: ...` lines
 //! (kept with `--fsw-log`); the tests assert on those and on the bench's own
 //! truth (`--json-full`: verdict, poses, link counters).
+//!
+//! **A test binary of their own** (`cargo test -p skybench-e2e --test clients`).
+//! These runs are paced: the bench keeps wall-clock time at 1x, and the client
+//! libraries keep wall-clock watchdogs (MAVSDK drops a vehicle after 3 s
+//! without a HEARTBEAT; the programs wait seconds for replies). A lockstep run
+//! takes a core and more for as long as it flies (the bench spins for each
+//! answer, `saa fly` wakes on each state), so a paced run beside lockstep runs
+//! on a 2-core CI machine can fall behind real time. Cargo runs test binaries
+//! one after another, and libtest runs one binary's tests on
+//! `RUST_TEST_THREADS` threads (default: one per core) in the order of their
+//! names; in the shared `integration` binary the client tests met lockstep
+//! ones only by the accident of that order (`clients::` sorts before `clock::`,
+//! `closed_loop::` and `saa_*`, so only the last client tests overlapped
+//! them). Here nothing else runs: a client test shares the machine with other
+//! client tests alone, and those mostly wait. A process-wide lock in the test
+//! support would protect only the tests that remember to take it, and a lower
+//! priority for the lockstep side would still leave it the kernel work it
+//! causes (the pty's flush runs in kernel worker threads at their own
+//! priority). So: no lockstep test in this file.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -23,7 +42,13 @@ use serde_json::Value;
 use skybench::frames::{Geodetic, geodetic_to_ned, ned_to_geodetic};
 use skybench::scene::{Scene, load_file};
 
-use crate::support::repo;
+/// The repository root (the e2e crate's parent directory).
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+}
 
 /// Logs and outcomes of this file's runs land in `target/<LOG_DIR>/`.
 const LOG_DIR: &str = "clients";

@@ -4,6 +4,14 @@
 //!
 //! Process-wide state is shared now: temp paths carry a per-file prefix (and the
 //! pid), and no test installs signal handlers, sets env vars or changes directory.
+//!
+//! The client tests (MAVSDK, MAVProxy, pymavlink: `tests/clients.rs`) are not
+//! here but a binary of their own, `clients`: their runs are paced in wall-clock
+//! time and the client libraries keep wall-clock watchdogs, while the lockstep
+//! runs here (`saa fly`, `test_fsw`) take both cores for as long as they fly.
+//! The paced runs left here fly `test_fsw`, which keeps no wall-clock watchdog
+//! and whose tests assert in sim time only: starved of CPU they run late, not
+//! wrong. Do not add a test with a wall-clock client here.
 
 // Helpers, compiled once for all the tests.
 /// Flying a scene with `saa fly` and judging it, shared by the saa closed-loop tests.
@@ -12,8 +20,6 @@ mod support;
 // The tests, one module per former test binary.
 /// Attribution of failures to the flight software or the sensor, on scenes built for it.
 mod attribution_e2e;
-/// The real client libraries (MAVSDK, pymavlink, MAVProxy) against `skybench run`.
-mod clients;
 mod clock;
 mod closed_loop;
 mod faults_e2e;
