@@ -535,7 +535,7 @@ mod tests {
         for (file, runs) in [
             ("wires.toml", 54),
             ("towers.toml", 32),
-            ("wind.toml", 25),
+            ("wind.toml", 33),
             ("movers.toml", 24),
         ] {
             let c = shipped(file);

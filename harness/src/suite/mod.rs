@@ -560,7 +560,7 @@ fn progress_bar(show: bool, n: usize) -> indicatif::ProgressBar {
     }
     let bar = indicatif::ProgressBar::new(n as u64);
     if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:30}] {pos}/{len} scenes  {wide_msg}",
+        "{elapsed_precise} [{bar:30}] {pos}/{len} runs, {per_sec}, ETA {eta}  {wide_msg}",
     ) {
         bar.set_style(style.progress_chars("=> "));
     }
