@@ -158,6 +158,28 @@ fn malformed_campaigns_get_a_located_error_and_exit_2() {
 }
 
 #[test]
+fn the_schema_is_json_and_names_every_part_of_the_file() {
+    let (code, text) = skybench(&["campaign", "schema"]);
+    assert_eq!(code, 0, "{text}");
+    let schema: serde_json::Value = serde_json::from_str(&text).expect("schema is JSON");
+    let props = &schema["properties"];
+    for key in [
+        "name",
+        "base",
+        "scene",
+        "seed",
+        "samples",
+        "param",
+        "constraints",
+        "set",
+        "plots",
+        "expect",
+    ] {
+        assert!(props.get(key).is_some(), "{key} missing from {props}");
+    }
+}
+
+#[test]
 fn every_expanded_scene_of_the_shipped_campaigns_passes_scene_check() {
     let dir = temp_dir("expand");
     for name in ["wires.toml", "towers.toml", "wind.toml", "movers.toml"] {
