@@ -217,7 +217,7 @@ pub fn expand(c: &Campaign) -> Result<Expansion, CampaignError> {
     let n_params = c.params.len();
     let width = ((grid.len() * c.samples).max(1) as f64).log10().floor() as usize + 1;
     let width = width.max(4);
-    let mut runs = Vec::with_capacity(grid.len() * c.samples);
+    let mut chosen: Vec<Vec<Level>> = Vec::with_capacity(grid.len() * c.samples);
     let mut rejected = 0usize;
     let mut levels: Vec<Level> = Vec::with_capacity(n_params);
     let placeholder = Level {
@@ -291,31 +291,83 @@ pub fn expand(c: &Campaign) -> Result<Expansion, CampaignError> {
                     ),
                 ));
             }
-            let index = runs.len();
-            let name = format!("{}-{index:0width$}", c.name);
-            let scene = render_scene(&prep, &levels, &name, index)?;
-            let sha256 = crate::evidence::sha256_hex(scene.as_bytes());
-            let params = c
-                .params
-                .iter()
-                .zip(&levels)
-                .map(|(p, l)| (p.name.clone(), l.label.clone()))
-                .collect();
-            runs.push(Run {
-                index,
-                name,
-                params,
-                scene,
-                sha256,
-            });
+            chosen.push(levels.clone());
         }
     }
+    // The draws above are sequential (cheap); rendering and hashing the scenes is
+    // most of the work and each run's needs only its levels and index: spread it
+    // over the cores, in order.
+    let runs = render_all(&prep, &chosen, width)?;
     let axes = axes(c, &runs);
     Ok(Expansion {
         runs,
         axes,
         rejected,
     })
+}
+
+/// Renders the chosen runs' scenes on all cores, keeping their order (the first
+/// error, by run index, is the one reported).
+fn render_all(
+    prep: &Prepared<'_>,
+    chosen: &[Vec<Level>],
+    width: usize,
+) -> Result<Vec<Run>, CampaignError> {
+    let c = prep.c;
+    let one = |index: usize, levels: &[Level]| -> Result<Run, CampaignError> {
+        let name = format!("{}-{index:0width$}", c.name);
+        let scene = render_scene(prep, levels, &name, index)?;
+        let sha256 = crate::evidence::sha256_hex(scene.as_bytes());
+        let params = c
+            .params
+            .iter()
+            .zip(levels)
+            .map(|(p, l)| (p.name.clone(), l.label.clone()))
+            .collect();
+        Ok(Run {
+            index,
+            name,
+            params,
+            scene,
+            sha256,
+        })
+    };
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(chosen.len().div_ceil(256).max(1));
+    let chunk = chosen.len().div_ceil(threads).max(1);
+    let parts: Vec<Result<Vec<Run>, CampaignError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = chosen
+            .chunks(chunk)
+            .enumerate()
+            .map(|(k, part)| {
+                s.spawn(move || {
+                    part.iter()
+                        .enumerate()
+                        .map(|(j, levels)| one(k * chunk + j, levels))
+                        .collect::<Result<Vec<Run>, CampaignError>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(CampaignError::at(
+                        &c.path,
+                        &c.text,
+                        0..0,
+                        "internal: a rendering thread panicked".into(),
+                    ))
+                })
+            })
+            .collect()
+    });
+    let mut runs = Vec::with_capacity(chosen.len());
+    for part in parts {
+        runs.extend(part?);
+    }
+    Ok(runs)
 }
 
 /// `name = value, …` of a run, for errors.
