@@ -22,17 +22,18 @@
 //! takes a core and more for as long as it flies (the bench spins for each
 //! answer, `saa fly` wakes on each state), so a paced run beside lockstep runs
 //! on a 2-core CI machine can fall behind real time. Cargo runs test binaries
-//! one after another, and libtest runs one binary's tests on
-//! `RUST_TEST_THREADS` threads (default: one per core) in the order of their
-//! names; in the shared `integration` binary the client tests met lockstep
-//! ones only by the accident of that order (`clients::` sorts before `clock::`,
-//! `closed_loop::` and `saa_*`, so only the last client tests overlapped
-//! them). Here nothing else runs: a client test shares the machine with other
-//! client tests alone, and those mostly wait. A process-wide lock in the test
-//! support would protect only the tests that remember to take it, and a lower
-//! priority for the lockstep side would still leave it the kernel work it
-//! causes (the pty's flush runs in kernel worker threads at their own
-//! priority). So: no lockstep test in this file.
+//! one after another, and libtest runs one binary's tests in the order of their
+//! names on `RUST_TEST_THREADS` threads (eight: `.cargo/config.toml`); in the
+//! shared `integration` binary the short tests after `clients::` (`clock::`,
+//! `closed_loop::`, `saa_*`) ran on the threads the first client tests freed,
+//! beside the client tests still flying (all seventeen `saa fly` runs beside
+//! two pymavlink tests, sampled on 2026-12-18). Here nothing else runs: a
+//! client test shares the machine with other client tests alone, and those
+//! mostly wait. A process-wide lock in the test support would protect only the
+//! tests that remember to take it, and a lower priority for the lockstep side
+//! would still leave it the kernel work it causes (the pty's flush runs in
+//! kernel worker threads at their own priority). So: no lockstep test in this
+//! file.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -8,7 +8,9 @@
 //! The client tests (MAVSDK, MAVProxy, pymavlink: `tests/clients.rs`) are not
 //! here but a binary of their own, `clients`: their runs are paced in wall-clock
 //! time and the client libraries keep wall-clock watchdogs, while the lockstep
-//! runs here (`saa fly`, `test_fsw`) take both cores for as long as they fly.
+//! runs here (`saa fly`, `test_fsw`) take a core and more for as long as they
+//! fly, and with eight test threads (`.cargo/config.toml`) they ran beside the
+//! long client tests.
 //! The paced runs left here fly `test_fsw`, which keeps no wall-clock watchdog
 //! and whose tests assert in sim time only: starved of CPU they run late, not
 //! wrong. Do not add a test with a wall-clock client here.
