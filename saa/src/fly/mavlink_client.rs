@@ -273,7 +273,13 @@ pub struct MavClient {
     last_local: Option<VehicleState>,
     /// UDP datagrams read but not yet scanned (each is framed on its own), with their source.
     datagrams: Vec<(SocketAddr, Vec<u8>)>,
+    /// The receive buffer, reused: a fresh 64 KiB one zeroed on every poll (twice a
+    /// lockstep tick) cost more than the reads it served.
+    buf: Box<[u8]>,
 }
+
+/// Size of the receive buffer: the largest UDP datagram.
+const RECV_BUF: usize = 65_536;
 
 impl MavClient {
     /// Opens the address (the bench's peer address).
@@ -337,6 +343,7 @@ impl MavClient {
             last_global: None,
             datagrams: Vec::new(),
             last_local: None,
+            buf: vec![0; RECV_BUF].into_boxed_slice(),
         })
     }
 
@@ -366,11 +373,11 @@ impl MavClient {
 
     /// Reads what is waiting (never blocks) into the receive buffer.
     fn read_bytes(&mut self) -> bool {
-        let mut buf = [0u8; 65_536];
+        let buf = &mut self.buf[..];
         let mut any = false;
         match &mut self.transport {
             Transport::Udp { sock, .. } => {
-                while let Ok((n, from)) = sock.recv_from(&mut buf) {
+                while let Ok((n, from)) = sock.recv_from(buf) {
                     self.datagrams
                         .push((from, buf.get(..n).unwrap_or(&[]).to_vec()));
                     any = true;
@@ -385,7 +392,7 @@ impl MavClient {
                     let _ = s.set_nodelay(true);
                     *stream = Some(s);
                 }
-                any |= read_stream(stream, &mut buf, &mut self.rx);
+                any |= read_stream(stream, buf, &mut self.rx);
             }
             Transport::TcpIn { listener, stream } => {
                 if let Ok((s, _)) = listener.accept() {
@@ -393,7 +400,7 @@ impl MavClient {
                     let _ = s.set_nodelay(true);
                     *stream = Some(s);
                 }
-                any |= read_stream(stream, &mut buf, &mut self.rx);
+                any |= read_stream(stream, buf, &mut self.rx);
             }
         }
         any

@@ -76,6 +76,8 @@ pub struct SerialLine {
     fd: OwnedFd,
     path: PathBuf,
     baud: u32,
+    /// The read buffer, reused (read once per state: not zeroed again each time).
+    buf: Box<[u8]>,
 }
 
 impl SerialLine {
@@ -112,6 +114,7 @@ impl SerialLine {
             fd,
             path: path.to_path_buf(),
             baud,
+            buf: vec![0; 4096].into_boxed_slice(),
         })
     }
 
@@ -128,13 +131,12 @@ impl SerialLine {
     /// Appends every byte waiting to `out` without blocking; returns how many.
     /// A hung-up pty (EIO) reads as zero bytes: the bench may reopen it.
     pub fn read_available(&mut self, out: &mut Vec<u8>) -> Result<usize, SerialError> {
-        let mut buf = [0u8; 4096];
         let mut total = 0;
         loop {
-            match nix::unistd::read(self.fd.as_fd(), &mut buf) {
+            match nix::unistd::read(self.fd.as_fd(), &mut self.buf[..]) {
                 Ok(0) => return Ok(total),
                 Ok(n) => {
-                    out.extend_from_slice(buf.get(..n).unwrap_or(&[]));
+                    out.extend_from_slice(self.buf.get(..n).unwrap_or(&[]));
                     total += n;
                 }
                 Err(Errno::EAGAIN) | Err(Errno::EIO) => return Ok(total),
