@@ -283,3 +283,55 @@ fn clear_for_a_while_plans_a_bezier_back_with_safety_time_over_2s() {
         o => panic!("expected velocity, got {o:?}"),
     }
 }
+
+/// `FollowPath::update_progress` reuses the points of its last search: the
+/// progress it finds, step after step, is bit for bit the plain search's (every
+/// metre of the window looked up again), on a path of two sections flown with a
+/// lateral wobble, forward, standing still and jumping ahead.
+#[test]
+fn follow_path_progress_with_reused_points_equals_the_plain_search() {
+    use skybench_saa::bezier::{CubicBezier, Vec2};
+    use skybench_saa::fly::avoid::FollowPath;
+    let v = Vec2::new;
+    let sections = [
+        CubicBezier::new(v(0.0, 0.0), v(40.0, 0.0), v(80.0, 30.0), v(120.0, 30.0)).expect("curve"),
+        CubicBezier::new(
+            v(120.0, 30.0),
+            v(160.0, 30.0),
+            v(200.0, -10.0),
+            v(260.0, -10.0),
+        )
+        .expect("curve"),
+    ];
+    let mut fast = FollowPath::new(&sections).expect("path");
+    let plain_path = fast.clone();
+    let plain = |progress: f64, p: Vec2| {
+        let mut best = (progress, f64::INFINITY);
+        let mut s = progress;
+        while s <= (progress + 60.0).min(plain_path.length()) {
+            let d = plain_path.point_at(s).dist(p);
+            if d < best.1 {
+                best = (s, d);
+            }
+            s += 1.0;
+        }
+        best.0
+    };
+    let mut progress = 0.0;
+    let mut along = 0.0;
+    for k in 0..400 {
+        // 0.3 m a state, with a pause and a 25 m jump (a gust, a late state).
+        along += match k {
+            100..=120 => 0.0,
+            200 => 25.0,
+            _ => 0.3,
+        };
+        let wobble = 4.0 * (k as f64 * 0.05).sin();
+        let on = plain_path.point_at(along);
+        let p = v(on.x, on.y + wobble);
+        fast.update_progress(p, 60.0);
+        progress = plain(progress, p);
+        assert_eq!(fast.progress().to_bits(), progress.to_bits(), "state {k}");
+    }
+    assert!(progress > 100.0, "the search moved along: {progress}");
+}

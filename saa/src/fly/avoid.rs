@@ -12,6 +12,8 @@
 //! the path, toward the side with fewer mapped points within 300 m ahead; on
 //! a tie, toward the waypoint's side, then to the right (χ increasing).
 
+use std::collections::VecDeque;
+
 use serde::Serialize;
 
 use crate::astar::{Costs, GridView, Heuristic, Options, Searcher};
@@ -203,6 +205,8 @@ pub struct FollowPath {
     sections: Vec<(CubicBezier, ArcLengthTable)>,
     total: f64,
     progress: f64,
+    /// The last progress search's points, `(s, point_at(s))` in the order looked at.
+    searched: VecDeque<(f64, Vec2)>,
 }
 
 impl FollowPath {
@@ -220,6 +224,7 @@ impl FollowPath {
             sections: v,
             total,
             progress: 0.0,
+            searched: VecDeque::new(),
         })
     }
 
@@ -250,16 +255,43 @@ impl FollowPath {
             .collect()
     }
 
-    /// Moves the progress to the closest point within the next `window` metres.
+    /// Moves the progress to the closest point within the next `window` metres
+    /// (looked at every metre).
+    ///
+    /// Called every state while following, it looked up some 60 points by arc
+    /// length each time, the most expensive part of `saa fly`'s tick. A search
+    /// starts at the progress the last one chose, which is one of the sums it
+    /// formed (`progress + 1 + 1 …`), so it forms the same sums again from
+    /// there: the points it shares with the last search are taken from it
+    /// (bit-equal arc lengths, so bit-equal points), and only the new end of
+    /// the window is looked up.
     pub fn update_progress(&mut self, p: Vec2, window: f64) {
+        while self
+            .searched
+            .front()
+            .is_some_and(|(s, _)| s.to_bits() != self.progress.to_bits())
+        {
+            self.searched.pop_front();
+        }
         let mut best = (self.progress, f64::INFINITY);
         let mut s = self.progress;
+        let mut k = 0;
         while s <= (self.progress + window).min(self.total) {
-            let d = self.point_at(s).dist(p);
+            let point = match self.searched.get(k) {
+                Some(&(ks, kp)) if ks.to_bits() == s.to_bits() => kp,
+                _ => {
+                    let kp = self.point_at(s);
+                    self.searched.truncate(k);
+                    self.searched.push_back((s, kp));
+                    kp
+                }
+            };
+            let d = point.dist(p);
             if d < best.1 {
                 best = (s, d);
             }
             s += 1.0;
+            k += 1;
         }
         self.progress = best.0;
     }
