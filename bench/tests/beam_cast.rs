@@ -365,3 +365,67 @@ fn grazing_terrain_footprints_match_per_sub_ray() {
         "{off} ranges off, by up to {max_ulps} steps"
     );
 }
+
+/// What the candidate cast relies on to keep a cylinder's or a cone's normal from
+/// its hit instead of casting again once the winner is known: parry's GJK cast
+/// gives the same time and normal, bit for bit, whatever its length limit past
+/// the hit (the limit only ends a cast early), and `cast_ray` is that cast's time.
+/// Guards a parry upgrade.
+#[test]
+fn gjk_casts_give_the_same_hit_whatever_the_limit_past_it() {
+    use parry3d::math::{Pose, Vector};
+    use parry3d::query::{Ray, RayCast};
+    use parry3d::shape::{Cone, Cylinder};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let cylinder = Cylinder::new(40.0, 5.0);
+    let cone = Cone::new(10.0, 3.0);
+    let mut hits = 0;
+    for i in 0..4000 {
+        let shape: &dyn RayCast = if i % 2 == 0 { &cylinder } else { &cone };
+        let pose = Pose::from_parts(
+            Vector::new(
+                rng.random_range(-50.0..50.0),
+                rng.random_range(-50.0..50.0),
+                rng.random_range(-50.0..0.0),
+            ),
+            glam::Quat::from_rotation_x(rng.random_range(-1.6..1.6)),
+        );
+        let origin = Vector::new(
+            rng.random_range(-400.0..400.0),
+            rng.random_range(-400.0..400.0),
+            rng.random_range(-90.0..10.0),
+        );
+        // Toward the shape, off by up to 8 m: hits, grazes and misses.
+        let aim = pose.translation
+            + Vector::new(
+                rng.random_range(-8.0..8.0),
+                rng.random_range(-8.0..8.0),
+                rng.random_range(-8.0..8.0),
+            );
+        let ray = Ray::new(origin, (aim - origin).normalize());
+        let far = 1000.0;
+        let Some(hit) = shape.cast_ray_and_get_normal(&pose, &ray, far, true) else {
+            assert_eq!(shape.cast_ray(&pose, &ray, far, true), None, "ray {i}");
+            continue;
+        };
+        hits += 1;
+        let t = hit.time_of_impact;
+        assert_eq!(
+            shape.cast_ray(&pose, &ray, far, true).map(f32::to_bits),
+            Some(t.to_bits()),
+            "ray {i}"
+        );
+        for limit in [t, t + 1e-3 + t.abs() * 1e-5, t * 1.5 + 1.0] {
+            let again = shape
+                .cast_ray_and_get_normal(&pose, &ray, limit, true)
+                .unwrap_or_else(|| panic!("ray {i}: no hit within {limit} (hit at {t})"));
+            assert_eq!(again.time_of_impact.to_bits(), t.to_bits(), "ray {i}");
+            assert_eq!(
+                again.normal.to_array().map(f32::to_bits),
+                hit.normal.to_array().map(f32::to_bits),
+                "ray {i}"
+            );
+        }
+    }
+    assert!(hits > 1000, "hits {hits}");
+}

@@ -370,6 +370,9 @@ struct Scratch {
     best_toi: Vec<Vec4>,
     /// Per quad: the candidate each lane's best hit came from (index bits, `u32::MAX` none).
     best_of: Vec<Vec4>,
+    /// Per quad: the world normal of each lane's best hit when a cylinder or a cone
+    /// gave it (see [`Best::primitive`]); not read for other lanes.
+    best_normal: Vec<[Vector; LANES]>,
     candidates: Vec<Candidate>,
     /// Per candidate: obstacle index and world normal (`None` for a primitive,
     /// whose normal depends on where it is hit).
@@ -384,6 +387,7 @@ thread_local! {
 struct Best<'a> {
     toi: &'a mut Vec<Vec4>,
     of: &'a mut Vec<Vec4>,
+    normal: &'a mut Vec<[Vector; LANES]>,
     candidates: &'a mut Vec<Candidate>,
 }
 
@@ -413,6 +417,16 @@ impl Best<'_> {
 
     /// Casts a primitive (not a mesh) with parry, ray by ray; the new largest best
     /// time if any lane improved.
+    ///
+    /// A cylinder or a cone is cast by parry's GJK (`cast_ray` is
+    /// `cast_ray_and_get_normal` without the normal for them), which costs some
+    /// 15 000 instructions a hit: their normal is kept from this cast, and not
+    /// asked again of a second cast once the winner is known (FIG. 14's tower
+    /// spent 29 % of the bench's loop on those). It is the same normal: GJK's
+    /// iterations do not depend on the cast's length limit, which only ends a
+    /// cast early, and the second cast's limit is past the hit. Other primitives
+    /// (balls, cuboids, capsules) have an analytic `cast_ray` of their own and
+    /// keep it, with the normal asked afterwards (`hit_normal`).
     fn primitive(
         &mut self,
         rays: impl Iterator<Item = Ray>,
@@ -423,21 +437,38 @@ impl Best<'_> {
     ) -> Option<f32> {
         let index = self.candidates.len() as u32;
         let mut improved = false;
+        let support_map = shape.as_cylinder().is_some() || shape.as_cone().is_some();
         for (k, ray) in rays.enumerate() {
             let (q, lane) = (k / LANES, k % LANES);
-            let (Some(toi), Some(of)) = (self.toi.get_mut(q), self.of.get_mut(q)) else {
+            let (Some(toi), Some(of), Some(normal)) = (
+                self.toi.get_mut(q),
+                self.of.get_mut(q),
+                self.normal.get_mut(q),
+            ) else {
                 break;
             };
             let best = toi[lane];
             // Rapier casts a shape only when the ray meets its broad-phase box
             // before the best hit so far; mirror that, since parry's GJK casts
             // (cylinders) can report hits a little outside the box.
-            if fat_entry(node, ray.origin, inv_dir(ray.dir), 0.0) < best
-                && let Some(t) = shape.cast_ray(pose, &ray, best, true)
+            if fat_entry(node, ray.origin, inv_dir(ray.dir), 0.0) >= best {
+                continue;
+            }
+            let hit = if support_map {
+                shape
+                    .cast_ray_and_get_normal(pose, &ray, best, true)
+                    .map(|h| (h.time_of_impact, h.normal))
+            } else {
+                shape
+                    .cast_ray(pose, &ray, best, true)
+                    .map(|t| (t, Vector::ZERO))
+            };
+            if let Some((t, n)) = hit
                 && t < best
             {
                 toi[lane] = t;
                 of[lane] = f32::from_bits(index);
+                normal[lane] = n;
                 improved = true;
             }
         }
@@ -473,6 +504,7 @@ fn candidates(
         local,
         best_toi,
         best_of,
+        best_normal,
         candidates,
         resolved,
     } = scratch;
@@ -489,10 +521,13 @@ fn candidates(
     }
     best_of.clear();
     best_of.resize(quads.len(), index_lanes(u32::MAX));
+    best_normal.clear();
+    best_normal.resize(quads.len(), [Vector::ZERO; LANES]);
     candidates.clear();
     let best = RefCell::new(Best {
         toi: best_toi,
         of: best_of,
+        normal: best_normal,
         candidates,
     });
     let local = RefCell::new(local);
@@ -557,6 +592,7 @@ fn candidates(
     let Best {
         toi: best_toi,
         of: best_of,
+        normal: best_normal,
         candidates,
     } = best.into_inner();
     // Each candidate's obstacle and (for a triangle) world normal, once a shot:
@@ -588,10 +624,11 @@ fn candidates(
         .zip(out.cos.as_chunks_mut::<LANES>().0)
         .zip(out.obstacle.as_chunks_mut::<LANES>().0);
     let limit = Vec4::splat(max_toi);
-    for (((quad, toi), of), ((out_toi, out_cos), out_obstacle)) in quads
+    for ((((quad, toi), of), normal), ((out_toi, out_cos), out_obstacle)) in quads
         .iter()
         .zip(best_toi.iter())
         .zip(best_of.iter())
+        .zip(best_normal.iter())
         .zip(lanes)
     {
         // Gather each lane's candidate normal, then |n·d| four lanes at once (the
@@ -642,9 +679,14 @@ fn candidates(
                     continue;
                 };
                 let ray = rays[lane];
-                out_cos[lane] = hit_normal(co.shape(), co.position(), &ray, out_toi[lane])
-                    .dot(ray.dir)
-                    .abs();
+                let shape = co.shape();
+                // A cylinder's or a cone's normal came with its hit (`Best::primitive`).
+                let n = if shape.as_cylinder().is_some() || shape.as_cone().is_some() {
+                    normal[lane]
+                } else {
+                    hit_normal(shape, co.position(), &ray, out_toi[lane])
+                };
+                out_cos[lane] = n.dot(ray.dir).abs();
             }
         }
     }
