@@ -76,10 +76,8 @@ pub fn run_cmd(args: FlyArgs) -> anyhow::Result<ExitCode> {
     if !(args.safety_s.is_finite() && args.safety_s > 0.0) {
         anyhow::bail!("--safety-s must be > 0, got {}", args.safety_s);
     }
+    let base = FlyConfig::new(args.rs400, args.baud, args.mavlink);
     let cfg = FlyConfig {
-        rs400: args.rs400,
-        baud: args.baud,
-        mavlink: args.mavlink,
         log: args.log,
         mount: Mount {
             alpha_rad: args.mount_alpha_deg.to_radians(),
@@ -87,15 +85,13 @@ pub fn run_cmd(args: FlyArgs) -> anyhow::Result<ExitCode> {
             lever_arm: args.lever_arm,
         },
         resolution_m: args.resolution_m,
-        pad_m: 400.0,
-        vertical_band_m: 25.0,
         bench_timeout_s: args.bench_timeout_s,
-        startup_timeout_s: 60.0,
         avoid: AvoidConfig {
             strategy: args.strategy,
             safety_s: args.safety_s,
-            ..AvoidConfig::default()
+            ..base.avoid
         },
+        ..base
     };
     match run(&cfg) {
         Ok(()) => Ok(ExitCode::SUCCESS),

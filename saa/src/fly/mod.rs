@@ -85,6 +85,27 @@ pub struct FlyConfig {
     pub avoid: AvoidConfig,
 }
 
+impl FlyConfig {
+    /// `saa fly`'s defaults for the range finder at `rs400` (`baud`) and the bench at
+    /// `mavlink`: the command line's, which starts from these (a program that runs
+    /// the loop itself, such as the lockstep benchmark, flies what `saa fly` flies).
+    pub fn new(rs400: PathBuf, baud: u32, mavlink: String) -> Self {
+        Self {
+            rs400,
+            baud,
+            mavlink,
+            log: None,
+            mount: Mount::default(),
+            resolution_m: 2.0,
+            pad_m: 400.0,
+            vertical_band_m: 25.0,
+            bench_timeout_s: 10.0,
+            startup_timeout_s: 60.0,
+            avoid: AvoidConfig::default(),
+        }
+    }
+}
+
 static STOP: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_signal(_sig: nix::libc::c_int) {
