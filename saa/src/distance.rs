@@ -703,6 +703,8 @@ pub struct IncrementalEdt {
     dist_sq: Vec<u32>,
     wave: Wavefront,
     last_visited: usize,
+    /// No cell is occupied: the next obstacle is every cell's nearest.
+    empty: bool,
 }
 
 impl IncrementalEdt {
@@ -716,6 +718,7 @@ impl IncrementalEdt {
             dist_sq,
             wave: Wavefront::new(rows * cols),
             last_visited: 0,
+            empty: !occupied.contains(&true),
         })
     }
 
@@ -769,6 +772,9 @@ impl IncrementalEdt {
             return Ok(0);
         }
         self.occupied[si] = true;
+        if std::mem::take(&mut self.empty) {
+            return Ok(self.first_obstacle(row, col));
+        }
         let mut changed = usize::from(self.dist_sq[si] != 0);
         self.dist_sq[si] = 0;
         self.wave.next_epoch();
@@ -812,6 +818,29 @@ impl IncrementalEdt {
         Ok(changed)
     }
 
+    /// The first obstacle of an empty map: every cell's distance is the one to it.
+    /// The wave would visit the whole grid (every distance was infinite, so every
+    /// cell spreads) to write exactly |q − s|², some 250 instructions a cell
+    /// (`saa fly`'s first return on a 786 × 401 map was half its work over
+    /// FIG. 14); written directly: the same values, the same counts.
+    fn first_obstacle(&mut self, row: usize, col: usize) -> usize {
+        let mut changed = 0;
+        for (r, cells) in self.dist_sq.chunks_exact_mut(self.cols).enumerate() {
+            let dr = r.abs_diff(row) as u64;
+            for (c, d) in cells.iter_mut().enumerate() {
+                let dc = c.abs_diff(col) as u64;
+                let e = dr * dr + dc * dc;
+                // As the wave: a distance beyond u32 stays "none".
+                if e < u64::from(*d) {
+                    *d = e as u32;
+                    changed += 1;
+                }
+            }
+        }
+        self.last_visited = self.rows * self.cols;
+        changed
+    }
+
     /// Adds several obstacles in turn; returns the total number of changed cells.
     pub fn add_obstacles(&mut self, cells: &[(usize, usize)]) -> Result<usize, DistanceError> {
         // Check every cell first so an error leaves the transform untouched.
@@ -833,6 +862,7 @@ impl IncrementalEdt {
         for &(r, c) in cells {
             self.occupied[r * self.cols + c] = false;
         }
+        self.empty = !self.occupied.contains(&true);
         self.dist_sq = euclidean_squared(&self.occupied, self.rows, self.cols)?;
         Ok(())
     }

@@ -180,3 +180,38 @@ fn to_field_matches_units() {
     assert_eq!(edt.distance(0, 2), Some(2.0));
     assert_eq!(edt.distance(1, 0), None);
 }
+
+/// The first obstacle of an empty map (written directly, not by the wave) gives
+/// the full transform and the wave's counts, also after a removal empties the
+/// map again; the second one goes by the wave.
+#[test]
+fn incremental_edt_first_obstacle_of_an_empty_map() {
+    let (rows, cols) = (37, 53);
+    let mut inc = IncrementalEdt::new(&vec![false; rows * cols], rows, cols).expect("inc");
+    for round in 0..2 {
+        let (r, c) = (5 + round * 20, 40 - round * 31);
+        assert_eq!(
+            inc.add_obstacle(r, c).expect("add"),
+            rows * cols,
+            "round {round}"
+        );
+        assert_eq!(inc.last_visited(), rows * cols);
+        let mut occ = vec![false; rows * cols];
+        occ[r * cols + c] = true;
+        assert_eq!(
+            inc.squared_distances(),
+            euclidean_squared(&occ, rows, cols)
+                .expect("full")
+                .as_slice()
+        );
+        inc.add_obstacle(30, 2).expect("add");
+        occ[30 * cols + 2] = true;
+        assert_eq!(
+            inc.squared_distances(),
+            euclidean_squared(&occ, rows, cols)
+                .expect("full")
+                .as_slice()
+        );
+        inc.remove_obstacles(&[(r, c), (30, 2)]).expect("remove");
+    }
+}
