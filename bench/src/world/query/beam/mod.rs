@@ -13,8 +13,9 @@
 //! Each candidate triangle is tested against all sub-rays, four at a time in SSE
 //! lanes, with a copy of parry's own ray–triangle arithmetic (same operations,
 //! same order, hence the same f32 results), primitives with parry's own
-//! `cast_ray`. Results are therefore identical to casting each sub-ray alone;
-//! `tests/beam_cast.rs` checks it.
+//! `cast_ray` (cylinders and cones with `cast_ray_and_get_normal`, the same
+//! GJK cast, keeping the normal: `Best::primitive`). Results are therefore
+//! identical to casting each sub-ray alone; `tests/beam_cast.rs` checks it.
 //!
 //! Data stays in lanes end to end: the bundle is a slice of [`RayQuad`]s, the
 //! traversal keeps per quad the best times and the candidate each came from, and
