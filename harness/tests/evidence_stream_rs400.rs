@@ -69,10 +69,12 @@ fn serve_record_keeps_realtime_line_bytes_both_ways() {
         }
     }
     assert_eq!(from_fsw, b"R20\r", "host bytes as sent");
-    // Sent ~0.5 s after the client opened the line, within the 3 s session.
+    // Sent ~0.5 s after the client opened the line, within the 3 s session. Only the
+    // session bounds it: how far serve's clock had run when the client wrote depends on
+    // the machine's load (a clean CI run at load 6 logged it at 17 ms).
     let command_t = command_t.expect("command time");
     assert!(
-        (100_000_000..3_000_000_000).contains(&command_t),
+        (1..3_000_000_000).contains(&command_t),
         "command at {command_t} ns"
     );
     // Everything the client read went over the line and is in the file (the file also
