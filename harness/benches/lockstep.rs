@@ -2,11 +2,11 @@
 //! (`runner::run`) and a flight software in its own process, over a real pty and
 //! UDP loopback, as `skybench run` flies them.
 //!
-//! - `lockstep/round_trip_open_field_20s`: a flight software that only answers:
+//! - `lockstep/round_trip_open_field_60s`: a flight software that only answers:
 //!   each state is acknowledged with its stamp, after the serial line is drained,
 //!   by `saa fly`'s own MAVLink client and serial reader and its idle wait
 //!   (`MavClient::wait_readable`), with no avoidance behind them. An open field,
-//!   20 s (1001 states, 201 shots into nothing): the hand-over between the two
+//!   60 s (3001 states, 601 shots into nothing): the hand-over between the two
 //!   processes, the pty's settle wait, encoding and decoding a state, the
 //!   simulation step. Its floor is the machine's scheduler (`docs/closed-loop.md`,
 //!   "Numbers").
@@ -46,7 +46,7 @@ const AS_SAA: &str = "--as-saa";
 const OPEN_FIELD: &str = r#"
 name = "open-field"
 seed = 1
-duration_s = 20
+duration_s = 60
 [vehicle]
 position_m = [0, 0, -50]
 heading_deg = 0
@@ -99,7 +99,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(8));
     g.throughput(Throughput::Elements(open_ticks));
-    g.bench_function("round_trip_open_field_20s", |b| {
+    g.bench_function("round_trip_open_field_60s", |b| {
         b.iter(|| fly_once(&open, &echo, EndReason::Duration))
     });
     g.throughput(Throughput::Elements(fig14_ticks));
