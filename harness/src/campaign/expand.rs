@@ -10,8 +10,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, LogNormal, Normal};
 
-use super::file::{Campaign, CampaignError, Level, MAX_RUNS, Source, number_value};
-use super::template::{self, Compiled};
+use super::file::{Campaign, CampaignError, Level, MAX_RUNS, Source, number_value, round_to};
+use super::template;
 use super::{Binning, ParamAxis, ParamValue};
 
 /// Random draws that may fail a constraint before the run is refused as unsatisfiable.
@@ -103,44 +103,18 @@ fn rewrite_paths(scene: &mut toml::Table, dir: &Path) {
     }
 }
 
-/// The compiled parts of a campaign, made once for all its runs.
+/// A campaign with its parameters split into sweeps and draws, made once for all runs.
 struct Prepared<'a> {
     c: &'a Campaign,
-    template: Compiled,
-    sets: Vec<(
-        Vec<super::path::Step>,
-        Compiled,
-        std::ops::Range<usize>,
-        &'a str,
-    )>,
     sweeps: Vec<usize>,
     draws: Vec<usize>,
 }
 
 impl<'a> Prepared<'a> {
-    fn new(c: &'a Campaign) -> Result<Self, CampaignError> {
-        let names: Vec<&str> = c.params.iter().map(|p| p.name.as_str()).collect();
-        let err =
-            |span: std::ops::Range<usize>, m: String| CampaignError::at(&c.path, &c.text, span, m);
-        let template = template::compile(&toml::Value::Table(c.template.clone()), &names)
-            .map_err(|m| err(0..0, format!("base scene: {m}")))?;
-        let mut sets = Vec::new();
-        for (key, v) in &c.sets {
-            let steps = super::path::parse(key)
-                .map_err(|m| err(v.span.clone(), format!("set `{key}`: {m}")))?;
-            let compiled = template::compile(&v.item, &names)
-                .map_err(|m| err(v.span.clone(), format!("set `{key}`: {m}")))?;
-            sets.push((steps, compiled, v.span.clone(), key.as_str()));
-        }
+    fn new(c: &'a Campaign) -> Self {
         let (sweeps, draws) =
             (0..c.params.len()).partition(|&i| matches!(c.params[i].source, Source::Sweep(_)));
-        Ok(Prepared {
-            c,
-            template,
-            sets,
-            sweeps,
-            draws,
-        })
+        Prepared { c, sweeps, draws }
     }
 
     /// The grid points, first sweep slowest: each a level index per sweep.
@@ -212,7 +186,7 @@ impl<'a> Prepared<'a> {
 /// Expands a campaign into its runs (every scene rendered and hashed, not yet checked
 /// by the scene loader: see [`check_scenes`]).
 pub fn expand(c: &Campaign) -> Result<Expansion, CampaignError> {
-    let prep = Prepared::new(c)?;
+    let prep = Prepared::new(c);
     let grid = prep.grid();
     let n_params = c.params.len();
     let width = ((grid.len() * c.samples).max(1) as f64).log10().floor() as usize + 1;
@@ -400,17 +374,16 @@ fn render_scene(
             format!("{m} (run {name}: {})", describe(c, levels)),
         )
     };
-    let mut scene = match template::render(&prep.template, &refs, &numbers) {
+    let mut scene = match template::render(&c.template, &refs, &numbers) {
         Ok(toml::Value::Table(t)) => t,
         Ok(_) => return Err(at(0..0, "base scene is not a table".into())),
         Err(m) => return Err(at(0..0, format!("base scene: {m}"))),
     };
-    let has_seed = c.sets.iter().any(|(k, _)| k == "seed");
-    for (steps, compiled, span, key) in &prep.sets {
-        let v = template::render(compiled, &refs, &numbers)
-            .map_err(|m| at(span.clone(), format!("set `{key}`: {m}")))?;
-        super::path::set(&mut scene, steps, v)
-            .map_err(|m| at(span.clone(), format!("set `{key}`: {m}")))?;
+    let has_seed = c.sets.iter().any(|r| r.key == "seed");
+    for r in &c.sets {
+        let located = |m: String| at(r.span.clone(), format!("set `{}`: {m}", r.key));
+        let v = template::render(&r.value, &refs, &numbers).map_err(located)?;
+        super::path::set(&mut scene, &r.steps, v).map_err(located)?;
     }
     scene.insert("name".into(), toml::Value::String(name.to_string()));
     let base_desc = scene
@@ -497,16 +470,6 @@ fn axes(c: &Campaign, runs: &[Run]) -> Vec<ParamAxis> {
         .collect()
 }
 
-/// `x` to `digits` significant digits.
-fn round_to(x: f64, digits: usize) -> f64 {
-    if x == 0.0 || !x.is_finite() {
-        return x;
-    }
-    format!("{x:.*e}", digits.saturating_sub(1))
-        .parse()
-        .unwrap_or(x)
-}
-
 /// Checks every run's scene with the scene loader `run` uses (on all cores): the first
 /// that does not check is the error, naming the run and its parameters.
 pub fn check_scenes(c: &Campaign, runs: &[Run]) -> Result<(), CampaignError> {
@@ -539,12 +502,7 @@ pub fn check_scenes(c: &Campaign, runs: &[Run]) -> Result<(), CampaignError> {
             Err(CampaignError::Run {
                 campaign: c.path.display().to_string(),
                 name: r.name.clone(),
-                params: r
-                    .params
-                    .iter()
-                    .map(|(k, v)| format!("{k} = {v}"))
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                params: super::params_text(&r.params),
                 error: Box::new(e),
             })
         }

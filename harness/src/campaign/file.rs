@@ -12,6 +12,8 @@ use serde::Deserialize;
 use skybench::scene::{SceneError, Sp};
 
 use super::expr::Expr;
+use super::path::Step;
+use super::template::Compiled;
 
 /// Most runs one campaign may expand to: a typo (`grid = [1, 1e6, 1]`) must be refused
 /// before it writes a million scene files.
@@ -174,6 +176,19 @@ pub struct Located<T> {
     pub span: Range<usize>,
 }
 
+/// One `[set]` entry: where in the scene, and the value with its `${…}` compiled.
+#[derive(Debug, Clone)]
+pub struct SetRule {
+    /// The key as written (`obstacles.tower.position_m`).
+    pub key: String,
+    /// The key as a path into the scene.
+    pub steps: Vec<Step>,
+    /// The value.
+    pub value: Compiled,
+    /// Byte span of the value in the campaign file.
+    pub span: Range<usize>,
+}
+
 /// A checked campaign: everything the expansion needs, and the texts to locate errors in.
 #[derive(Debug, Clone)]
 pub struct Campaign {
@@ -185,10 +200,8 @@ pub struct Campaign {
     pub path: PathBuf,
     /// Its text (errors quote it).
     pub text: String,
-    /// The base scene's table (from `base` or `scene`).
-    pub template: toml::Table,
-    /// The file the template came from (the campaign file for an inline `[scene]`).
-    pub template_path: PathBuf,
+    /// The base scene (from `base` or `scene`) with its `${…}` compiled.
+    pub template: Compiled,
     /// Directory the scene's relative file paths (meshes, terrain, profile) resolve in.
     pub scene_dir: PathBuf,
     /// Seed of the draws.
@@ -199,8 +212,8 @@ pub struct Campaign {
     pub params: Vec<Param>,
     /// Constraints.
     pub constraints: Vec<Located<Expr>>,
-    /// The `set` table: scene path → value with its span, in key order.
-    pub sets: Vec<(String, Located<toml::Value>)>,
+    /// The `set` table, in key order.
+    pub sets: Vec<SetRule>,
     /// Heat maps to draw, as parameter name pairs.
     pub heat_maps: Vec<(String, String)>,
     /// The campaign's own pass criteria, if any.
@@ -280,7 +293,7 @@ pub fn load_file(path: &Path) -> Result<Campaign, CampaignError> {
     })?;
     let err = |span: Range<usize>, message: String| CampaignError::at(path, &text, span, message);
 
-    let (template, template_path, scene_dir, base_text) = match (&raw.base, &raw.scene) {
+    let (table, template_span, scene_dir, base_text) = match (&raw.base, &raw.scene) {
         (Some(base), None) => {
             let file = dir.join(base.v());
             let base_text = read(&file).map_err(|e| err(base.span(), e.to_string()))?;
@@ -293,14 +306,9 @@ pub fn load_file(path: &Path) -> Result<Campaign, CampaignError> {
                 )
             })?;
             let scene_dir = parent_dir(&file);
-            (table, file, scene_dir, base_text)
+            (table, base.span(), scene_dir, base_text)
         }
-        (None, Some(scene)) => (
-            scene.v().clone(),
-            path.to_path_buf(),
-            dir.clone(),
-            String::new(),
-        ),
+        (None, Some(scene)) => (scene.v().clone(), scene.span(), dir.clone(), String::new()),
         (Some(b), Some(_)) => {
             return Err(err(
                 b.span(),
@@ -329,24 +337,25 @@ pub fn load_file(path: &Path) -> Result<Campaign, CampaignError> {
             span: c.span(),
         });
     }
+    // Every template compiled now: a typo is an error of the file, not of run 17.
     let mut sets = Vec::new();
     for (key, value) in &raw.set {
-        super::path::parse(key).map_err(|why| err(value.span(), format!("set `{key}`: {why}")))?;
-        // Compile every template now: a typo is an error of the file, not of run 17.
-        super::template::check(value.v(), &names)
-            .map_err(|why| err(value.span(), format!("set `{key}`: {why}")))?;
-        sets.push((
-            key.clone(),
-            Located {
-                item: value.v().clone(),
-                span: value.span(),
-            },
-        ));
+        let located = |why: String| err(value.span(), format!("set `{key}`: {why}"));
+        sets.push(SetRule {
+            key: key.clone(),
+            steps: super::path::parse(key).map_err(located)?,
+            value: super::template::compile(value.v(), &names).map_err(located)?,
+            span: value.span(),
+        });
     }
-    if let Some(scene) = &raw.scene {
-        super::template::check(&toml::Value::Table(scene.v().clone()), &names)
-            .map_err(|why| err(scene.span(), format!("[scene]: {why}")))?;
-    }
+    let template = super::template::compile(&toml::Value::Table(table), &names).map_err(|why| {
+        let what = if raw.scene.is_some() {
+            "[scene]"
+        } else {
+            "base scene"
+        };
+        err(template_span, format!("{what}: {why}"))
+    })?;
     let heat_maps = match raw.plots.as_ref().and_then(|p| p.heat_maps.as_ref()) {
         Some(list) => {
             let mut out = Vec::new();
@@ -442,7 +451,6 @@ pub fn load_file(path: &Path) -> Result<Campaign, CampaignError> {
         path: path.to_path_buf(),
         text: text.clone(),
         template,
-        template_path,
         scene_dir,
         seed: raw.seed.unwrap_or(0),
         samples,
@@ -559,7 +567,7 @@ fn check_params(raw: &RawCampaign, err: &ErrAt<'_>) -> Result<Vec<Param>, Campai
                 .map(|k| {
                     // start + k·step, rounded to 12 significant digits so 0.1-steps read
                     // 0.3, not 0.30000000000000004, in file names and reports.
-                    let x = round_sig(start + k as f64 * step);
+                    let x = round_to(start + k as f64 * step, 12);
                     number_level(x)
                 })
                 .collect();
@@ -651,12 +659,15 @@ fn check_params(raw: &RawCampaign, err: &ErrAt<'_>) -> Result<Vec<Param>, Campai
     Ok(out)
 }
 
-/// 12 significant digits: removes the binary noise of `start + k·step`.
-pub fn round_sig(x: f64) -> f64 {
+/// `x` to `digits` significant digits: removes the binary noise of `start + k·step`
+/// and keeps drawn numbers readable in scenes, names and reports.
+pub fn round_to(x: f64, digits: usize) -> f64 {
     if x == 0.0 || !x.is_finite() {
         return x;
     }
-    format!("{x:.11e}").parse().unwrap_or(x)
+    format!("{x:.*e}", digits.saturating_sub(1))
+        .parse()
+        .unwrap_or(x)
 }
 
 fn number_level(x: f64) -> Level {

@@ -14,7 +14,7 @@ pub mod record;
 pub mod stats;
 pub mod template;
 
-pub use record::{Binning, FailureCause, ParamAxis, ParamValue, RunRecord, RunStatus};
+pub use record::{Binning, FailureCause, ParamAxis, ParamValue, RunRecord, RunStatus, params_text};
 
 /// The JSON Schema (draft 2020-12) of the campaign file format, pretty-printed.
 pub fn json_schema() -> String {

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::stats::{self, CampaignStats};
-use super::{FailureCause, ParamAxis, RunRecord, RunStatus};
+use super::{FailureCause, ParamAxis, RunRecord, RunStatus, params_text};
 use crate::suite::{Partition, SceneResult, SceneStatus};
 
 /// The runs file of a campaign directory.
@@ -375,7 +375,7 @@ pub fn index_html(
                 "{}: {} — {}; min safety t {}, min clearance {}",
                 r.name,
                 status_word(r.status),
-                params_line(r),
+                params_text(&r.params),
                 opt(r.min_safety_time_s, "s"),
                 opt(r.min_clearance_m, "m")
             );
@@ -415,7 +415,7 @@ pub fn index_html(
             out,
             "<tr><td><a href=\"scenes/{n}.toml\">{n}</a></td><td>{}</td><td class=\"{}\">{}</td><td>{}</td>\
              <td>{}</td><td>{}</td><td>{evidence}</td><td>{}</td></tr>",
-            html(&params_line(r)),
+            html(&params_text(&r.params)),
             status_class(r.status),
             status_word(r.status),
             match r.cause {
@@ -431,15 +431,6 @@ pub fn index_html(
     }
     out.push_str("</table>\n</body></html>\n");
     out
-}
-
-/// `a = 1, b = left` of a run.
-pub fn params_line(r: &RunRecord) -> String {
-    r.params
-        .iter()
-        .map(|(k, v)| format!("{k} = {v}"))
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 fn status_word(s: RunStatus) -> &'static str {

@@ -38,6 +38,15 @@ impl std::fmt::Display for ParamValue {
     }
 }
 
+/// `a = 1, side = left`: a run's parameters in one line, for lists, captions and errors.
+pub fn params_text(params: &BTreeMap<String, ParamValue>) -> String {
+    params
+        .iter()
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// How the statistics group a parameter's values into bins. Decided from the whole
 /// expansion (never from one partition's share), so every machine bins alike.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

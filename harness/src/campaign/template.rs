@@ -69,11 +69,6 @@ pub fn compile(value: &toml::Value, names: &[&str]) -> Result<Compiled, String> 
     })
 }
 
-/// Checks that every `${…}` in the value compiles.
-pub fn check(value: &toml::Value, names: &[&str]) -> Result<(), String> {
-    compile(value, names).map(|_| ())
-}
-
 fn pieces(s: &str, names: &[&str]) -> Result<Vec<Piece>, String> {
     let mut out = Vec::new();
     let mut rest = s;

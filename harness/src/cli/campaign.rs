@@ -3,19 +3,16 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
 
 use anyhow::Context;
 
 use crate::campaign::expand::{self, Expansion, Run};
 use crate::campaign::file::{self, Campaign};
 use crate::campaign::output::{self as out, CampaignResults, RESULTS_FORMAT};
-use crate::suite::{self, Partition, SuiteConfig};
+use crate::suite;
 use crate::{output, signals};
 
-use super::clock::ClockArgs;
-use super::faults::FaultArgs;
-use super::run::{default_fsw, seconds};
+use super::flight::{FlightArgs, parse_partition};
 
 /// `skybench campaign …` subcommands.
 #[derive(clap::Subcommand)]
@@ -62,32 +59,14 @@ pub struct CampaignRunArgs {
     /// Output directory: statistics, plots, index.html, scenes, runs' evidence.
     #[arg(long)]
     pub out: PathBuf,
-    /// Runs flown at the same time (default: the number of cores).
-    #[arg(short = 'j', long)]
-    pub jobs: Option<usize>,
     /// Fly only share K of N (`K/N` or `count:K/N`): run i goes to share i mod N + 1.
     #[arg(long)]
     pub partition: Option<String>,
-    /// Flight software command line; placeholders {rs400} {baud} {mavlink} {scene}
-    /// (default: the bundled `saa fly` next to skybench).
-    #[arg(long)]
-    pub fsw: Option<String>,
     #[command(flatten)]
-    pub clock: ClockArgs,
-    /// The autopilot the bench poses as: px4 or ardupilot.
-    #[arg(long, value_parser = super::clock::parse_autopilot, default_value = "px4")]
-    pub autopilot: skybench::link::Autopilot,
-    /// Lockstep watchdog: seconds to wait for one answer before "stalled".
-    #[arg(long, default_value_t = 5.0)]
-    pub stall_timeout: f64,
-    /// Seconds to wait for the FSW's first MAVLink message.
-    #[arg(long, default_value_t = 10.0)]
-    pub connect_timeout: f64,
+    pub flight: FlightArgs,
     /// List the runs (after partitioning) with their parameters and exit.
     #[arg(long)]
     pub list: bool,
-    #[command(flatten)]
-    pub faults: FaultArgs,
 }
 
 /// Runs a `campaign` subcommand.
@@ -210,23 +189,14 @@ fn write_manifest(c: &Campaign, exp: &Expansion, dir: &Path) -> Result<(), outpu
 }
 
 fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
-    if let Err(e) = a.faults.check() {
-        eprintln!("{}", skybench::error_chain(&e));
-        return Ok(ExitCode::from(2));
-    }
-    if let Err(why) = a.clock.check() {
+    if let Err(why) = a.flight.check() {
         eprintln!("{why}");
         return Ok(ExitCode::from(2));
     }
-    if a.jobs == Some(0) {
-        eprintln!("-j 0: expected at least one job");
-        return Ok(ExitCode::from(2));
-    }
-    let partition = match a.partition.as_deref().map(str::parse::<Partition>) {
-        None => None,
-        Some(Ok(p)) => Some(p),
-        Some(Err(e)) => {
-            eprintln!("{}", skybench::error_chain(&e));
+    let partition = match parse_partition(a.partition.as_deref()) {
+        Ok(p) => p,
+        Err(why) => {
+            eprintln!("{why}");
             return Ok(ExitCode::from(2));
         }
     };
@@ -242,19 +212,16 @@ fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
         .collect();
     if a.list {
         for r in &selected {
-            println!("{}  {}", r.name, params_of(r));
+            println!("{}  {}", r.name, crate::campaign::params_text(&r.params));
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let fsw_command = match &a.fsw {
-        Some(c) => c.clone(),
-        None => match default_fsw() {
-            Ok(c) => c,
-            Err(e) => {
-                eprintln!("{e:#}");
-                return Ok(ExitCode::from(2));
-            }
-        },
+    let mut cfg = match a.flight.suite_config() {
+        Ok(c) => c,
+        Err(why) => {
+            eprintln!("{why}");
+            return Ok(ExitCode::from(2));
+        }
     };
     let _lock = match output::lock_dir(&a.out) {
         Ok(l) => l,
@@ -274,24 +241,8 @@ fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
     };
     signals::install().context("installing the Ctrl-C handler")?;
     let runs_dir = a.out.join("runs");
-    let mut cfg = SuiteConfig {
-        fsw_command,
-        autopilot: a.autopilot,
-        clock: a.clock.fixed_choice(),
-        speed: a.clock.speed,
-        timesync: a.clock.timesync,
-        clock_probe: Duration::from_secs_f64(a.clock.clock_probe),
-        out_dir: Some(runs_dir.clone()),
-        stall_timeout: seconds("stall-timeout", a.stall_timeout)?,
-        connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
-        progress: true,
-        fault_overrides: a.faults.settings(),
-        name: c.name.clone(),
-        ..SuiteConfig::default()
-    };
-    if let Some(j) = a.jobs {
-        cfg.jobs = j;
-    }
+    cfg.out_dir = Some(runs_dir.clone());
+    cfg.name = c.name.clone();
     eprintln!(
         "campaign `{}`: {} runs{}{} with {} job(s), expanded and checked in {:.2} s: {}",
         c.name,
@@ -374,14 +325,6 @@ fn verdict_code(res: &CampaignResults, suite_exit: u8) -> u8 {
             }
         }
     }
-}
-
-fn params_of(r: &Run) -> String {
-    r.params
-        .iter()
-        .map(|(k, v)| format!("{k} = {v}"))
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 /// Writes the campaign's reports and `SHA256SUMS`, prints the summary; returns the

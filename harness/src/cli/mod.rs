@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 mod campaign;
 mod clock;
 mod faults;
+mod flight;
 mod listen;
 mod paper;
 mod report;

@@ -4,16 +4,13 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 use crate::runner::ClockChoice;
-use crate::suite::{self, Partition, SceneStatus, SuiteConfig};
+use crate::suite::{self, SceneStatus};
 use crate::{output, signals};
 use anyhow::Context;
 
-use super::clock::ClockArgs;
-use super::faults::FaultArgs;
-use super::run::{default_fsw, seconds};
+use super::flight::{FlightArgs, parse_partition};
 
 /// Arguments of `skybench suite`.
 #[derive(clap::Args)]
@@ -23,9 +20,6 @@ pub struct SuiteArgs {
     pub command: Option<SuiteCommand>,
     /// Scene files or directories (searched recursively for *.toml; default: scenes).
     pub paths: Vec<PathBuf>,
-    /// Scenes run at the same time (default: the number of cores).
-    #[arg(short = 'j', long)]
-    pub jobs: Option<usize>,
     /// Run only share K of N (`K/N` or `count:K/N`): scene i of the sorted list goes to share i mod N + 1.
     #[arg(long)]
     pub partition: Option<String>,
@@ -39,26 +33,12 @@ pub struct SuiteArgs {
     /// junit.xml, suite.json and SHA256SUMS.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Flight software command line; placeholders {rs400} {baud} {mavlink} {scene}
-    /// (default: the bundled `saa fly` next to skybench).
-    #[arg(long)]
-    pub fsw: Option<String>,
     /// MAVLink 2 signing on every run's vehicle link: FILE holds the 32-byte key as 64
     /// hex digits, or a passphrase (key = SHA-256 of it, as MAVProxy's `signing setup`).
     #[arg(long, value_name = "FILE")]
     pub mavlink_signing_key: Option<PathBuf>,
     #[command(flatten)]
-    pub clock: ClockArgs,
-    /// The autopilot the bench poses as: px4 (MAV_AUTOPILOT_PX4, PX4 modes and
-    /// parameters) or ardupilot (ArduPlane).
-    #[arg(long, value_parser = super::clock::parse_autopilot, default_value = "px4")]
-    pub autopilot: skybench::link::Autopilot,
-    /// Lockstep watchdog: seconds to wait for one answer before "stalled".
-    #[arg(long, default_value_t = 5.0)]
-    pub stall_timeout: f64,
-    /// Seconds to wait for the FSW's first MAVLink message.
-    #[arg(long, default_value_t = 10.0)]
-    pub connect_timeout: f64,
+    pub flight: FlightArgs,
     /// Simulated duration of every scene, seconds (default: each scene's).
     #[arg(long)]
     pub duration: Option<f64>,
@@ -73,8 +53,6 @@ pub struct SuiteArgs {
     /// inclusive ranges, `1-5` or `1,4,9` (runs are named `<scene>-seedN`).
     #[arg(long, value_name = "LIST")]
     pub seeds: Option<String>,
-    #[command(flatten)]
-    pub faults: FaultArgs,
 }
 
 /// Subcommands of `skybench suite`.
@@ -167,16 +145,13 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
     if let Some(SuiteCommand::Merge(m)) = a.command {
         return run_merge(m);
     }
-    // A bad --fault is the user's input error: stop before any scene runs.
-    if let Err(e) = a.faults.check() {
-        eprintln!("{}", skybench::error_chain(&e));
-        return Ok(ExitCode::from(2));
-    }
-    if let Err(why) = a.clock.check() {
+    if let Err(why) = a.flight.check() {
         eprintln!("{why}");
         return Ok(ExitCode::from(2));
     }
-    if a.repeat == 0 || (a.repeat > 1 && a.clock.fixed_choice() == Some(ClockChoice::Realtime)) {
+    if a.repeat == 0
+        || (a.repeat > 1 && a.flight.clock.fixed_choice() == Some(ClockChoice::Realtime))
+    {
         eprintln!(
             "--repeat {}: expected at least 1, and more than 1 only with a lockstep clock \
              (realtime runs never repeat exactly)",
@@ -204,11 +179,10 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    let partition = match a.partition.as_deref().map(str::parse::<Partition>) {
-        None => None,
-        Some(Ok(p)) => Some(p),
-        Some(Err(e)) => {
-            eprintln!("{}", skybench::error_chain(&e));
+    let partition = match parse_partition(a.partition.as_deref()) {
+        Ok(p) => p,
+        Err(why) => {
+            eprintln!("{why}");
             return Ok(ExitCode::from(2));
         }
     };
@@ -221,10 +195,6 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
             println!("{}", s.display());
         }
         return Ok(ExitCode::SUCCESS);
-    }
-    if a.jobs == Some(0) {
-        eprintln!("-j 0: expected at least one job");
-        return Ok(ExitCode::from(2));
     }
     // The command line's key, for every scene (a scene's own is read when it runs).
     let signing_key = match a.mavlink_signing_key.as_deref() {
@@ -243,15 +213,12 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         },
         None => None,
     };
-    let fsw_command = match &a.fsw {
-        Some(c) => c.clone(),
-        None => match default_fsw() {
-            Ok(c) => c,
-            Err(e) => {
-                eprintln!("{e:#}");
-                return Ok(ExitCode::from(2));
-            }
-        },
+    let mut cfg = match a.flight.suite_config() {
+        Ok(c) => c,
+        Err(why) => {
+            eprintln!("{why}");
+            return Ok(ExitCode::from(2));
+        }
     };
     // One writer per output directory for the whole suite: a second suite (or the same
     // one started twice) on this --out is refused before it touches anything there.
@@ -266,28 +233,12 @@ pub fn run(a: SuiteArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     signals::install().context("installing the Ctrl-C handler")?;
-    let mut cfg = SuiteConfig {
-        fsw_command,
-        autopilot: a.autopilot,
-        clock: a.clock.fixed_choice(),
-        speed: a.clock.speed,
-        timesync: a.clock.timesync,
-        clock_probe: Duration::from_secs_f64(a.clock.clock_probe),
-        out_dir: a.out.clone(),
-        stall_timeout: seconds("stall-timeout", a.stall_timeout)?,
-        connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
-        duration_s: a.duration,
-        progress: true,
-        fault_overrides: a.faults.settings(),
-        repeat: a.repeat,
-        signing_key,
-        seeds,
-        all_scenes: all.clone(),
-        ..SuiteConfig::default()
-    };
-    if let Some(j) = a.jobs {
-        cfg.jobs = j;
-    }
+    cfg.out_dir = a.out.clone();
+    cfg.duration_s = a.duration;
+    cfg.repeat = a.repeat;
+    cfg.signing_key = signing_key;
+    cfg.seeds = seeds;
+    cfg.all_scenes = all.clone();
     let seeds_note = match cfg.seeds.len() {
         0 => String::new(),
         n => format!(" × {n} seeds"),
