@@ -3,29 +3,13 @@
 //! statistics equal the single-machine run's byte for byte.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use crate::common;
 
-use common::{SKYBENCH, fsw_cmd};
+use common::{arg, fsw_cmd, skybench};
 
 fn temp_dir(name: &str) -> PathBuf {
     common::temp_dir("campaign", name)
-}
-
-fn skybench(args: &[&str]) -> (i32, String) {
-    let out = Command::new(SKYBENCH)
-        .args(args)
-        .output()
-        .expect("run skybench");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap_or("")
 }
 
 fn shipped(name: &str) -> PathBuf {
@@ -136,7 +120,7 @@ fn malformed_campaigns_get_a_located_error_and_exit_2() {
     for (name, text, want) in cases {
         let file = dir.join(format!("{name}-bad.toml"));
         std::fs::write(&file, &text).expect("write");
-        let (code, out) = skybench(&["campaign", "check", s(&file)]);
+        let (code, out) = skybench(&["campaign", "check", arg(&file)]);
         assert_eq!(code, 2, "{name}: {out}\n--- campaign:\n{text}");
         assert!(
             out.contains(want),
@@ -149,9 +133,9 @@ fn malformed_campaigns_get_a_located_error_and_exit_2() {
     let (code, out) = skybench(&[
         "campaign",
         "run",
-        s(&dir.join("missing.toml")),
+        arg(&dir.join("missing.toml")),
         "--out",
-        s(&dir.join("o")),
+        arg(&dir.join("o")),
     ]);
     assert_eq!(code, 2, "{out}");
     assert!(out.contains("missing.toml"), "{out}");
@@ -184,7 +168,13 @@ fn every_expanded_scene_of_the_shipped_campaigns_passes_scene_check() {
     let dir = temp_dir("expand");
     for name in ["wires.toml", "towers.toml", "wind.toml", "movers.toml"] {
         let out = dir.join(name.trim_end_matches(".toml"));
-        let (code, text) = skybench(&["campaign", "expand", s(&shipped(name)), "--out", s(&out)]);
+        let (code, text) = skybench(&[
+            "campaign",
+            "expand",
+            arg(&shipped(name)),
+            "--out",
+            arg(&out),
+        ]);
         assert_eq!(code, 0, "{name}: {text}");
         let mut scenes: Vec<PathBuf> = std::fs::read_dir(out.join("scenes"))
             .expect("scenes dir")
@@ -226,9 +216,9 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
         let mut args = vec![
             "campaign",
             "run",
-            s(&file),
+            arg(&file),
             "--out",
-            s(out),
+            arg(out),
             "--fsw",
             &fsw,
             "-j",
@@ -265,8 +255,8 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
     }
     let merged = dir.join("merged");
     let mut args = vec!["campaign", "merge"];
-    args.extend(parts.iter().map(|p| s(p)));
-    args.extend(["--out", s(&merged)]);
+    args.extend(parts.iter().map(|p| arg(p)));
+    args.extend(["--out", arg(&merged)]);
     let (code, text) = skybench(&args);
     assert_eq!(code, 1, "{text}");
     for f in ["stats.json", "stats.csv"] {
@@ -303,22 +293,22 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
     let (code, text) = skybench(&[
         "campaign",
         "merge",
-        s(&parts[0]),
-        s(&parts[1]),
+        arg(&parts[0]),
+        arg(&parts[1]),
         "--out",
-        s(&dir.join("m2")),
+        arg(&dir.join("m2")),
     ]);
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("3/3 missing"), "{text}");
     let (code, text) = skybench(&[
         "campaign",
         "merge",
-        s(&parts[0]),
-        s(&parts[0]),
-        s(&parts[1]),
-        s(&parts[2]),
+        arg(&parts[0]),
+        arg(&parts[0]),
+        arg(&parts[1]),
+        arg(&parts[2]),
         "--out",
-        s(&dir.join("m3")),
+        arg(&dir.join("m3")),
     ]);
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("given twice"), "{text}");
@@ -332,11 +322,11 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
     let (code, text) = skybench(&[
         "campaign",
         "merge",
-        s(&parts[0]),
-        s(&parts[1]),
-        s(&parts[2]),
+        arg(&parts[0]),
+        arg(&parts[1]),
+        arg(&parts[2]),
         "--out",
-        s(&dir.join("m4")),
+        arg(&dir.join("m4")),
     ]);
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("not the same campaign"), "{text}");

@@ -4,30 +4,13 @@
 //! naming the file.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
-use crate::common::{self, SKYBENCH, fsw_cmd};
+use crate::common::{self, arg, fsw_cmd, skybench};
 use crate::suite_cli::{FAILING, PASSING};
 
 fn temp_dir(name: &str) -> PathBuf {
     common::temp_dir("merge", name)
-}
-
-/// `skybench ARGS`: exit code and stdout + stderr.
-fn skybench(args: &[&str]) -> (i32, String) {
-    let out = Command::new(SKYBENCH)
-        .args(args)
-        .output()
-        .expect("run skybench");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap_or("")
 }
 
 /// A small suite flown whole (`whole/`) and as shares 1/3, 2/3, 3/3 (`p1/` … `p3/`).
@@ -72,7 +55,7 @@ fn fixture() -> &'static Fixture {
         let run = |out: &Path, extra: &[&str]| {
             let mut args = vec![
                 "suite",
-                s(&scenes),
+                arg(&scenes),
                 "--fsw",
                 &fsw,
                 "--clock",
@@ -80,7 +63,7 @@ fn fixture() -> &'static Fixture {
                 "-j",
                 "2",
                 "--out",
-                s(out),
+                arg(out),
             ];
             args.extend_from_slice(extra);
             skybench(&args)
@@ -212,8 +195,8 @@ fn edit_consistently(dir: &Path, name: &str, edit: impl FnOnce(String) -> String
 
 fn merge(partials: &[PathBuf], out: &Path) -> (i32, String) {
     let mut args = vec!["suite", "merge"];
-    args.extend(partials.iter().map(|p| s(p)));
-    args.extend(["--out", s(out)]);
+    args.extend(partials.iter().map(|p| arg(p)));
+    args.extend(["--out", arg(out)]);
     skybench(&args)
 }
 
@@ -226,13 +209,13 @@ fn merged_shares_are_the_whole_run() {
     let (code, text) = skybench(&[
         "suite",
         "merge",
-        s(&f.share(3)),
-        s(&f.share(1)),
-        s(&f.share(2)),
+        arg(&f.share(3)),
+        arg(&f.share(1)),
+        arg(&f.share(2)),
         "--out",
-        s(&out),
+        arg(&out),
         "--json",
-        s(&extra_json),
+        arg(&extra_json),
     ]);
     assert_eq!(code, f.whole_code, "{text}");
     assert!(
@@ -277,7 +260,7 @@ fn merged_shares_are_the_whole_run() {
     for scene in ["a/x.toml", "b/x.toml", "c/faulted.toml", "d-fail.toml"] {
         let p = f.scenes.join(scene);
         assert!(
-            index(&out).iter().any(|l| l.contains(s(&p))),
+            index(&out).iter().any(|l| l.contains(arg(&p))),
             "{scene} in the index"
         );
     }
@@ -333,7 +316,7 @@ fn merged_shares_with_seeds_are_the_whole_run() {
     let run = |out: &Path, seeds: &str, extra: &[&str]| {
         let mut args = vec![
             "suite",
-            s(&f.scenes),
+            arg(&f.scenes),
             "--fsw",
             &fsw,
             "--clock",
@@ -341,7 +324,7 @@ fn merged_shares_with_seeds_are_the_whole_run() {
             "--seeds",
             seeds,
             "--out",
-            s(out),
+            arg(out),
         ];
         args.extend_from_slice(extra);
         skybench(&args)
@@ -384,14 +367,14 @@ fn merged_shares_with_seeds_are_the_whole_run() {
 #[test]
 fn merge_is_a_subcommand_and_suite_paths_still_run() {
     let f = fixture();
-    let (code, text) = skybench(&["suite", s(&f.scenes), "--list", "--partition", "2/3"]);
+    let (code, text) = skybench(&["suite", arg(&f.scenes), "--list", "--partition", "2/3"]);
     assert_eq!(code, 0, "{text}");
     assert_eq!(text.lines().count(), 1, "{text}");
     assert!(text.contains("b/x.toml"), "{text}");
     let (code, text) = skybench(&["suite", "merge", "--help"]);
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("--out"), "{text}");
-    let (code, text) = skybench(&["suite", "merge", "--out", s(&f.dir.join("none"))]);
+    let (code, text) = skybench(&["suite", "merge", "--out", arg(&f.dir.join("none"))]);
     assert_eq!(code, 2, "no partials: {text}");
 }
 
@@ -405,7 +388,7 @@ fn merge_refuses_a_missing_partition() {
         text.contains("incomplete: partition(s) 2 of 3 missing"),
         "{text}"
     );
-    assert!(text.contains(s(&f.share(3))), "{text}");
+    assert!(text.contains(arg(&f.share(3))), "{text}");
     assert!(!out.join("SHA256SUMS").exists() && !out.join("suite.json").exists());
 }
 
@@ -422,7 +405,7 @@ fn merge_refuses_a_partition_given_twice() {
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("partition 2/3 given twice"), "{text}");
     assert!(
-        text.contains(s(&f.share(2))) && text.contains(s(&again)),
+        text.contains(arg(&f.share(2))) && text.contains(arg(&again)),
         "{text}"
     );
 }
@@ -442,7 +425,7 @@ fn merge_refuses_shares_of_another_revision_or_suite() {
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("code revisions differ"), "{text}");
     assert!(text.contains("0123456789abcdef"), "{text}");
-    assert!(text.contains(s(&other.join("suite.json"))), "{text}");
+    assert!(text.contains(arg(&other.join("suite.json"))), "{text}");
 
     let renamed = dir.join("p3");
     copy_tree(&f.share(3), &renamed);
@@ -452,7 +435,7 @@ fn merge_refuses_shares_of_another_revision_or_suite() {
     let (code, text) = merge(&[f.share(1), f.share(2), renamed.clone()], &dir.join("out"));
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("suite names differ"), "{text}");
-    assert!(text.contains(s(&renamed.join("suite.json"))), "{text}");
+    assert!(text.contains(arg(&renamed.join("suite.json"))), "{text}");
 }
 
 #[test]
@@ -476,7 +459,7 @@ fn merge_refuses_a_tampered_or_incomplete_share() {
     std::fs::write(&ev, &bytes).expect("write");
     let (code, text) = merge(&[bad.clone(), f.share(2), f.share(3)], &out);
     assert_eq!(code, 2, "{text}");
-    assert!(text.contains(s(&ev)), "{text}");
+    assert!(text.contains(arg(&ev)), "{text}");
     assert!(text.contains("does not match SHA256SUMS"), "{text}");
     assert!(!out.join("SHA256SUMS").exists());
 
@@ -486,7 +469,7 @@ fn merge_refuses_a_tampered_or_incomplete_share() {
     let (code, text) = merge(&[bad.clone(), f.share(2), f.share(3)], &out);
     assert_eq!(code, 2, "{text}");
     assert!(
-        text.contains(s(&ev)) && text.contains("symbolic link"),
+        text.contains(arg(&ev)) && text.contains("symbolic link"),
         "{text}"
     );
 
@@ -496,7 +479,7 @@ fn merge_refuses_a_tampered_or_incomplete_share() {
     std::fs::remove_file(unsummed.join("SHA256SUMS")).expect("rm");
     let (code, text) = merge(&[f.share(1), unsummed.clone(), f.share(3)], &out);
     assert_eq!(code, 2, "{text}");
-    assert!(text.contains(s(&unsummed.join("SHA256SUMS"))), "{text}");
+    assert!(text.contains(arg(&unsummed.join("SHA256SUMS"))), "{text}");
     assert!(text.contains("missing"), "{text}");
 
     // A summary that is not one.
@@ -506,7 +489,7 @@ fn merge_refuses_a_tampered_or_incomplete_share() {
     let (code, text) = merge(&[f.share(1), f.share(2), garbled.clone()], &out);
     assert_eq!(code, 2, "{text}");
     assert!(
-        text.contains(s(&garbled.join("suite.json"))) && text.contains("not a suite summary"),
+        text.contains(arg(&garbled.join("suite.json"))) && text.contains("not a suite summary"),
         "{text}"
     );
 

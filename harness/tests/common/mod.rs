@@ -37,6 +37,23 @@ pub fn fsw_cmd() -> String {
     )
 }
 
+/// `skybench ARGS` run to its end: the exit code and stdout + stderr.
+pub fn skybench(args: &[&str]) -> (i32, String) {
+    let out = Command::new(SKYBENCH)
+        .args(args)
+        .output()
+        .expect("run skybench");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
+    )
+}
+
+/// A path as a command-line argument (the tests' temp paths are UTF-8).
+pub fn arg(p: &Path) -> &str {
+    p.to_str().unwrap_or("")
+}
+
 /// A fresh, empty `skybench-{prefix}-{pid}-{name}` in the system temp dir.
 ///
 /// Each test file passes its own `prefix`: all of them run at once in one test binary
