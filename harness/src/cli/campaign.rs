@@ -334,27 +334,26 @@ fn finish(dir: &Path, res: &CampaignResults, errors: &mut Vec<String>, scenes: &
     errors.extend(report_errors);
     let st = out::statistics(res);
     print!("{}", out::summary_text(&st));
-    // SHA256SUMS covers the scenes, the reports and everything under runs/.
+    // SHA256SUMS covers the scenes, the reports and everything under runs/ (as the
+    // suite's own SHA256SUMS lists it).
     for p in scenes {
-        if let Ok(bytes) = std::fs::read(p) {
-            written.push((p.clone(), crate::evidence::sha256_hex(&bytes)));
+        match std::fs::read(p) {
+            Ok(bytes) => written.push((p.clone(), crate::evidence::sha256_hex(&bytes))),
+            Err(e) => errors.push(format!("{}: cannot read back: {e}", p.display())),
         }
     }
-    let runs_sums = dir.join("runs").join(suite::CHECKSUMS_NAME);
-    match std::fs::read_to_string(&runs_sums) {
-        Ok(text) => {
-            for line in text.lines() {
-                if let Some((sha, name)) = line.split_once("  ") {
-                    written.push((dir.join("runs").join(name), sha.to_string()));
-                }
-            }
-            written.push((
-                runs_sums.clone(),
-                crate::evidence::sha256_hex(text.as_bytes()),
-            ));
+    let runs = dir.join("runs");
+    let runs_sums = runs.join(suite::CHECKSUMS_NAME);
+    let listed = std::fs::read_to_string(&runs_sums)
+        .map_err(|e| e.to_string())
+        .and_then(|text| suite::parse_checksums(&text).map(|sums| (sums, text)));
+    match listed {
+        Ok((sums, text)) => {
+            written.extend(sums.into_iter().map(|(rel, sha)| (runs.join(rel), sha)));
+            written.push((runs_sums, crate::evidence::sha256_hex(text.as_bytes())));
         }
-        Err(_) => errors.push(format!(
-            "{}: missing: the runs' outputs are incomplete",
+        Err(why) => errors.push(format!(
+            "{}: {why}: the runs' outputs are incomplete",
             runs_sums.display()
         )),
     }

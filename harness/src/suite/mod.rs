@@ -19,7 +19,7 @@ use skybench::scene::{self, Scene};
 pub use merge::{MergeError, load_partial, merge};
 pub use output::{
     CHECKSUMS_NAME, INDEX_NAME, JUNIT_NAME, SUMMARY_NAME, SuiteOutputs, finish_outputs, html_index,
-    json_summary, junit_xml, sensor_limited, summary_table, write_checksums,
+    json_summary, junit_xml, parse_checksums, sensor_limited, summary_table, write_checksums,
 };
 
 use crate::runner::record::{self, Judged};

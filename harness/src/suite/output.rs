@@ -1,7 +1,8 @@
 //! What a suite hands to people and CI: the summary table, JUnit XML and the JSON summary.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::{Component, Path, PathBuf};
 use std::time::Duration;
 
 use quick_junit::{NonSuccessKind, Property, Report, TestCase, TestCaseStatus, TestSuite};
@@ -451,6 +452,47 @@ pub const SUMMARY_NAME: &str = "suite.json";
 
 /// Name of the JUnit XML a suite always writes into its output directory.
 pub const JUNIT_NAME: &str = "junit.xml";
+
+/// `SHA256SUMS` as written by a suite (and read by `sha256sum -c`): `HEX  PATH` per line
+/// (`HEX *PATH` accepted), paths relative and below the directory.
+pub fn parse_checksums(text: &str) -> Result<BTreeMap<PathBuf, String>, String> {
+    let mut sums = BTreeMap::new();
+    for (n, line) in text.lines().enumerate() {
+        let n = n + 1;
+        if line.is_empty() {
+            continue;
+        }
+        let (hex, rest) = line
+            .split_at_checked(64)
+            .ok_or_else(|| format!("line {n}: not `SHA-256  path`"))?;
+        if !hex.chars().all(|c| c.is_ascii_hexdigit()) {
+            return Err(format!("line {n}: {hex:?} is not a SHA-256 in hex"));
+        }
+        let rel = rest
+            .strip_prefix("  ")
+            .or_else(|| rest.strip_prefix(" *"))
+            .ok_or_else(|| format!("line {n}: not `SHA-256  path`"))?;
+        let rel = PathBuf::from(rel);
+        let below = rel.components().count() > 0
+            && rel.components().all(|c| matches!(c, Component::Normal(_)));
+        if !below {
+            return Err(format!(
+                "line {n}: {} is not a path inside the directory",
+                rel.display()
+            ));
+        }
+        let hex = hex.to_ascii_lowercase();
+        if let Some(old) = sums.insert(rel.clone(), hex.clone())
+            && old != hex
+        {
+            return Err(format!(
+                "line {n}: {} listed twice with different SHA-256",
+                rel.display()
+            ));
+        }
+    }
+    Ok(sums)
+}
 
 /// Writes `dir/SHA256SUMS` (atomically): the SHA-256 of each of `files` (the files this
 /// suite wrote, as hashed when written), sorted by path relative to `dir`, in the format

@@ -11,7 +11,9 @@ use std::path::{Component, Path, PathBuf};
 use sha2::{Digest, Sha256};
 
 use super::{MergeError, damaged};
-use crate::suite::{CHECKSUMS_NAME, Partition, SUMMARY_NAME, SceneResult, SuiteReport};
+use crate::suite::{
+    CHECKSUMS_NAME, Partition, SUMMARY_NAME, SceneResult, SuiteReport, parse_checksums,
+};
 
 const MIB: u64 = 1024 * 1024;
 
@@ -172,47 +174,6 @@ pub(super) fn plain_name(path: &Path) -> Option<String> {
         Some(Component::Normal(n)) => n.to_str().map(str::to_string),
         _ => None,
     }
-}
-
-/// `SHA256SUMS` as written by a suite (and read by `sha256sum -c`): `HEX  PATH` per line
-/// (`HEX *PATH` accepted), paths relative and below the directory.
-fn parse_checksums(text: &str) -> Result<BTreeMap<PathBuf, String>, String> {
-    let mut sums = BTreeMap::new();
-    for (n, line) in text.lines().enumerate() {
-        let n = n + 1;
-        if line.is_empty() {
-            continue;
-        }
-        let (hex, rest) = line
-            .split_at_checked(64)
-            .ok_or_else(|| format!("line {n}: not `SHA-256  path`"))?;
-        if !hex.chars().all(|c| c.is_ascii_hexdigit()) {
-            return Err(format!("line {n}: {hex:?} is not a SHA-256 in hex"));
-        }
-        let rel = rest
-            .strip_prefix("  ")
-            .or_else(|| rest.strip_prefix(" *"))
-            .ok_or_else(|| format!("line {n}: not `SHA-256  path`"))?;
-        let rel = PathBuf::from(rel);
-        let below = rel.components().count() > 0
-            && rel.components().all(|c| matches!(c, Component::Normal(_)));
-        if !below {
-            return Err(format!(
-                "line {n}: {} is not a path inside the directory",
-                rel.display()
-            ));
-        }
-        let hex = hex.to_ascii_lowercase();
-        if let Some(old) = sums.insert(rel.clone(), hex.clone())
-            && old != hex
-        {
-            return Err(format!(
-                "line {n}: {} listed twice with different SHA-256",
-                rel.display()
-            ));
-        }
-    }
-    Ok(sums)
 }
 
 /// Refuses a path below `dir` that goes through a symlink or is not a regular file: a suite
