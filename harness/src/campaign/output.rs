@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::{self, CampaignStats};
 use super::{FailureCause, ParamAxis, RunRecord, RunStatus, params_text};
-use crate::suite::{Partition, SceneResult, SceneStatus};
+use crate::suite::{Partition, SceneResult, SceneStatus, html, relative};
 
 /// The runs file of a campaign directory.
 pub const RESULTS_NAME: &str = "campaign.json";
@@ -71,12 +71,7 @@ pub fn record(run: &super::expand::Run, r: &SceneResult, out_dir: &Path) -> RunR
             FailureCause::FlightSoftware
         }
     });
-    let rel = |p: &Path| {
-        p.strip_prefix(out_dir)
-            .unwrap_or(p)
-            .to_string_lossy()
-            .into_owned()
-    };
+    let rel = |p: &Path| relative(p, out_dir);
     let evidence_sha256 = r.evidence.as_ref().and_then(|e| {
         r.outputs
             .iter()
@@ -168,7 +163,7 @@ pub fn write_reports(dir: &Path, res: &CampaignResults) -> (Written, Vec<String>
                 Ok(()) => {
                     hash_file(&file, &mut written, &mut errors);
                     if ext == "svg" {
-                        pictures.push((rel(&file, dir), title.clone()));
+                        pictures.push((relative(&file, dir), title.clone()));
                     }
                 }
                 Err(e) => errors.push(format!("NOT written: {}", skybench::error_chain(&e))),
@@ -194,7 +189,7 @@ pub fn write_reports(dir: &Path, res: &CampaignResults) -> (Written, Vec<String>
                 Ok(()) => {
                     hash_file(&file, &mut written, &mut errors);
                     if ext == "svg" {
-                        pictures.push((rel(&file, dir), title.clone()));
+                        pictures.push((relative(&file, dir), title.clone()));
                     }
                 }
                 Err(e) => errors.push(format!("NOT written: {}", skybench::error_chain(&e))),
@@ -234,20 +229,6 @@ fn axis_label(name: &str, unit: &str) -> String {
     } else {
         format!("{name} ({unit})")
     }
-}
-
-fn rel(path: &Path, base: &Path) -> String {
-    path.strip_prefix(base)
-        .unwrap_or(path)
-        .to_string_lossy()
-        .into_owned()
-}
-
-fn html(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 fn pct(x: impl Into<Option<f64>>) -> String {

@@ -21,6 +21,7 @@ pub use output::{
     CHECKSUMS_NAME, INDEX_NAME, JUNIT_NAME, SUMMARY_NAME, SuiteOutputs, finish_outputs, html_index,
     json_summary, junit_xml, parse_checksums, sensor_limited, summary_table, write_checksums,
 };
+pub(crate) use output::{html, relative};
 
 use crate::runner::record::{self, Judged};
 use crate::runner::{self, ClockChoice, ClockMode, EndReason, FswSpec, RunConfig};

@@ -327,7 +327,7 @@ pub fn json_summary(rep: &SuiteReport) -> serde_json::Value {
 }
 
 /// Text safe inside HTML.
-fn html(text: &str) -> String {
+pub(crate) fn html(text: &str) -> String {
     text.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -336,7 +336,7 @@ fn html(text: &str) -> String {
 
 /// `path` relative to `base` when it lies below it, for links that survive moving the
 /// artifact directory.
-fn relative(path: &Path, base: &Path) -> String {
+pub(crate) fn relative(path: &Path, base: &Path) -> String {
     path.strip_prefix(base)
         .unwrap_or(path)
         .to_string_lossy()
