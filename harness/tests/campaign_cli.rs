@@ -289,7 +289,19 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
     }
     assert!(sums.contains("runs/small-0000.mcap"), "{sums}");
 
-    // Refusals: a missing share, a share twice, another campaign.
+    // Refusals: OUT inside a share, a missing share, a share twice, another campaign.
+    let inside = parts[0].join("merged");
+    let (code, text) = skybench(&[
+        "campaign",
+        "merge",
+        arg(&parts[0]),
+        arg(&parts[1]),
+        arg(&parts[2]),
+        "--out",
+        arg(&inside),
+    ]);
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains("inside") && !inside.exists(), "{text}");
     let (code, text) = skybench(&[
         "campaign",
         "merge",

@@ -67,14 +67,9 @@ pub fn load_partial(dir: &Path) -> Result<CampaignResults, CampaignMergeError> {
 
 /// Merges the partials in `dirs` into `out`.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, CampaignMergeError> {
-    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-    let out_c = canon(out);
-    if dirs.iter().any(|d| canon(d) == out_c) {
-        return Err(CampaignMergeError::Mismatch(format!(
-            "--out {} is one of the partials: merge into a new directory",
-            out.display()
-        )));
-    }
+    // OUT must be neither a partial nor inside one (the suite merge's own rule).
+    crate::suite::merge::check_output(dirs, out)
+        .map_err(|e| CampaignMergeError::Mismatch(skybench::error_chain(&e)))?;
     let mut parts = Vec::with_capacity(dirs.len());
     for d in dirs {
         parts.push((d.clone(), load_partial(d)?));

@@ -136,12 +136,9 @@ fn expand_cmd(file: &Path, dir: &Path) -> anyhow::Result<ExitCode> {
     let Some((c, exp)) = load_and_expand(file) else {
         return Ok(ExitCode::from(2));
     };
-    let _lock = match output::lock_dir(dir) {
+    let _lock = match lock_fresh(dir) {
         Ok(l) => l,
-        Err(e) => {
-            eprintln!("skybench: error: {}", skybench::error_chain(&e));
-            return Ok(ExitCode::from(output::EXIT_OUTPUT));
-        }
+        Err(code) => return Ok(code),
     };
     let runs: Vec<&Run> = exp.runs.iter().collect();
     let written = expand::write_scenes(&runs, &dir.join("scenes"))
@@ -223,15 +220,10 @@ fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    let _lock = match output::lock_dir(&a.out) {
+    let _lock = match lock_fresh(&a.out) {
         Ok(l) => l,
-        Err(e) => {
-            eprintln!("skybench: error: {}", skybench::error_chain(&e));
-            return Ok(ExitCode::from(output::EXIT_OUTPUT));
-        }
+        Err(code) => return Ok(code),
     };
-    // An earlier run's checksums must not vouch for this one's files while it runs.
-    let _ = std::fs::remove_file(a.out.join(suite::CHECKSUMS_NAME));
     let scenes = match expand::write_scenes(&selected, &a.out.join("scenes")) {
         Ok(p) => p,
         Err(e) => {
@@ -381,14 +373,15 @@ fn finish(dir: &Path, res: &CampaignResults, errors: &mut Vec<String>, scenes: &
 }
 
 fn merge_cmd(dirs: &[PathBuf], out_dir: &Path) -> anyhow::Result<ExitCode> {
-    let _lock = match output::lock_dir(out_dir) {
+    // Refused before the lock creates OUT, which could be inside a partial.
+    if let Err(e) = suite::merge::check_output(dirs, out_dir) {
+        eprintln!("skybench: error: {}", skybench::error_chain(&e));
+        return Ok(ExitCode::from(2));
+    }
+    let _lock = match lock_fresh(out_dir) {
         Ok(l) => l,
-        Err(e) => {
-            eprintln!("skybench: error: {}", skybench::error_chain(&e));
-            return Ok(ExitCode::from(output::EXIT_OUTPUT));
-        }
+        Err(code) => return Ok(code),
     };
-    let _ = std::fs::remove_file(out_dir.join(suite::CHECKSUMS_NAME));
     let merged = match crate::campaign::merge::merge(dirs, out_dir) {
         Ok(m) => m,
         Err(e) => {
@@ -410,14 +403,10 @@ fn report_cmd(dir: &Path) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    let _lock = match output::lock_dir(dir) {
+    let _lock = match lock_fresh(dir) {
         Ok(l) => l,
-        Err(e) => {
-            eprintln!("skybench: error: {}", skybench::error_chain(&e));
-            return Ok(ExitCode::from(output::EXIT_OUTPUT));
-        }
+        Err(code) => return Ok(code),
     };
-    let _ = std::fs::remove_file(dir.join(suite::CHECKSUMS_NAME));
     let scenes: Vec<PathBuf> = res
         .runs
         .iter()
@@ -426,4 +415,16 @@ fn report_cmd(dir: &Path) -> anyhow::Result<ExitCode> {
     let mut errors = Vec::new();
     let code = finish(dir, &res, &mut errors, &scenes);
     Ok(ExitCode::from(code))
+}
+
+/// The one writer's lock on an output directory (a second skybench on it is refused,
+/// exit 3), with an earlier run's `SHA256SUMS` removed: it must not vouch for the
+/// files this one is about to write.
+fn lock_fresh(dir: &Path) -> Result<output::OutputLock, ExitCode> {
+    let lock = output::lock_dir(dir).map_err(|e| {
+        eprintln!("skybench: error: {}", skybench::error_chain(&e));
+        ExitCode::from(output::EXIT_OUTPUT)
+    })?;
+    let _ = std::fs::remove_file(dir.join(suite::CHECKSUMS_NAME));
+    Ok(lock)
 }
