@@ -306,42 +306,51 @@ fn render_all(
             sha256,
         })
     };
+    on_all_cores(chosen, 256, |i, levels| one(i, levels))
+        .ok_or_else(|| {
+            CampaignError::at(
+                &c.path,
+                &c.text,
+                0..0,
+                "internal: a rendering thread panicked".into(),
+            )
+        })?
+        .into_iter()
+        .collect()
+}
+
+/// `f(i, item)` for every item, on all cores in chunks of at least `min_chunk` items
+/// (a thread costs more than a few cheap items), the results in item order; `None`
+/// when a thread panicked, so no caller can take a missing chunk for a clean one.
+fn on_all_cores<T: Sync, R: Send>(
+    items: &[T],
+    min_chunk: usize,
+    f: impl Fn(usize, &T) -> R + Sync,
+) -> Option<Vec<R>> {
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
-        .min(chosen.len().div_ceil(256).max(1));
-    let chunk = chosen.len().div_ceil(threads).max(1);
-    let parts: Vec<Result<Vec<Run>, CampaignError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = chosen
+        .min(items.len().div_ceil(min_chunk.max(1)).max(1));
+    let chunk = items.len().div_ceil(threads).max(1);
+    let f = &f;
+    std::thread::scope(|s| {
+        let handles: Vec<_> = items
             .chunks(chunk)
             .enumerate()
             .map(|(k, part)| {
                 s.spawn(move || {
                     part.iter()
                         .enumerate()
-                        .map(|(j, levels)| one(k * chunk + j, levels))
-                        .collect::<Result<Vec<Run>, CampaignError>>()
+                        .map(|(j, item)| f(k * chunk + j, item))
+                        .collect::<Vec<R>>()
                 })
             })
             .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join().unwrap_or_else(|_| {
-                    Err(CampaignError::at(
-                        &c.path,
-                        &c.text,
-                        0..0,
-                        "internal: a rendering thread panicked".into(),
-                    ))
-                })
-            })
-            .collect()
-    });
-    let mut runs = Vec::with_capacity(chosen.len());
-    for part in parts {
-        runs.extend(part?);
-    }
-    Ok(runs)
+        let mut out = Vec::with_capacity(items.len());
+        for h in handles {
+            out.extend(h.join().ok()?);
+        }
+        Some(out)
+    })
 }
 
 /// `name = value, …` of a run, for errors.
@@ -473,39 +482,25 @@ fn axes(c: &Campaign, runs: &[Run]) -> Vec<ParamAxis> {
 /// Checks every run's scene with the scene loader `run` uses (on all cores): the first
 /// that does not check is the error, naming the run and its parameters.
 pub fn check_scenes(c: &Campaign, runs: &[Run]) -> Result<(), CampaignError> {
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(runs.len().max(1));
-    let chunk = runs.len().div_ceil(threads).max(1);
-    let first_error = std::thread::scope(|s| {
-        let handles: Vec<_> = runs
-            .chunks(chunk)
-            .map(|part| {
-                s.spawn(move || {
-                    part.iter().find_map(|r| {
-                        skybench::scene::load_str(&r.scene, &r.name, &c.scene_dir)
-                            .err()
-                            .map(|e| (r.index, e))
-                    })
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .filter_map(|h| h.join().ok().flatten())
-            .min_by_key(|(i, _)| *i)
+    let errors = on_all_cores(runs, 1, |_, r| {
+        skybench::scene::load_str(&r.scene, &r.name, &c.scene_dir).err()
     });
-    match first_error {
+    let Some(errors) = errors else {
+        return Err(CampaignError::at(
+            &c.path,
+            &c.text,
+            0..0,
+            "internal: a scene-checking thread panicked".into(),
+        ));
+    };
+    match runs.iter().zip(errors).find_map(|(r, e)| e.map(|e| (r, e))) {
         None => Ok(()),
-        Some((i, e)) => {
-            let r = &runs[i];
-            Err(CampaignError::Run {
-                campaign: c.path.display().to_string(),
-                name: r.name.clone(),
-                params: super::params_text(&r.params),
-                error: Box::new(e),
-            })
-        }
+        Some((r, e)) => Err(CampaignError::Run {
+            campaign: c.path.display().to_string(),
+            name: r.name.clone(),
+            params: super::params_text(&r.params),
+            error: Box::new(e),
+        }),
     }
 }
 
