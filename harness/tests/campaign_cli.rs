@@ -254,10 +254,14 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
         assert!(code == 0 || code == 1, "partition {}: {text}", k + 1);
     }
     let merged = dir.join("merged");
-    let mut args = vec!["campaign", "merge"];
-    args.extend(parts.iter().map(|p| arg(p)));
-    args.extend(["--out", arg(&merged)]);
-    let (code, text) = skybench(&args);
+    // `skybench campaign merge SHARES… --out OUT`.
+    let merge = |shares: &[&PathBuf], out: &Path| {
+        let mut args = vec!["campaign", "merge"];
+        args.extend(shares.iter().map(|p| arg(p)));
+        args.extend(["--out", arg(out)]);
+        skybench(&args)
+    };
+    let (code, text) = merge(&[&parts[0], &parts[1], &parts[2]], &merged);
     assert_eq!(code, 1, "{text}");
     for f in ["stats.json", "stats.csv"] {
         let a = std::fs::read(whole.join(f)).expect("whole");
@@ -291,37 +295,16 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
 
     // Refusals: OUT inside a share, a missing share, a share twice, another campaign.
     let inside = parts[0].join("merged");
-    let (code, text) = skybench(&[
-        "campaign",
-        "merge",
-        arg(&parts[0]),
-        arg(&parts[1]),
-        arg(&parts[2]),
-        "--out",
-        arg(&inside),
-    ]);
+    let (code, text) = merge(&[&parts[0], &parts[1], &parts[2]], &inside);
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("inside") && !inside.exists(), "{text}");
-    let (code, text) = skybench(&[
-        "campaign",
-        "merge",
-        arg(&parts[0]),
-        arg(&parts[1]),
-        "--out",
-        arg(&dir.join("m2")),
-    ]);
+    let (code, text) = merge(&[&parts[0], &parts[1]], &dir.join("m2"));
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("3/3 missing"), "{text}");
-    let (code, text) = skybench(&[
-        "campaign",
-        "merge",
-        arg(&parts[0]),
-        arg(&parts[0]),
-        arg(&parts[1]),
-        arg(&parts[2]),
-        "--out",
-        arg(&dir.join("m3")),
-    ]);
+    let (code, text) = merge(
+        &[&parts[0], &parts[0], &parts[1], &parts[2]],
+        &dir.join("m3"),
+    );
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("given twice"), "{text}");
     let results = parts[2].join("campaign.json");
@@ -331,15 +314,7 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
         1,
     );
     std::fs::write(&results, edited).expect("write");
-    let (code, text) = skybench(&[
-        "campaign",
-        "merge",
-        arg(&parts[0]),
-        arg(&parts[1]),
-        arg(&parts[2]),
-        "--out",
-        arg(&dir.join("m4")),
-    ]);
+    let (code, text) = merge(&[&parts[0], &parts[1], &parts[2]], &dir.join("m4"));
     assert_eq!(code, 2, "{text}");
     assert!(text.contains("not the same campaign"), "{text}");
 }
