@@ -248,6 +248,27 @@ fn three_partitions_merge_into_the_single_machine_statistics_byte_for_byte() {
     assert!(whole.join("plots/pass-rate-range_m.svg").is_file());
     assert!(whole.join("plots/heat-offset_m-range_m.svg").is_file());
 
+    // `campaign report` re-renders a campaign from its campaign.json: the same reports
+    // and the same SHA256SUMS, byte for byte, as the run wrote.
+    let reports = [
+        "stats.json",
+        "stats.csv",
+        "index.html",
+        "campaign.json",
+        "SHA256SUMS",
+        "plots/pass-rate-range_m.svg",
+    ];
+    let before: Vec<Vec<u8>> = reports
+        .iter()
+        .map(|f| std::fs::read(whole.join(f)).expect("read"))
+        .collect();
+    let (code, text) = skybench(&["campaign", "report", arg(&whole)]);
+    assert_eq!(code, 0, "{text}");
+    for (f, b) in reports.iter().zip(&before) {
+        let a = std::fs::read(whole.join(f)).expect("re-rendered");
+        assert!(&a == b, "{f} differs after campaign report");
+    }
+
     let parts: Vec<PathBuf> = (1..=3).map(|k| dir.join(format!("part{k}"))).collect();
     for (k, p) in parts.iter().enumerate() {
         let (code, text) = run(p, Some(&format!("{}/3", k + 1)));

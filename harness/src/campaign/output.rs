@@ -118,57 +118,35 @@ pub fn statistics(res: &CampaignResults) -> CampaignStats {
 /// The files written, with their SHA-256 as written, for `SHA256SUMS`.
 pub type Written = Vec<(PathBuf, String)>;
 
-/// Writes `campaign.json`, the statistics, the plots and `index.html` into `dir`;
-/// returns what was written and what could not be (each naming the file).
-pub fn write_reports(dir: &Path, res: &CampaignResults) -> (Written, Vec<String>) {
-    let mut written = Written::new();
-    let mut errors = Vec::new();
+/// Writes `campaign.json`, the statistics `st` (of `res`), the plots and `index.html`
+/// into `dir`; returns what was written and what could not be (each naming the file).
+pub fn write_reports(
+    dir: &Path,
+    res: &CampaignResults,
+    st: &CampaignStats,
+) -> (Written, Vec<String>) {
+    let mut w = Writes::default();
     match serde_json::to_string_pretty(res) {
-        Ok(text) => put(
-            &mut written,
-            &mut errors,
-            dir.join(RESULTS_NAME),
-            (text + "\n").as_bytes(),
-        ),
-        Err(e) => errors.push(format!("{RESULTS_NAME}: NOT written: {e}")),
+        Ok(text) => w.put(dir.join(RESULTS_NAME), (text + "\n").as_bytes()),
+        Err(e) => w.errors.push(format!("{RESULTS_NAME}: NOT written: {e}")),
     }
-    let st = statistics(res);
-    put(
-        &mut written,
-        &mut errors,
-        dir.join("stats.json"),
-        stats::stats_json(&st).as_bytes(),
-    );
-    put(
-        &mut written,
-        &mut errors,
-        dir.join("stats.csv"),
-        stats::stats_csv(&st).as_bytes(),
-    );
+    w.put(dir.join("stats.json"), stats::stats_json(st).as_bytes());
+    w.put(dir.join("stats.csv"), stats::stats_csv(st).as_bytes());
     let plots = dir.join("plots");
     if let Err(e) = std::fs::create_dir_all(&plots) {
-        errors.push(format!("{}: NOT written: {e}", plots.display()));
+        w.errors
+            .push(format!("{}: NOT written: {e}", plots.display()));
     }
-    let mut pictures: Vec<(String, String)> = Vec::new();
     for p in &st.per_param {
         let title = format!(
             "{}: P(pass) against {}",
             res.campaign,
             axis_label(&p.name, &p.unit)
         );
-        // SVG for the index, PNG beside it for documents that take no SVG.
-        for ext in ["svg", "png"] {
-            let file = plots.join(format!("pass-rate-{}.{ext}", p.name));
-            match crate::plot::draw_pass_rate(p, &file, &title) {
-                Ok(()) => {
-                    hash_file(&file, &mut written, &mut errors);
-                    if ext == "svg" {
-                        pictures.push((relative(&file, dir), title.clone()));
-                    }
-                }
-                Err(e) => errors.push(format!("NOT written: {}", skybench::error_chain(&e))),
-            }
-        }
+        let stem = plots.join(format!("pass-rate-{}", p.name));
+        w.picture(dir, &stem, title, |file, title| {
+            crate::plot::draw_pass_rate(p, file, title)
+        });
     }
     for pair in &st.pairs {
         let (Some(xs), Some(ys)) = (
@@ -183,43 +161,67 @@ pub fn write_reports(dir: &Path, res: &CampaignResults) -> (Written, Vec<String>
             axis_label(&xs.name, &xs.unit),
             axis_label(&ys.name, &ys.unit)
         );
-        for ext in ["svg", "png"] {
-            let file = plots.join(format!("heat-{}-{}.{ext}", pair.x, pair.y));
-            match crate::plot::draw_heat_map(pair, xs, ys, &file, &title) {
-                Ok(()) => {
-                    hash_file(&file, &mut written, &mut errors);
-                    if ext == "svg" {
-                        pictures.push((relative(&file, dir), title.clone()));
-                    }
-                }
-                Err(e) => errors.push(format!("NOT written: {}", skybench::error_chain(&e))),
-            }
+        let stem = plots.join(format!("heat-{}-{}", pair.x, pair.y));
+        w.picture(dir, &stem, title, |file, title| {
+            crate::plot::draw_heat_map(pair, xs, ys, file, title)
+        });
+    }
+    let html = index_html(res, st, &w.pictures);
+    w.put(dir.join("index.html"), html.as_bytes());
+    (w.written, w.errors)
+}
+
+/// What `write_reports` has written (with the hash of each as written), what it could
+/// not write, and the pictures the index shows (file relative to the directory, title).
+#[derive(Default)]
+struct Writes {
+    written: Written,
+    errors: Vec<String>,
+    pictures: Vec<(String, String)>,
+}
+
+impl Writes {
+    fn put(&mut self, path: PathBuf, bytes: &[u8]) {
+        match crate::output::write_atomic(&path, bytes) {
+            Ok(()) => self
+                .written
+                .push((path, crate::evidence::sha256_hex(bytes))),
+            Err(e) => self
+                .errors
+                .push(format!("NOT written: {}", skybench::error_chain(&e))),
         }
     }
-    let html = index_html(res, &st, &pictures);
-    put(
-        &mut written,
-        &mut errors,
-        dir.join("index.html"),
-        html.as_bytes(),
-    );
-    (written, errors)
-}
 
-fn put(written: &mut Written, errors: &mut Vec<String>, path: PathBuf, bytes: &[u8]) {
-    match crate::output::write_atomic(&path, bytes) {
-        Ok(()) => written.push((path, crate::evidence::sha256_hex(bytes))),
-        Err(e) => errors.push(format!("NOT written: {}", skybench::error_chain(&e))),
-    }
-}
-
-fn hash_file(path: &Path, written: &mut Written, errors: &mut Vec<String>) {
-    match std::fs::read(path) {
-        Ok(bytes) => written.push((path.to_path_buf(), crate::evidence::sha256_hex(&bytes))),
-        Err(e) => errors.push(format!(
-            "{}: cannot read back what was written: {e}",
-            path.display()
-        )),
+    /// Draws a picture as `STEM.svg`, which the index shows, and `STEM.png` beside it
+    /// for documents that take no SVG.
+    fn picture(
+        &mut self,
+        dir: &Path,
+        stem: &Path,
+        title: String,
+        draw: impl Fn(&Path, &str) -> Result<(), crate::plot::PlotError>,
+    ) {
+        for ext in ["svg", "png"] {
+            let file = PathBuf::from(format!("{}.{ext}", stem.display()));
+            if let Err(e) = draw(&file, &title) {
+                self.errors
+                    .push(format!("NOT written: {}", skybench::error_chain(&e)));
+                continue;
+            }
+            // The plot wrote the file itself: hash it as it is now.
+            match std::fs::read(&file) {
+                Ok(bytes) => self
+                    .written
+                    .push((file.clone(), crate::evidence::sha256_hex(&bytes))),
+                Err(e) => self.errors.push(format!(
+                    "{}: cannot read back what was written: {e}",
+                    file.display()
+                )),
+            }
+            if ext == "svg" {
+                self.pictures.push((relative(&file, dir), title.clone()));
+            }
+        }
     }
 }
 

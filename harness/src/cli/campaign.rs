@@ -9,6 +9,7 @@ use anyhow::Context;
 use crate::campaign::expand::{self, Expansion, Run};
 use crate::campaign::file::{self, Campaign};
 use crate::campaign::output::{self as out, CampaignResults, RESULTS_FORMAT};
+use crate::campaign::stats::CampaignStats;
 use crate::suite;
 use crate::{output, signals};
 
@@ -202,11 +203,13 @@ fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(2));
     };
     let expand_s = t0.elapsed().as_secs_f64();
-    let selected: Vec<&Run> = exp
-        .runs
-        .iter()
-        .filter(|r| partition.is_none_or(|p| r.index % p.count + 1 == p.index))
-        .collect();
+    // The suite's own rule for a share (run i to share i mod N + 1), which its merge
+    // relies on to put the shares back in order.
+    let all: Vec<&Run> = exp.runs.iter().collect();
+    let selected = match partition {
+        Some(p) => p.select(&all),
+        None => all,
+    };
     if a.list {
         for r in &selected {
             println!("{}  {}", r.name, crate::campaign::params_text(&r.params));
@@ -289,8 +292,9 @@ fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
         runs: records,
     };
     let sim: f64 = report.results.iter().filter_map(|r| r.sim_time_s).sum();
-    let code = finish(&a.out, &res, &mut report.output_errors, &scenes);
-    let verdict = verdict_code(&res, report.exit_code());
+    let st = out::statistics(&res);
+    let code = finish(&a.out, &res, &st, &mut report.output_errors, &scenes);
+    let verdict = verdict_code(&res, &st, report.exit_code());
     println!(
         "{} runs in {wall:.1} s: {:.2} runs/s, {:.0}× real time over all jobs",
         report.results.len(),
@@ -303,9 +307,8 @@ fn run_cmd(a: CampaignRunArgs) -> anyhow::Result<ExitCode> {
 /// The exit code of the flights: with a campaign `[expect]`, 1 when it fails and 0
 /// when it holds (a failed run is then a data point, not a failure); without one, the
 /// suite's rule (1 on any failed run). Errors (2) and interrupts (130) always count.
-fn verdict_code(res: &CampaignResults, suite_exit: u8) -> u8 {
-    let st = out::statistics(res);
-    match out::judge(res, &st) {
+fn verdict_code(res: &CampaignResults, st: &CampaignStats, suite_exit: u8) -> u8 {
+    match out::judge(res, st) {
         None => suite_exit,
         Some((lines, holds)) => {
             for l in &lines {
@@ -319,13 +322,19 @@ fn verdict_code(res: &CampaignResults, suite_exit: u8) -> u8 {
     }
 }
 
-/// Writes the campaign's reports and `SHA256SUMS`, prints the summary; returns the
-/// exit code the outputs ask for (0, or 3 when one could not be written).
-fn finish(dir: &Path, res: &CampaignResults, errors: &mut Vec<String>, scenes: &[PathBuf]) -> u8 {
-    let (mut written, report_errors) = out::write_reports(dir, res);
+/// Writes the campaign's reports (`st` its statistics) and `SHA256SUMS`, prints the
+/// summary; returns the exit code the outputs ask for (0, or 3 when one could not be
+/// written).
+fn finish(
+    dir: &Path,
+    res: &CampaignResults,
+    st: &CampaignStats,
+    errors: &mut Vec<String>,
+    scenes: &[PathBuf],
+) -> u8 {
+    let (mut written, report_errors) = out::write_reports(dir, res, st);
     errors.extend(report_errors);
-    let st = out::statistics(res);
-    print!("{}", out::summary_text(&st));
+    print!("{}", out::summary_text(st));
     // SHA256SUMS covers the scenes, the reports and everything under runs/ (as the
     // suite's own SHA256SUMS lists it).
     for p in scenes {
@@ -390,8 +399,9 @@ fn merge_cmd(dirs: &[PathBuf], out_dir: &Path) -> anyhow::Result<ExitCode> {
         }
     };
     let mut errors = merged.errors;
-    let code = finish(out_dir, &merged.results, &mut errors, &merged.scenes);
-    let verdict = verdict_code(&merged.results, merged.suite_exit);
+    let st = out::statistics(&merged.results);
+    let code = finish(out_dir, &merged.results, &st, &mut errors, &merged.scenes);
+    let verdict = verdict_code(&merged.results, &st, merged.suite_exit);
     Ok(ExitCode::from(code.max(verdict)))
 }
 
@@ -413,7 +423,8 @@ fn report_cmd(dir: &Path) -> anyhow::Result<ExitCode> {
         .map(|r| dir.join("scenes").join(format!("{}.toml", r.name)))
         .collect();
     let mut errors = Vec::new();
-    let code = finish(dir, &res, &mut errors, &scenes);
+    let st = out::statistics(&res);
+    let code = finish(dir, &res, &st, &mut errors, &scenes);
     Ok(ExitCode::from(code))
 }
 
