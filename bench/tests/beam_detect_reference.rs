@@ -286,6 +286,16 @@ fn check(beam: &Beam, world: &World, footprint: &Footprint, what: &str) -> usize
     want.len()
 }
 
+/// `Beam::cast` (which detects most footprints straight from the cast's lanes)
+/// against `detect` of the footprint built: the same echo, bit for bit.
+fn cast_is_detect_of_footprint(beam: &Beam, world: &World, o: &Vec3, d: &Vec3, what: &str) {
+    let f = beam.footprint(world, o, d);
+    let by_footprint = beam.detect(world, &f);
+    let cast = beam.cast(world, o, d);
+    assert_eq!(cast, by_footprint, "{what}: cast vs detect(footprint)");
+    assert_eq!(cast.groups, by_footprint.groups, "{what}: echoes");
+}
+
 fn world_of(obstacles: Vec<Obstacle>) -> World {
     World::build_with_meshes(&scene(obstacles, None), &|_| {
         Err("no meshes in this test".into())
@@ -313,7 +323,9 @@ fn detector_matches_the_reference_on_terrain_shots() {
     for (p, q) in bench_flight_poses(40_000).iter().step_by(97) {
         let (o, d) = skybench::beam::beam_ray(p, q, beam.sensor());
         let f = beam.footprint(&world, &o, &d);
-        let n = check(&beam, &world, &f, &format!("terrain shot at {p:?}"));
+        let what = format!("terrain shot at {p:?}");
+        let n = check(&beam, &world, &f, &what);
+        cast_is_detect_of_footprint(&beam, &world, &o, &d, &what);
         shots += 1;
         echoes += n;
         multi += usize::from(n > 1);
@@ -347,7 +359,9 @@ fn detector_matches_the_reference_on_walls_wires_and_edges() {
                 };
                 let world = world_of(vec![wall]);
                 let f = beam.footprint(&world, &o, &Vec3::x());
-                check(beam, &world, &f, &format!("wall at {range} m, {deg}°"));
+                let what = format!("wall at {range} m, {deg}°");
+                check(beam, &world, &f, &what);
+                cast_is_detect_of_footprint(beam, &world, &o, &Vec3::x(), &what);
                 cases += 1;
             }
         }
@@ -376,12 +390,9 @@ fn detector_matches_the_reference_on_walls_wires_and_edges() {
                         wall("behind", 0.2, Vec3::new(range + 1.0, 0.0, -50.0)),
                     ]);
                     let f = beam.footprint(&world, &o, &Vec3::x());
-                    check(
-                        beam,
-                        &world,
-                        &f,
-                        &format!("wire {dia} m at {range} m, {off} m off"),
-                    );
+                    let what = format!("wire {dia} m at {range} m, {off} m off");
+                    check(beam, &world, &f, &what);
+                    cast_is_detect_of_footprint(beam, &world, &o, &Vec3::x(), &what);
                     cases += 1;
                 }
             }

@@ -21,6 +21,7 @@ use super::{
 };
 use crate::scene::Vec3;
 use crate::world::World;
+use crate::world::query::{Bundle, LANES, SubHits};
 
 /// 2·√(2·ln 2): FWHM of a Gaussian over its standard deviation.
 const FWHM_PER_SIGMA: f64 = 2.354_820_045_030_949;
@@ -124,6 +125,73 @@ impl Moments {
     /// Whether the sums are numbers (a NaN or infinite range or weight is not).
     fn finite(&self) -> bool {
         (self.energy + self.first + self.second).is_finite()
+    }
+}
+
+/// Power moments summed in four lanes (sample k in lane k mod 4), each lane's sums a
+/// chain a quarter as long; the lanes are added pairwise at the end.
+#[derive(Debug, Default)]
+struct LaneSums {
+    energy: [f64; LANES],
+    first: [f64; LANES],
+    second: [f64; LANES],
+    weight: [f64; LANES],
+    point: [[f64; LANES]; 3],
+}
+
+impl LaneSums {
+    /// Adds one hit of power `x`, range `d` past the base, at `point`, of footprint
+    /// weight `weight`, to `lane`.
+    #[inline(always)]
+    fn add(&mut self, lane: usize, x: f64, d: f64, point: [f64; 3], weight: f64) {
+        let l = x + TINY;
+        let ld = l * d;
+        self.energy[lane] += x;
+        self.first[lane] += ld;
+        self.second[lane] += ld * d;
+        self.point[0][lane] += point[0] * l;
+        self.point[1][lane] += point[1] * l;
+        self.point[2][lane] += point[2] * l;
+        self.weight[lane] += weight;
+    }
+
+    /// Adds four hits, one per lane: [`LaneSums::add`] for each lane in turn.
+    #[inline(always)]
+    fn add_quad(
+        &mut self,
+        x: [f64; LANES],
+        d: [f64; LANES],
+        point: [[f64; LANES]; 3],
+        weight: [f64; LANES],
+    ) {
+        for j in 0..LANES {
+            let l = x[j] + TINY;
+            let ld = l * d[j];
+            self.energy[j] += x[j];
+            self.first[j] += ld;
+            self.second[j] += ld * d[j];
+            self.point[0][j] += point[0][j] * l;
+            self.point[1][j] += point[1][j] * l;
+            self.point[2][j] += point[2][j] * l;
+            self.weight[j] += weight[j];
+        }
+    }
+
+    /// The moments of `count` hits of `obstacle`, nearest and farthest `near`, `far`.
+    fn moments(&self, obstacle: usize, near: f64, far: f64, count: usize) -> Moments {
+        let total = |v: &[f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
+        let [px, py, pz] = self.point.each_ref().map(total);
+        Moments {
+            obstacle,
+            energy: total(&self.energy),
+            first: total(&self.first),
+            second: total(&self.second),
+            point: Vec3::new(px, py, pz),
+            weight: total(&self.weight),
+            near,
+            far,
+            count: count as u32,
+        }
     }
 }
 
@@ -235,41 +303,34 @@ fn beyond_gate(r: f64, r0: f64, gate: f64) -> bool {
     r - r0 > gate
 }
 
-/// [`power`] of two hits, written lane by lane so that it compiles to packed
-/// arithmetic (one `divpd` for both).
-#[inline(always)]
-fn powers(h: [&FootprintHit; 2], rho: f64, inv_reference: f64) -> [f64; 2] {
-    let rp = h.map(|h| {
-        if h.range_m > MIN_POWER_RANGE_M {
-            h.range_m
-        } else {
-            MIN_POWER_RANGE_M
-        }
-    });
-    let num = h.map(|h| h.weight * rho * h.cos_incidence * inv_reference);
-    let x = [num[0] / (rp[0] * rp[0]), num[1] / (rp[1] * rp[1])];
-    x.map(|x| if x > 0.0 { x } else { 0.0 })
-}
-
 impl Beam {
     /// Groups the footprint's hits into echoes and detects them without a random
     /// draw: the truth is the first echo at least as likely seen as not (P_d ≥ ½;
     /// over the threshold for [`Detection::Threshold`]), else the nearest echo.
     pub fn detect(&self, world: &World, footprint: &Footprint) -> Echo {
-        // The echoes are summed into the `Echo` itself and the truth read from them
-        // there (returning it still copies its ≈ 770 bytes once).
-        let mut echo = Echo {
-            truth: None,
-            sub_ray_hits: footprint.hits.len(),
-            sub_rays: footprint.samples,
-            groups: EchoGroups::default(),
-        };
-        self.echo_groups_into(world, footprint, &mut echo.groups);
-        let echoes = echo.groups.as_slice();
+        let mut groups = EchoGroups::default();
+        self.echo_groups_into(world, footprint, &mut groups);
+        self.echo_of_groups(world, groups, footprint.hits.len(), footprint.samples)
+    }
+
+    /// The [`Echo`] of a footprint's echoes `groups` (see [`Beam::detect`]).
+    pub(super) fn echo_of_groups(
+        &self,
+        world: &World,
+        groups: EchoGroups,
+        sub_ray_hits: usize,
+        sub_rays: usize,
+    ) -> Echo {
+        let echoes = groups.as_slice();
         let seen = echoes.iter().position(|g| g.p_detect >= 0.5);
         let shown = seen.or((!echoes.is_empty()).then_some(0));
-        echo.truth = shown.map(|k| self.truth_of(world, &echoes[k], seen == Some(k)));
-        echo
+        let truth = shown.map(|k| self.truth_of(world, &echoes[k], seen == Some(k)));
+        Echo {
+            truth,
+            sub_ray_hits,
+            sub_rays,
+            groups,
+        }
     }
 
     /// The echoes of a footprint, nearest first: an echo is every remaining hit
@@ -283,7 +344,12 @@ impl Beam {
     }
 
     /// [`Beam::echo_groups`] into an empty `groups`.
-    fn echo_groups_into(&self, world: &World, footprint: &Footprint, groups: &mut EchoGroups) {
+    pub(super) fn echo_groups_into(
+        &self,
+        world: &World,
+        footprint: &Footprint,
+        groups: &mut EchoGroups,
+    ) {
         let hits = &footprint.hits;
         let Some(survey) = Survey::of(hits) else {
             return;
@@ -331,51 +397,100 @@ impl Beam {
         let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
         let inv_reference = 1.0 / self.threshold;
         let base = survey.base;
-        // Two lanes, hits taken in pairs: the two powers' divisions share one packed
-        // division, and each lane's sums are half as long a chain.
-        let mut energy = [0.0; 2];
-        let mut first = [0.0; 2];
-        let mut second = [0.0; 2];
-        let mut weight = [0.0; 2];
-        let mut px = [0.0; 2];
-        let mut py = [0.0; 2];
-        let mut pz = [0.0; 2];
-        let mut lane = |k: usize, x: f64, h: &FootprintHit| {
-            let l = x + TINY;
-            let d = h.range_m - base;
-            let ld = l * d;
-            energy[k] += x;
-            first[k] += ld;
-            second[k] += ld * d;
-            px[k] += h.point.x * l;
-            py[k] += h.point.y * l;
-            pz[k] += h.point.z * l;
-            weight[k] += h.weight;
-        };
-        let mut pairs = hits.chunks_exact(2);
-        for pair in &mut pairs {
-            let (a, b) = (&pair[0], &pair[1]);
-            let x = powers([a, b], rho, inv_reference);
-            lane(0, x[0], a);
-            lane(1, x[1], b);
+        // Hit k goes to lane k mod 4: the order in which `lone_lanes` sums a bundle
+        // whose every sub-ray hit, so that both give the same bits.
+        let mut sums = LaneSums::default();
+        for (k, h) in hits.iter().enumerate() {
+            let point = [h.point.x, h.point.y, h.point.z];
+            sums.add(
+                k % LANES,
+                power(h, rho, inv_reference),
+                h.range_m - base,
+                point,
+                h.weight,
+            );
         }
-        for h in pairs.remainder() {
-            lane(0, power(h, rho, inv_reference), h);
+        sums.moments(obstacle, survey.lo - base, survey.hi - base, hits.len())
+    }
+
+    /// The echo of a coarse footprint straight from the cast's lanes, when every
+    /// sub-ray hit one obstacle within one gate (terrain, a wall: most shots); `None`
+    /// otherwise, and the caller builds the footprint and runs [`Beam::echo_groups`].
+    ///
+    /// It is the same echo, bit for bit, as that of the footprint built from these
+    /// lanes: the same terms (ranges, powers, points `o + d·t` in f32 as the footprint
+    /// stores them) summed in the same order as [`Beam::lone_sums`]. What it saves is
+    /// the footprint itself: no hit records written and read back, no survey of them.
+    pub(super) fn lone_lanes(
+        &self,
+        world: &World,
+        bundle: &Bundle,
+        hits: &SubHits,
+        weight: &[f64],
+    ) -> Option<EchoGroup> {
+        let n = bundle.len();
+        let (tois, obstacles) = (hits.tois(), hits.obstacles());
+        let (&first, &first_toi) = (obstacles.first()?, tois.first()?);
+        if first == SubHits::MISS || obstacles.iter().any(|&o| o != first) {
+            return None;
         }
-        let point = Vec3::new(px[0] + px[1], py[0] + py[1], pz[0] + pz[1]);
-        let (energy, first) = (energy[0] + energy[1], first[0] + first[1]);
-        let (second, weight) = (second[0] + second[1], weight[0] + weight[1]);
-        Moments {
-            obstacle,
-            energy,
-            first,
-            second,
-            point,
-            weight,
-            near: survey.lo - base,
-            far: survey.hi - base,
-            count: hits.len() as u32,
+        let (mut lo, mut hi) = (first_toi, first_toi);
+        for &t in tois {
+            lo = if t < lo { t } else { lo };
+            hi = if t > hi { t } else { hi };
         }
+        let base = f64::from(first_toi);
+        let (lo, hi) = (f64::from(lo), f64::from(hi));
+        // A NaN range, or a span over the gate (or infinite): the general grouping decides.
+        let span = hi - lo;
+        if tois.iter().any(|t| t.is_nan()) || !span.is_finite() || span > self.params.range_gate_m {
+            return None;
+        }
+        let obstacle = first as usize;
+        let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
+        let inv_reference = 1.0 / self.threshold;
+        let (ptoi, pcos, _) = hits.padded();
+        let lanes = ptoi
+            .as_chunks::<LANES>()
+            .0
+            .iter()
+            .zip(pcos.as_chunks::<LANES>().0)
+            .zip(weight.as_chunks::<LANES>().0);
+        let mut sums = LaneSums::default();
+        for (q, (quad, ((t, c), w))) in bundle.quads().iter().zip(lanes).enumerate() {
+            let tv = glam::Vec4::from_array(*t);
+            let p = [
+                quad.ox + quad.dx * tv,
+                quad.oy + quad.dy * tv,
+                quad.oz + quad.dz * tv,
+            ]
+            .map(|v| v.to_array().map(f64::from));
+            // Whole quads: every lane at once (no index per lane, so the compiler
+            // keeps the sums in registers and pairs the lanes).
+            let r = t.map(f64::from);
+            let mut x = [0.0; LANES];
+            for j in 0..LANES {
+                let rp = if r[j] > MIN_POWER_RANGE_M {
+                    r[j]
+                } else {
+                    MIN_POWER_RANGE_M
+                };
+                let v = w[j] * rho * f64::from(c[j]) * inv_reference / (rp * rp);
+                x[j] = if v > 0.0 { v } else { 0.0 };
+            }
+            let d = r.map(|r| r - base);
+            let real = n.saturating_sub(q * LANES);
+            if real >= LANES {
+                sums.add_quad(x, d, p, *w);
+            } else {
+                // The last, partial quad: its padding lanes add nothing.
+                for j in 0..real {
+                    sums.add(j, x[j], d[j], [p[0][j], p[1][j], p[2][j]], w[j]);
+                }
+            }
+        }
+        let m = sums.moments(obstacle, lo - base, hi - base, n);
+        m.finite().then(|| self.lone_echo(base, &m))
     }
 
     /// The moments of the leading run of `hits` of one obstacle (at least one hit),

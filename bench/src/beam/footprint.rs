@@ -18,7 +18,7 @@ use std::cell::RefCell;
 use glam::{Vec3A, Vec4};
 use parry3d::query::Ray;
 
-use super::{Beam, Echo, Footprint, FootprintHit, SubRay, geometry};
+use super::{Beam, Echo, EchoGroups, Footprint, FootprintHit, SubRay, geometry};
 use crate::frames;
 use crate::scene::Vec3;
 use crate::world::World;
@@ -206,8 +206,10 @@ impl Beam {
     pub fn cast(&self, world: &World, origin: &Vec3, dir: &Vec3) -> Echo {
         // One footprint buffer per thread, reused: a shot allocates no footprint.
         FOOTPRINT.with_borrow_mut(|footprint| {
-            self.footprint_into(world, origin, dir, footprint);
-            self.detect(world, footprint)
+            let mut groups = EchoGroups::default();
+            let (sub_ray_hits, sub_rays) =
+                self.echoes_into(world, origin, dir, footprint, &mut groups);
+            self.echo_of_groups(world, groups, sub_ray_hits, sub_rays)
         })
     }
 
@@ -238,17 +240,82 @@ impl Beam {
         sc: &mut Scratch,
         out: &mut Footprint,
     ) {
+        let (bundle, flagged) = self.coarse_cast(world, origin, dir, sc);
+        self.finish_footprint(world, origin, dir, sc, bundle, flagged, out);
+    }
+
+    /// The echoes of a beam from `origin` along `dir` into `groups` (empty), with
+    /// `footprint` as the buffer for the footprint when one is built; returns the
+    /// sub-rays that hit and the samples cast.
+    ///
+    /// A footprint that needs no refinement and lies on one surface within one gate
+    /// (most shots) is detected straight from the cast's lanes
+    /// ([`Beam::lone_lanes`]); every other is built and grouped as
+    /// [`Beam::footprint_into`] and [`Beam::echo_groups`] would. Both give the same
+    /// echoes, bit for bit.
+    pub(super) fn echoes_into(
+        &self,
+        world: &World,
+        origin: &Vec3,
+        dir: &Vec3,
+        footprint: &mut Footprint,
+        groups: &mut EchoGroups,
+    ) -> (usize, usize) {
+        footprint.hits.clear();
+        footprint.samples = 0;
+        SCRATCH.with_borrow_mut(|sc| {
+            let (bundle, flagged) = self.coarse_cast(world, origin, dir, sc);
+            if flagged == 0
+                && let Some(echo) = self.lone_lanes(world, &bundle, &sc.hits, &self.samples.weight)
+            {
+                let n = bundle.len();
+                groups.push(echo);
+                sc.quads = bundle.into_quads();
+                return (n, n);
+            }
+            self.finish_footprint(world, origin, dir, sc, bundle, flagged, footprint);
+            self.echo_groups_into(world, footprint, groups);
+            (footprint.hits.len(), footprint.samples)
+        })
+    }
+
+    /// The coarse cast of the layout's samples into `sc.hits`, and the cells it
+    /// flags for refinement in `sc.flags`: the bundle and how many cells are flagged.
+    fn coarse_cast(
+        &self,
+        world: &World,
+        origin: &Vec3,
+        dir: &Vec3,
+        sc: &mut Scratch,
+    ) -> (Bundle, usize) {
         let max_toi = self.sensor.max_range_m as f32;
-        let method = self.params.method;
         let bundle = self.bundle_of(&self.samples, origin, dir, std::mem::take(&mut sc.quads));
-        cast_bundle(world, &bundle, max_toi, method, &mut sc.hits);
-        let refine = &self.refinement;
+        cast_bundle(world, &bundle, max_toi, self.params.method, &mut sc.hits);
         sc.flags.clear();
         sc.flags.resize(self.layout.len(), 0);
-        if refine.enabled() {
+        if self.refinement.enabled() {
             self.flag_cells(world, origin, dir, &bundle, sc);
         }
         let flagged = sc.flags.iter().filter(|&&f| f > 0).count();
+        (bundle, flagged)
+    }
+
+    /// The footprint of the coarse cast `bundle` (hits in `sc.hits`, `flagged` cells
+    /// flagged in `sc.flags`): its unflagged hits, and the refined cells cast and added.
+    #[allow(clippy::too_many_arguments)]
+    fn finish_footprint(
+        &self,
+        world: &World,
+        origin: &Vec3,
+        dir: &Vec3,
+        sc: &mut Scratch,
+        bundle: Bundle,
+        flagged: usize,
+        out: &mut Footprint,
+    ) {
+        let max_toi = self.sensor.max_range_m as f32;
+        let method = self.params.method;
+        let refine = &self.refinement;
         let mut samples = bundle.len() - flagged.min(bundle.len());
         push_hits(
             &bundle,

@@ -241,7 +241,7 @@ impl EchoGroups {
     }
 
     /// Appends an echo; false (and nothing stored) when full.
-    fn push(&mut self, g: EchoGroup) -> bool {
+    pub(super) fn push(&mut self, g: EchoGroup) -> bool {
         match self.items.get_mut(self.len) {
             Some(slot) => {
                 *slot = g;
@@ -455,13 +455,9 @@ impl Beam {
         let sigma = self.params.pointing_jitter_rad;
         let aimed = (direction + (e1 * jx + e2 * jy) * sigma).normalize();
         // This thread's footprint buffer: a shot allocates nothing until its truth.
-        let (groups, sub_ray_hits, sub_rays) = footprint::with_footprint(|footprint| {
-            self.footprint_into(world, &origin, &aimed, footprint);
-            (
-                self.echo_groups(world, footprint),
-                footprint.hits.len(),
-                footprint.samples,
-            )
+        let mut groups = EchoGroups::default();
+        let (sub_ray_hits, sub_rays) = footprint::with_footprint(|footprint| {
+            self.echoes_into(world, &origin, &aimed, footprint, &mut groups)
         });
         let echoes = groups.as_slice();
         let detected = self.draw_detection(echoes, u[2]);
