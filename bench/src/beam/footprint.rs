@@ -148,7 +148,7 @@ impl Beam {
         let dir = dir.normalize();
         let (e1, e2) = geometry::perpendicular_basis(&dir);
         let half_a = 0.5 * self.sensor.aperture_m;
-        let half_tan = (0.5 * self.sensor.divergence_rad).tan();
+        let half_tan = self.half_tan;
         let central = Ray::new(frames::to_glam(origin), frames::to_glam(&dir).normalize());
         // The per-sub-ray arithmetic runs in f32 on SSE lanes around the f32 axis:
         // the offsets are millimetres, far above f32's resolution of them.

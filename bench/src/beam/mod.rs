@@ -289,6 +289,10 @@ pub struct Beam {
     threshold: f64,
     /// Threshold, reference SNR and range-noise law of the receiver.
     receiver: Receiver,
+    /// tan(θ/2) of the sensor's divergence θ (fixed: not worked out again a shot).
+    half_tan: f64,
+    /// The beam's unit direction in the body frame, eq. (5) (fixed: no trigonometry a shot).
+    mount_body: Vec3,
 }
 
 impl Beam {
@@ -417,6 +421,8 @@ impl Beam {
             rng: ChaCha8Rng::seed_from_u64(seed),
             threshold,
             receiver,
+            half_tan,
+            mount_body: mount_direction_body(sensor.mount_alpha_rad, sensor.mount_beta_rad),
         })
     }
 
@@ -445,7 +451,9 @@ impl Beam {
     /// or not: two for the jitter (Box–Muller), one for the detection of the echoes,
     /// one for the false alarm, one for the range noise.
     pub fn fire(&mut self, world: &World, position: &Vec3, attitude: &UnitQuaternion<f64>) -> Shot {
-        let (origin, direction) = beam_ray(position, attitude, &self.sensor);
+        // `beam_ray` with the mount direction worked out once: the same operations.
+        let origin = position + attitude * self.sensor.lever_arm_m;
+        let direction = (attitude * self.mount_body).normalize();
         let u: [f64; 5] = std::array::from_fn(|_| self.rng.random::<f64>());
         // Box–Muller: two normals from two uniforms, a fixed cost in draws.
         let radius = (-2.0 * (1.0 - u[0]).ln()).sqrt();

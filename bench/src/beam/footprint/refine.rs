@@ -215,7 +215,7 @@ impl Beam {
         }
         primitives_near(world, bundle, max_toi, &mut sc.near);
         let half_a = 0.5 * self.sensor.aperture_m as f32;
-        let half_tan = (0.5 * self.sensor.divergence_rad).tan() as f32;
+        let half_tan = self.half_tan as f32;
         let mut solid = false;
         for p in &sc.near {
             let NearShape::Segment {
