@@ -20,7 +20,7 @@
 //! (`target/<profile>/saa`, one level above `deps/`). The test is skipped with
 //! a message when it is missing: run `cargo build -p skybench-saa` first.
 
-use skybench::scene::{Vec3, Waypoint, load_file};
+use skybench::scene::{Vec3, Waypoint, load_file, load_str};
 
 use crate::support::*;
 
@@ -221,5 +221,91 @@ fn saa_lockstep_runs_repeat_exactly() {
             assert_eq!(first.out.shots, other.out.shots, "{scene_rel} run {i}");
             assert_eq!(first.out.faults, other.out.faults, "{scene_rel} run {i}");
         }
+    }
+}
+
+/// `saa fly` answers no state before its mission is in. A wall 150 m ahead is seen
+/// from the first shot, and the mission has 40 waypoints (40 round trips to download):
+/// had `saa` answered the first states without its mission it would have flown them
+/// blind, its first turn waiting for whichever state first saw the whole mission —
+/// a race of wall-clock round trips that made one lockstep run in four of a campaign's
+/// wire scene turn a tick late. Held answers cost no sim time in lockstep, so the turn
+/// starts at the first detection's state, and three runs are one flight.
+#[test]
+fn saa_answers_no_state_before_its_mission_is_in() {
+    let Some(bin) = saa_binary() else {
+        eprintln!("SKIPPED: saa binary not found; run `cargo build -p skybench-saa` first");
+        return;
+    };
+    let waypoints: String = (1..=40)
+        .map(|k| {
+            format!(
+                "[[mission.waypoints]]\nposition_m = [{}, 0, -40]\n",
+                300 + 10 * k
+            )
+        })
+        .collect();
+    let text = format!(
+        r#"
+name = "wall-ahead-long-mission"
+seed = 41
+duration_s = 6
+[vehicle]
+position_m = [0, 0, -40]
+heading_deg = 0
+[sensor]
+rate_hz = 200
+[sensor.line]
+baud = 115200
+[[obstacles]]
+name = "wall"
+reflectivity = 0.5
+box = {{ size_m = [2, 60, 60] }}
+position_m = [150, 0, -30]
+{waypoints}
+[expect]
+no_collision = true
+all_waypoints = false
+"#
+    );
+    let path = repo().join("scenes/extra/wall-ahead-long-mission.toml");
+    let scene = load_str(
+        &text,
+        "wall-ahead-long-mission.toml",
+        &repo().join("scenes/extra"),
+    )
+    .expect("scene loads");
+    let runs: Vec<Flown> = (0..3)
+        .map(|i| {
+            fly_scene(
+                LOG_DIR,
+                scene.clone(),
+                &path,
+                Some((&bin, "pattern")),
+                &format!("mission-first-{i}"),
+            )
+        })
+        .collect();
+    let first_bank = |f: &Flown| {
+        f.out
+            .poses
+            .iter()
+            .find(|(_, p)| p.bank_deg.abs() > 0.01)
+            .map(|(t_us, _)| *t_us as f64 * 1e-6)
+    };
+    let t0 = first_bank(&runs[0]);
+    // The first frames (t = 5 ms on) are read with the state of 20 ms; the turn it
+    // answers with takes effect at the next control update, 40 ms, and banks by 60 ms.
+    assert!(
+        t0.is_some_and(|t| t <= 0.061),
+        "first bank at {t0:?} s: saa flew its first states without its mission"
+    );
+    for (i, other) in runs.iter().enumerate().skip(1) {
+        assert_eq!(first_bank(other), t0, "run {i}: first bank");
+        assert!(
+            runs[0].out.poses == other.out.poses,
+            "run {i}: poses differ"
+        );
+        assert_eq!(runs[0].out.shots, other.out.shots, "run {i}: shots");
     }
 }

@@ -237,6 +237,11 @@ impl DecisionLog {
     }
 }
 
+/// How long, in wall time from the first state, `saa fly` holds its answers back
+/// while its mission downloads (a bench serves it in milliseconds; this bounds a
+/// bench that does not, well inside the bench's 5 s lockstep watchdog).
+pub const MISSION_WAIT_S: f64 = 1.0;
+
 /// Runs the flight software until SIGTERM/SIGINT (Ok) or a fatal error.
 pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
     install_signals()?;
@@ -257,6 +262,10 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
     let mut last_hb = None::<Instant>;
     let mut mission_requested = false;
     let mut serial_buf = Vec::new();
+    // A state held back until the mission is downloaded, and when the first came.
+    let mut held: Option<u32> = None;
+    let mut first_state_at: Option<Instant> = None;
+    let mut mission_late_logged = false;
     log.info(
         "start",
         format!(
@@ -347,7 +356,12 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
                 Err(e) => log.info("map", format!("no map: {:#}", anyhow::Error::from(e))),
             }
         }
-        let Some(t_state) = polled.max_time_boot_ms else {
+        // The state to answer: this poll's newest, or one held back for the mission.
+        let newest = match (polled.max_time_boot_ms, held) {
+            (Some(t), Some(h)) => Some(t.max(h)),
+            (t, h) => t.or(h),
+        };
+        let Some(t_state) = newest else {
             if !polled.any {
                 // Wait for the bench, at most 10 ms: heartbeats (1 Hz), the
                 // mission download's retries (500 ms) and signals stay on time.
@@ -357,6 +371,27 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
         };
         if last_ack.is_some_and(|a| t_state <= a) {
             continue;
+        }
+        // No answer before the mission is in: without it the returns are neither
+        // mapped nor avoided, so which state first saw the mission would decide the
+        // flight, and in lockstep that is a race of wall-clock round trips (one run
+        // in four of a wire 150 m ahead turned a tick late). A lockstep bench waits
+        // for the answer, so holding it costs no sim time; a bench that never
+        // serves the mission gets answers after MISSION_WAIT_S of wall time.
+        let first_state = *first_state_at.get_or_insert_with(Instant::now);
+        if mav.mission().is_none() && first_state.elapsed().as_secs_f64() < MISSION_WAIT_S {
+            held = Some(t_state);
+            if !polled.any {
+                mav.wait_readable(10);
+            }
+            continue;
+        }
+        if held.take().is_some() && mav.mission().is_none() && !mission_late_logged {
+            mission_late_logged = true;
+            log.info(
+                "mission",
+                format!("no mission after {MISSION_WAIT_S} s: flying without one"),
+            );
         }
         // A state arrived: drain the serial line first (lockstep: the bench
         // wrote every frame measured up to this state before sending it).
