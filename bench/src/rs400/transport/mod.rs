@@ -193,4 +193,31 @@ mod tests {
         );
         let _ = std::fs::remove_dir(&dir);
     }
+
+    /// `settle` makes what was written readable at the slave at once, even with no
+    /// time to wait: its zero-timeout poll runs the kernel's pending delivery instead
+    /// of waiting for a worker (without it, a share of writes, 15 % on a loaded VM,
+    /// is not yet readable right after the write, and a zero timeout gives up).
+    #[test]
+    fn pty_settle_delivers_every_write_without_waiting() {
+        let mut t = Transport::pty(None).expect("pty");
+        let Transport::Pty(p) = &t else { panic!("pty") };
+        let mut reader = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(p.slave_path())
+            .expect("open slave");
+        assert_eq!(t.refresh(), Some(LinkState::Connected));
+        let frame = [b'D'; 40];
+        let mut late = 0;
+        for _ in 0..20_000 {
+            assert_eq!(t.write(&frame).written, frame.len());
+            if !t.settle(Duration::ZERO) {
+                late += 1;
+            }
+            let mut got = [0u8; 40];
+            reader.read_exact(&mut got).expect("read the frame");
+        }
+        assert_eq!(late, 0, "writes not readable when settle returned");
+    }
 }

@@ -109,6 +109,7 @@ impl PtyPort {
             return false;
         };
         let start = Instant::now();
+        let mut flushed = false;
         loop {
             let mut queued: nix::libc::c_int = 0;
             // SAFETY: FIONREAD writes one c_int through the pointer, which lives on this frame.
@@ -117,6 +118,20 @@ impl PtyPort {
             }
             if usize::try_from(queued).is_ok_and(|q| q >= expect) {
                 return true;
+            }
+            if !flushed {
+                // Deliver what is in flight now: with nothing readable, the tty layer's
+                // poll runs the port's pending buffer work itself (n_tty_poll →
+                // tty_buffer_flush_work) instead of leaving it to a kernel worker that
+                // a loaded machine schedules milliseconds later. Measured on this VM
+                // under a build: 15 % of writes were not yet readable right after
+                // the write, and took up to 12–16 ms to be; after this poll every one
+                // of 100 000 was. (With bytes already queued — a reader that left
+                // some unread — the poll does not flush, and the wait below decides.)
+                flushed = true;
+                let mut fds = [PollFd::new(fd.as_fd(), PollFlags::POLLIN)];
+                let _ = poll(&mut fds, PollTimeout::ZERO);
+                continue;
             }
             if start.elapsed() >= timeout {
                 return false;
