@@ -7,13 +7,16 @@
 //!
 //! Speed: almost every footprint is one echo (all its hits within one gate), and
 //! most are one obstacle's. A survey pass over the ranges and obstacles says so;
-//! such a footprint is then summed in one pass against the first hit's range (two
-//! hits at a time, no run bookkeeping), several obstacles in one gate by runs of
-//! one obstacle. Only a footprint spanning more than a gate (or with a NaN range)
-//! runs the general grouping, one pass per echo. All paths give the same moments
-//! up to rounding: the statistics do not depend on the range they are taken
-//! against. `bench/tests/beam_detect_reference.rs` holds the plain multi-pass
-//! detector as the reference they are checked against.
+//! such a footprint is then summed in one pass against the first hit's range (four
+//! lanes, hit k in lane k mod 4, no run bookkeeping), several obstacles in one gate
+//! by runs of one obstacle. Only a footprint spanning more than a gate (or with a
+//! NaN range) runs the general grouping, one pass per echo. A coarse footprint of
+//! one surface (no refined cell, every sub-ray on one obstacle within one gate)
+//! never becomes a `Footprint` at all: `Beam::lone_lanes` sums it from the cast's
+//! lanes in the same order, so `cast` and `detect(footprint)` agree bit for bit.
+//! All paths give the same moments up to rounding: the statistics do not depend on
+//! the range they are taken against. `bench/tests/beam_detect_reference.rs` holds
+//! the plain multi-pass detector as the reference they are checked against.
 
 use super::{
     Beam, CFD_FRACTION, Detection, Echo, EchoGroup, EchoGroups, Footprint, FootprintHit,
