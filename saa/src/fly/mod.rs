@@ -265,7 +265,6 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
     // A state held back until the mission is downloaded, and when the first came.
     let mut held: Option<u32> = None;
     let mut first_state_at: Option<Instant> = None;
-    let mut mission_late_logged = false;
     log.info(
         "start",
         format!(
@@ -356,12 +355,9 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
                 Err(e) => log.info("map", format!("no map: {:#}", anyhow::Error::from(e))),
             }
         }
-        // The state to answer: this poll's newest, or one held back for the mission.
-        let newest = match (polled.max_time_boot_ms, held) {
-            (Some(t), Some(h)) => Some(t.max(h)),
-            (t, h) => t.or(h),
-        };
-        let Some(t_state) = newest else {
+        // The state to answer: this poll's newest, or one held back for the mission
+        // (`Option`'s order puts `None` below every state).
+        let Some(t_state) = polled.max_time_boot_ms.max(held) else {
             if !polled.any {
                 // Wait for the bench, at most 10 ms: heartbeats (1 Hz), the
                 // mission download's retries (500 ms) and signals stay on time.
@@ -386,8 +382,8 @@ pub fn run(cfg: &FlyConfig) -> Result<(), FlyError> {
             }
             continue;
         }
-        if held.take().is_some() && mav.mission().is_none() && !mission_late_logged {
-            mission_late_logged = true;
+        // Once the wait is over nothing is held again: this logs at most once.
+        if held.take().is_some() && mav.mission().is_none() {
             log.info(
                 "mission",
                 format!("no mission after {MISSION_WAIT_S} s: flying without one"),
