@@ -168,15 +168,8 @@ impl LaneSums {
         weight: [f64; LANES],
     ) {
         for j in 0..LANES {
-            let l = x[j] + TINY;
-            let ld = l * d[j];
-            self.energy[j] += x[j];
-            self.first[j] += ld;
-            self.second[j] += ld * d[j];
-            self.point[0][j] += point[0][j] * l;
-            self.point[1][j] += point[1][j] * l;
-            self.point[2][j] += point[2][j] * l;
-            self.weight[j] += weight[j];
+            let p = [point[0][j], point[1][j], point[2][j]];
+            self.add(j, x[j], d[j], p, weight[j]);
         }
     }
 
@@ -251,14 +244,21 @@ impl Surfaces {
 /// Return power of one hit relative to the reference echo, w·ρ·|cos i|/R².
 #[inline(always)]
 fn power(h: &FootprintHit, rho: f64, inv_reference: f64) -> f64 {
+    power_of(h.weight, h.cos_incidence, h.range_m, rho, inv_reference)
+}
+
+/// [`power`] of a sample of footprint weight `weight` meeting a surface of
+/// reflectivity `rho` at range `range_m` with |cos i| `cos_incidence`.
+#[inline(always)]
+fn power_of(weight: f64, cos_incidence: f64, range_m: f64, rho: f64, inv_reference: f64) -> f64 {
     // Ranges below MIN_POWER_RANGE_M count as it; a NaN range counts as it too
     // (what `f64::max` does), and a NaN power (a degenerate normal) as zero.
-    let rp = if h.range_m > MIN_POWER_RANGE_M {
-        h.range_m
+    let rp = if range_m > MIN_POWER_RANGE_M {
+        range_m
     } else {
         MIN_POWER_RANGE_M
     };
-    let x = h.weight * rho * h.cos_incidence * inv_reference / (rp * rp);
+    let x = weight * rho * cos_incidence * inv_reference / (rp * rp);
     if x > 0.0 { x } else { 0.0 }
 }
 
@@ -461,29 +461,18 @@ impl Beam {
             .zip(weight.as_chunks::<LANES>().0);
         let mut sums = LaneSums::default();
         for (q, (quad, ((t, c), w))) in bundle.quads().iter().zip(lanes).enumerate() {
-            let tv = glam::Vec4::from_array(*t);
-            let p = [
-                quad.ox + quad.dx * tv,
-                quad.oy + quad.dy * tv,
-                quad.oz + quad.dz * tv,
-            ]
-            .map(|v| v.to_array().map(f64::from));
-            // Whole quads: every lane at once (no index per lane, so the compiler
-            // keeps the sums in registers and pairs the lanes).
+            let p = quad
+                .points_at(glam::Vec4::from_array(*t))
+                .map(|v| v.to_array().map(f64::from));
             let r = t.map(f64::from);
-            let mut x = [0.0; LANES];
-            for j in 0..LANES {
-                let rp = if r[j] > MIN_POWER_RANGE_M {
-                    r[j]
-                } else {
-                    MIN_POWER_RANGE_M
-                };
-                let v = w[j] * rho * f64::from(c[j]) * inv_reference / (rp * rp);
-                x[j] = if v > 0.0 { v } else { 0.0 };
-            }
+            let x: [f64; LANES] =
+                std::array::from_fn(|j| power_of(w[j], f64::from(c[j]), r[j], rho, inv_reference));
             let d = r.map(|r| r - base);
             let real = n.saturating_sub(q * LANES);
             if real >= LANES {
+                // A whole quad as one: a fixed lane count, so the compiler keeps the
+                // sums in registers and pairs the lanes (summed lane by lane as
+                // below, it costs some 1.6 k instructions a shot more).
                 sums.add_quad(x, d, p, *w);
             } else {
                 // The last, partial quad: its padding lanes add nothing.

@@ -392,12 +392,7 @@ fn push_hits(
         bundle.quads().iter().zip(lanes).enumerate()
     {
         let t = Vec4::from_array(*toi);
-        let [px, py, pz] = [
-            quad.ox + quad.dx * t,
-            quad.oy + quad.dy * t,
-            quad.oz + quad.dz * t,
-        ]
-        .map(|v| v.to_array());
+        let [px, py, pz] = quad.points_at(t).map(|v| v.to_array());
         // Padding lanes are misses: no bound on the lane count is needed.
         for lane in 0..LANES {
             if obstacle[lane] == SubHits::MISS

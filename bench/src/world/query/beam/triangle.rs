@@ -32,6 +32,17 @@ pub struct RayQuad {
 }
 
 impl RayQuad {
+    /// The points `o + d·t` of the four rays at times `t`, lane by lane (the operations
+    /// of `Ray::point_at`), as x, y and z lanes.
+    #[inline(always)]
+    pub fn points_at(&self, t: Vec4) -> [Vec4; 3] {
+        [
+            self.ox + self.dx * t,
+            self.oy + self.dy * t,
+            self.oz + self.dz * t,
+        ]
+    }
+
     /// Packs up to four rays; missing lanes get a zero direction, which the
     /// triangle test rejects (`n·d = 0`), and their best time stays −∞ besides.
     pub fn pack(rays: &[Ray]) -> Self {
