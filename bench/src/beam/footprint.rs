@@ -119,6 +119,13 @@ pub(super) struct Scratch {
     fine_hits: SubHits,
 }
 
+/// The coarse cast of a shot: its bundle (hits in `Scratch::hits`) and how many of
+/// its cells are flagged for refinement (in `Scratch::flags`).
+struct Coarse {
+    bundle: Bundle,
+    flagged: usize,
+}
+
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::default();
     static FOOTPRINT: RefCell<Footprint> = RefCell::default();
@@ -240,8 +247,8 @@ impl Beam {
         sc: &mut Scratch,
         out: &mut Footprint,
     ) {
-        let (bundle, flagged) = self.coarse_cast(world, origin, dir, sc);
-        self.finish_footprint(world, origin, dir, sc, bundle, flagged, out);
+        let coarse = self.coarse_cast(world, origin, dir, sc);
+        self.finish_footprint(world, origin, dir, sc, coarse, out);
     }
 
     /// The echoes of a beam from `origin` along `dir` into `groups` (empty), with
@@ -264,30 +271,25 @@ impl Beam {
         footprint.hits.clear();
         footprint.samples = 0;
         SCRATCH.with_borrow_mut(|sc| {
-            let (bundle, flagged) = self.coarse_cast(world, origin, dir, sc);
-            if flagged == 0
-                && let Some(echo) = self.lone_lanes(world, &bundle, &sc.hits, &self.samples.weight)
+            let coarse = self.coarse_cast(world, origin, dir, sc);
+            if coarse.flagged == 0
+                && let Some(echo) =
+                    self.lone_lanes(world, &coarse.bundle, &sc.hits, &self.samples.weight)
             {
-                let n = bundle.len();
+                let n = coarse.bundle.len();
                 groups.push(echo);
-                sc.quads = bundle.into_quads();
+                sc.quads = coarse.bundle.into_quads();
                 return (n, n);
             }
-            self.finish_footprint(world, origin, dir, sc, bundle, flagged, footprint);
+            self.finish_footprint(world, origin, dir, sc, coarse, footprint);
             self.echo_groups_into(world, footprint, groups);
             (footprint.hits.len(), footprint.samples)
         })
     }
 
     /// The coarse cast of the layout's samples into `sc.hits`, and the cells it
-    /// flags for refinement in `sc.flags`: the bundle and how many cells are flagged.
-    fn coarse_cast(
-        &self,
-        world: &World,
-        origin: &Vec3,
-        dir: &Vec3,
-        sc: &mut Scratch,
-    ) -> (Bundle, usize) {
+    /// flags for refinement in `sc.flags`.
+    fn coarse_cast(&self, world: &World, origin: &Vec3, dir: &Vec3, sc: &mut Scratch) -> Coarse {
         let max_toi = self.sensor.max_range_m as f32;
         let bundle = self.bundle_of(&self.samples, origin, dir, std::mem::take(&mut sc.quads));
         cast_bundle(world, &bundle, max_toi, self.params.method, &mut sc.hits);
@@ -297,22 +299,21 @@ impl Beam {
             self.flag_cells(world, origin, dir, &bundle, sc);
         }
         let flagged = sc.flags.iter().filter(|&&f| f > 0).count();
-        (bundle, flagged)
+        Coarse { bundle, flagged }
     }
 
-    /// The footprint of the coarse cast `bundle` (hits in `sc.hits`, `flagged` cells
-    /// flagged in `sc.flags`): its unflagged hits, and the refined cells cast and added.
-    #[allow(clippy::too_many_arguments)]
+    /// The footprint of the `coarse` cast: its unflagged hits, and the refined cells
+    /// cast and added.
     fn finish_footprint(
         &self,
         world: &World,
         origin: &Vec3,
         dir: &Vec3,
         sc: &mut Scratch,
-        bundle: Bundle,
-        flagged: usize,
+        coarse: Coarse,
         out: &mut Footprint,
     ) {
+        let Coarse { bundle, flagged } = coarse;
         let max_toi = self.sensor.max_range_m as f32;
         let method = self.params.method;
         let refine = &self.refinement;

@@ -20,9 +20,20 @@ pub fn mount_direction_body(alpha_rad: f64, beta_rad: f64) -> Vec3 {
 /// origin = vehicle position + attitude · lever arm; direction = attitude ·
 /// eq. (5) direction. `attitude` rotates body FRD into world NED (the paper's M_gk).
 pub fn beam_ray(position: &Vec3, attitude: &UnitQuaternion<f64>, sensor: &Sensor) -> (Vec3, Vec3) {
-    let origin = position + attitude * sensor.lever_arm_m;
-    let dir = attitude * mount_direction_body(sensor.mount_alpha_rad, sensor.mount_beta_rad);
-    (origin, dir.normalize())
+    let mount = mount_direction_body(sensor.mount_alpha_rad, sensor.mount_beta_rad);
+    beam_ray_from_mount(position, attitude, &sensor.lever_arm_m, &mount)
+}
+
+/// [`beam_ray`] with the body-frame mount direction `mount` (eq. (5)) already worked
+/// out, for a caller that fires many shots from one mount.
+pub fn beam_ray_from_mount(
+    position: &Vec3,
+    attitude: &UnitQuaternion<f64>,
+    lever_arm_m: &Vec3,
+    mount: &Vec3,
+) -> (Vec3, Vec3) {
+    let origin = position + attitude * lever_arm_m;
+    (origin, (attitude * mount).normalize())
 }
 
 /// World point at `range_m` along the beam: eq. (5) (eq. (6) when α = β = 0 and

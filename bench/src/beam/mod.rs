@@ -30,8 +30,8 @@ pub use receiver::Receiver;
 
 pub use geometry::{
     RS400_APERTURE_M, RS400_DIVERGENCE_MRAD, RS400_FOOTPRINT_M, RS400_FOOTPRINT_RANGE_M, SubRay,
-    beam_ray, divergence_for_footprint, footprint_diameter_m, mount_direction_body,
-    range_to_world_point, sub_ray_layout,
+    beam_ray, beam_ray_from_mount, divergence_for_footprint, footprint_diameter_m,
+    mount_direction_body, range_to_world_point, sub_ray_layout,
 };
 
 use crate::scene::{RangeNoise, Sensor, Vec3};
@@ -451,9 +451,12 @@ impl Beam {
     /// or not: two for the jitter (Box–Muller), one for the detection of the echoes,
     /// one for the false alarm, one for the range noise.
     pub fn fire(&mut self, world: &World, position: &Vec3, attitude: &UnitQuaternion<f64>) -> Shot {
-        // `beam_ray` with the mount direction worked out once: the same operations.
-        let origin = position + attitude * self.sensor.lever_arm_m;
-        let direction = (attitude * self.mount_body).normalize();
+        let (origin, direction) = beam_ray_from_mount(
+            position,
+            attitude,
+            &self.sensor.lever_arm_m,
+            &self.mount_body,
+        );
         let u: [f64; 5] = std::array::from_fn(|_| self.rng.random::<f64>());
         // Box–Muller: two normals from two uniforms, a fixed cost in draws.
         let radius = (-2.0 * (1.0 - u[0]).ln()).sqrt();
