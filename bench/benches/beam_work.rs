@@ -9,7 +9,8 @@
 //!     --callgrind-out-file=/tmp/cg.out target/release/deps/beam_work-HASH fire 2000
 //! ```
 //!
-//! Ir / shots is the count (`callgrind_annotate /tmp/cg.out | head`). Kinds:
+//! Ir / shots is the count (`callgrind_annotate /tmp/cg.out | head`); `--time P`
+//! after the count prints the fastest of P passes in ns a shot. Kinds:
 //! `none` (the loop alone), `ray` (one parry ray), `unrefined`, `footprint`, `refined` (the footprint,
 //! on the shots that are refined only), `cast`, `fire`. It counts
 //! work, not cache misses: timings still come from the `beam` bench.
@@ -65,7 +66,10 @@ fn measured(
 }
 
 fn main() {
-    let mut args = std::env::args().skip(1).filter(|a| a != "--bench");
+    let mut args = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .take_while(|a| a != "--time");
     let kind = args.next().unwrap_or_else(|| "fire".into());
     let n = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let (sensor, world) = beam_support::bench_terrain();
@@ -87,6 +91,22 @@ fn main() {
         let mut k = keep.iter();
         shots.retain(|_| *k.next().unwrap_or(&false));
     }
-    measured(&kind, &poses, &shots, &world, &mut beam, &plain);
-    eprintln!("{kind}: {} shots", shots.len());
+    // `--time P`: the fastest of P passes in wall time per shot, for A/B runs of
+    // two builds alternated (the work itself is counted by callgrind).
+    let passes: usize = std::env::args()
+        .skip_while(|a| a != "--time")
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let mut fastest = f64::INFINITY;
+    for _ in 0..passes {
+        let start = std::time::Instant::now();
+        measured(&kind, &poses, &shots, &world, &mut beam, &plain);
+        fastest = fastest.min(start.elapsed().as_secs_f64());
+    }
+    eprintln!(
+        "{kind}: {} shots, fastest of {passes} passes {:.0} ns a shot",
+        shots.len(),
+        fastest * 1e9 / shots.len().max(1) as f64
+    );
 }

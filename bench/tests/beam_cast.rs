@@ -1,6 +1,7 @@
 //! The candidate cast gives exactly what casting every sub-ray alone with parry gives.
 
 use crate::beam_support::*;
+use parry3d::query::RayCast;
 use rand::{RngExt, SeedableRng};
 use skybench::beam::{Beam, BeamParams, CastMethod};
 use skybench::mesh::MeshSource;
@@ -299,7 +300,8 @@ fn footprint_of_bad_input_is_empty() {
 /// The bench's case, where the cast must be fast: a beam grazing rough terrain
 /// from 40–65 m up, 10–25° down, out to the full 360 m. 10 000 refined footprints
 /// cast both ways agree: obstacle, weight and sample count exactly, range bit for
-/// bit but for a ray through an edge two triangles share (one f32 step apart).
+/// bit but for a ray through an edge two triangles share (one f32 step apart, or
+/// the same range with the other triangle's normal).
 #[test]
 fn grazing_terrain_footprints_match_per_sub_ray() {
     let s = scene(vec![], Some(noisy_terrain(481, 1.5, 3)));
@@ -308,7 +310,9 @@ fn grazing_terrain_footprints_match_per_sub_ray() {
     let (fast, slow) = both_methods(&sensor);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(44);
     let (mut hits, mut refined, mut partial) = (0usize, 0, 0);
-    let (mut off, mut max_ulps) = (0usize, 0u64);
+    let (mut off, mut max_ulps, mut ties) = (0usize, 0u64, 0usize);
+    let terrain = world.obstacles().next().expect("terrain");
+    let terrain = terrain.shape.as_trimesh().expect("a mesh");
     for i in 0..10_000 {
         let origin = Vec3::new(
             rng.random_range(300.0..420.0),
@@ -338,12 +342,33 @@ fn grazing_terrain_footprints_match_per_sub_ray() {
                 .unsigned_abs();
             max_ulps = max_ulps.max(ulps);
             off += usize::from(ulps > 0);
-            // A range a step apart is a ray on the edge two triangles share, each
-            // method keeping the other triangle (and its normal).
-            assert!(
-                ulps > 0 || (a.cos_incidence - b.cos_incidence).abs() < 2e-3,
-                "shot {i}"
-            );
+            // A range a step apart, or the same range with another normal, is a
+            // ray on an edge triangles share, each method keeping the other
+            // triangle (and its normal): then both normals are of triangles the
+            // ray meets at that range.
+            if ulps == 0 && (a.cos_incidence - b.cos_incidence).abs() >= 2e-3 {
+                let ray = parry3d::query::Ray::new(
+                    skybench::frames::to_glam(&origin),
+                    skybench::frames::to_glam(&((a.point - origin) / a.range_m)),
+                );
+                let met: Vec<f64> = terrain
+                    .triangles()
+                    .filter(|t| {
+                        t.cast_local_ray(&ray, 360.0, true)
+                            .is_some_and(|toi| (toi as f64 - a.range_m).abs() < 1e-3)
+                    })
+                    .map(|t| {
+                        let n = (t.b - t.a).cross(t.c - t.a).normalize();
+                        n.dot(ray.dir).abs() as f64
+                    })
+                    .collect();
+                let met_by = |c: f64| met.iter().any(|n| (n - c).abs() < 2e-3);
+                assert!(
+                    met_by(a.cos_incidence) && met_by(b.cos_incidence),
+                    "shot {i}: {a:?} vs {b:?}, triangles met there {met:?}"
+                );
+                ties += 1;
+            }
         }
         hits += f.hits.len();
         refined += usize::from(f.samples > fast.layout().len());
@@ -351,7 +376,7 @@ fn grazing_terrain_footprints_match_per_sub_ray() {
     }
     eprintln!(
         "grazing terrain: {hits} hits, {refined} refined, {partial} partial footprints, \
-         {off} ranges off by up to {max_ulps} f32 steps"
+         {off} ranges off by up to {max_ulps} f32 steps, {ties} ties on a shared edge"
     );
     // Mostly terrain hits, with refined (ridge) footprints among them.
     assert!(hits > 250_000, "hits {hits}");
@@ -359,10 +384,12 @@ fn grazing_terrain_footprints_match_per_sub_ray() {
     // Measured with edges refined 4 × 4: 1 range in 404 910, one f32 step (shot
     // 1314: a ray through a shared edge); with 3 × 3: none in 387 208. Parry's
     // per-ray cast prunes the second triangle's box by its own rounded entry, the
-    // candidate cast does not; both are the surface to 3e-5 m.
+    // candidate cast does not; both are the surface to 3e-5 m. With the four-wide
+    // tree (its own traversal order): no range off, 1 tie (shot 3888, the other
+    // triangle at the same f32 time).
     assert!(
-        max_ulps <= 1 && off <= 5,
-        "{off} ranges off, by up to {max_ulps} steps"
+        max_ulps <= 1 && off + ties <= 5,
+        "{off} ranges off, by up to {max_ulps} steps; {ties} ties"
     );
 }
 

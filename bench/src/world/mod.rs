@@ -127,6 +127,8 @@ struct Entry {
     reflectivity: f64,
     collider: ColliderHandle,
     holder: Holder,
+    /// The beam's four-wide tree over the obstacle's triangles, for a mesh.
+    wide: Option<std::sync::Arc<query::WideBvh>>,
 }
 
 /// An obstacle as seen at the world's current time: what clearance scoring needs.
@@ -218,6 +220,7 @@ impl World {
             )));
         }
         let (shape, local) = obstacle_shape(ob, load_mesh)?;
+        let wide = wide_bvh(&ob.name, &shape)?;
         if !within_bounds(&ob.pose.translation) {
             return Err(bad(format!(
                 "position {:?} is not within ±{MAX_COORD_M:e} m",
@@ -292,6 +295,7 @@ impl World {
             reflectivity: ob.reflectivity,
             collider,
             holder,
+            wide,
         });
         Ok(())
     }
@@ -299,6 +303,7 @@ impl World {
     fn add_terrain(&mut self, index: usize, t: &Terrain) -> Result<(), WorldError> {
         let mesh = terrain_triangles(t)?;
         let shape = trimesh_shape(&t.name, &mesh)?;
+        let wide = wide_bvh(&t.name, &shape)?;
         let co = ColliderBuilder::new(shape).user_data(index as u128).build();
         let collider = self.colliders.insert(co);
         self.entries.push(Entry {
@@ -306,6 +311,7 @@ impl World {
             reflectivity: t.reflectivity,
             collider,
             holder: Holder::Static,
+            wide,
         });
         Ok(())
     }
@@ -393,6 +399,11 @@ impl World {
             &self.colliders,
             QueryFilter::default(),
         )
+    }
+
+    /// The beam's four-wide tree over obstacle `index`'s triangles, for a mesh.
+    pub(crate) fn wide_bvh(&self, index: usize) -> Option<&query::WideBvh> {
+        self.entries.get(index)?.wide.as_deref()
     }
 
     /// Obstacle index and collider of a broad-phase leaf id (a collider index).
@@ -526,6 +537,27 @@ fn obstacle_shape(
             (trimesh_shape(&ob.name, &mesh)?, Pose::IDENTITY)
         }
     })
+}
+
+/// The beam's four-wide tree of a mesh shape (`None` for a primitive).
+fn wide_bvh(
+    name: &str,
+    shape: &SharedShape,
+) -> Result<Option<std::sync::Arc<query::WideBvh>>, WorldError> {
+    let Some(mesh) = shape.as_trimesh() else {
+        return Ok(None);
+    };
+    match query::WideBvh::of_trimesh(mesh) {
+        Some(tree) => Ok(Some(std::sync::Arc::new(tree))),
+        None => Err(WorldError::BadGeometry {
+            name: name.to_string(),
+            what: format!(
+                "mesh has {} triangles, more than the beam's index takes ({})",
+                mesh.num_triangles(),
+                query::WideBvh::MAX_TRIANGLES
+            ),
+        }),
+    }
 }
 
 /// A parry triangle mesh from f64 triangles, checking every index and coordinate.

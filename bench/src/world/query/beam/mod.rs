@@ -4,8 +4,8 @@
 //! makes the bundle and turns the hits into power and echoes; only the
 //! geometry against the world is here.
 //!
-//! The candidate method traverses the broad-phase BVH, and the BVH of every
-//! triangle mesh met, once with the central ray against boxes inflated by the
+//! The candidate method traverses the broad-phase BVH, and the four-wide tree
+//! ([`WideBvh`]) of every triangle mesh met, once with the central ray against boxes inflated by the
 //! beam's largest lateral reach (`reach`): a sub-ray point at parameter t lies
 //! within `reach` of the central ray's point at the same t, so a box a sub-ray
 //! enters at t is entered by the central ray against the inflated box no later
@@ -34,11 +34,14 @@ use crate::world::World;
 
 mod near;
 mod triangle;
+mod wide;
 
 pub use near::{NearPrimitive, NearShape, primitives_near, segment_distance};
 pub use triangle::{LANES, RayQuad};
+pub use wide::WideBvh;
 
 use triangle::{Crossing, TriangleEdges, beam_crossing, triangle_lanes};
+use wide::FatLanes;
 
 /// The first thing one sub-ray meets.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -314,6 +317,11 @@ impl FatRay {
         }
     }
 
+    /// The same, splatted for the four-wide tree's node tests.
+    fn lanes(&self) -> FatLanes {
+        FatLanes::new(self.lo, self.hi, self.inv)
+    }
+
     /// Entry parameter into the grown box, `f32::MAX` on a miss (SIMD, conservative:
     /// rounding is covered by the slack in the reach).
     #[inline(always)]
@@ -540,9 +548,9 @@ fn candidates(
         |node: &BvhNode, _| fat.entry(node),
         |leaf, _| {
             let before = bound.get();
-            let (_, co) = world.leaf(leaf)?;
+            let (obstacle, co) = world.leaf(leaf)?;
             let pose = co.position();
-            if let Some(mesh) = co.shape().as_trimesh() {
+            if let (Some(_), Some(wide)) = (co.shape().as_trimesh(), world.wide_bvh(obstacle)) {
                 // Terrain and most meshes sit at the identity pose, where parry's
                 // inverse transform returns the ray unchanged (up to the sign of a zero).
                 let identity = *pose == Pose::IDENTITY;
@@ -557,27 +565,22 @@ fn candidates(
                         }));
                         (local.as_slice(), central.inverse_transform_by(pose))
                     };
-                let lfat = FatRay::new(&lc, reach);
-                let _ = mesh.bvh().find_best(
-                    bound.get(),
-                    |node: &BvhNode, _| lfat.entry(node),
-                    |tri_id, _| {
-                        let tri = mesh.triangle(tri_id);
-                        let crossing =
-                            beam_crossing(&lc, bundle.offset, bundle.tilt, tri.a, tri.b, tri.c);
-                        if crossing == Crossing::None {
-                            return None;
-                        }
-                        let inside = crossing == Crossing::All;
-                        let edges = TriangleEdges::new(tri.a, tri.b, tri.c);
-                        let top = best
-                            .borrow_mut()
-                            .triangle(quads, &edges, inside, leaf, tri_id)?;
-                        let before = bound.get();
-                        bound.set(top);
-                        (top < before).then_some(top)
-                    },
-                );
+                let lfat = FatRay::new(&lc, reach).lanes();
+                wide.traverse(&lfat, bound.get(), |tri, tri_id| {
+                    let [a, b, c] = *tri;
+                    let crossing = beam_crossing(&lc, bundle.offset, bundle.tilt, a, b, c);
+                    if crossing == Crossing::None {
+                        return None;
+                    }
+                    let inside = crossing == Crossing::All;
+                    let edges = TriangleEdges::new(a, b, c);
+                    let top = best
+                        .borrow_mut()
+                        .triangle(quads, &edges, inside, leaf, tri_id)?;
+                    let before = bound.get();
+                    bound.set(top);
+                    (top < before).then_some(top)
+                });
             } else {
                 let node = qp.bvh.leaf_node(leaf)?;
                 if let Some(top) =
