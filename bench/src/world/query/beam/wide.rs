@@ -26,6 +26,11 @@ const START_BITS: u32 = 28;
 const START_MASK: u32 = (1 << START_BITS) - 1;
 
 /// One node: its children's boxes in structure of arrays (lane k = child k).
+///
+/// A missing child's box is [+∞, +∞] on every axis, which no ray enters: on an
+/// axis the ray runs up, both slab times are +∞ (so is the entry); on one it runs
+/// down, both are −∞ (so is the exit). The inverse direction is never zero (see
+/// `inv_dir`), so no NaN arises, and the node test needs no mask of children.
 #[derive(Debug, Clone, Copy)]
 struct Node {
     /// Box mins, x, y and z lanes.
@@ -34,16 +39,13 @@ struct Node {
     hi: [Vec4; 3],
     /// Child k: an inner node's index, or a leaf (`LEAF_BIT`).
     child: [u32; 4],
-    /// Bit k set: child k exists.
-    slots: u32,
 }
 
 impl Node {
     const EMPTY: Node = Node {
-        lo: [Vec4::ZERO; 3],
-        hi: [Vec4::ZERO; 3],
+        lo: [Vec4::INFINITY; 3],
+        hi: [Vec4::INFINITY; 3],
         child: [0; 4],
-        slots: 0,
     };
 }
 
@@ -100,7 +102,7 @@ impl FatLanes {
         let tmin = t1x.min(t2x).max(t1y.min(t2y)).max(t1z.min(t2z));
         let tmax = t1x.max(t2x).min(t1y.max(t2y)).min(t1z.max(t2z));
         let hit = tmax.cmpge(tmin) & tmax.cmpge(Vec4::ZERO) & tmin.cmplt(Vec4::splat(bound));
-        (tmin, hit.bitmask() & node.slots)
+        (tmin, hit.bitmask())
     }
 }
 
@@ -265,7 +267,7 @@ impl Builder<'_> {
             }
         }
         let mut node = Node::EMPTY;
-        let (mut lo, mut hi) = ([[0f32; 4]; 3], [[0f32; 4]; 3]);
+        let (mut lo, mut hi) = ([[f32::INFINITY; 4]; 3], [[f32::INFINITY; 4]; 3]);
         for (k, group) in groups.into_iter().enumerate() {
             let (mins, maxs) = self.bounds(group);
             for axis in 0..3 {
@@ -277,7 +279,6 @@ impl Builder<'_> {
             } else {
                 self.node(group)
             };
-            node.slots |= 1 << k;
         }
         node.lo = lo.map(Vec4::from_array);
         node.hi = hi.map(Vec4::from_array);
@@ -351,6 +352,7 @@ mod tests {
     #[test]
     fn traversal_reaches_every_box_the_axis_enters() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut handed = 0;
         for n in [1usize, 2, 3, 5, 17, 64, 1000] {
             let tris: Vec<[Vector; 3]> = (0..n)
                 .map(|_| {
@@ -378,14 +380,18 @@ mod tests {
                 let o = Vector::new(
                     rng.random_range(-60.0..60.0),
                     rng.random_range(-60.0..60.0),
-                    -20.0,
+                    -9.0,
                 );
-                let d = Vector::new(
-                    rng.random_range(-1.0..1.0),
-                    rng.random_range(-1.0..1.0),
-                    1.0,
-                )
-                .normalize();
+                // Up and down, some exactly along an axis plane (a zero component:
+                // the clamped inverse, and the missing children's boxes, at work).
+                let mut c = || match rng.random_range(0..4) {
+                    0 => 0.0,
+                    _ => rng.random_range(-1.0..1.0),
+                };
+                let (x, y) = (c(), c());
+                // Grazing, as the beam over terrain: through many boxes.
+                let z = if rng.random_bool(0.8) { 0.25 } else { -0.1 };
+                let d = Vector::new(x, y, z).normalize();
                 let reach = rng.random_range(0.0..2.0);
                 let inv = glam::Vec3A::from(super::super::inv_dir(d));
                 let (o3, r) = (glam::Vec3A::from(o), glam::Vec3A::splat(reach));
@@ -411,8 +417,11 @@ mod tests {
                 // The tree's inner boxes only contain its leaves' boxes, so it may
                 // never drop one; the leaf boxes are the triangles' own.
                 assert_eq!(seen, expected, "{n} triangles");
+                handed += seen.len();
             }
         }
+        // 983 with this seed: the comparison is not an empty one.
+        assert!(handed > 500, "only {handed} triangles handed over in all");
     }
 
     /// A stack of the same triangle many times over (a degenerate, hostile mesh)
@@ -429,7 +438,7 @@ mod tests {
             deepest = deepest.max(depth);
             let node = tree.nodes[node as usize];
             for k in 0..4 {
-                if node.slots & (1 << k) != 0 && node.child[k] & LEAF_BIT == 0 {
+                if node.lo[0].to_array()[k] < f32::INFINITY && node.child[k] & LEAF_BIT == 0 {
                     stack.push((node.child[k], depth + 1));
                 }
             }
