@@ -8,7 +8,8 @@
 //! refinement), the 37 cells' candidate cast without refinement, the
 //! footprint alone (`Beam::footprint_into`: one fat traversal per shot, 4-wide
 //! triangle tests, refinement), a whole shot (footprint + detection) and
-//! `Beam::fire` (jitter + shot + noise). Issue 14's target: `fire` ≥ 1,000,000
+//! `Beam::fire` (jitter + shot + noise); and the build of the beam's four-wide
+//! tree over the terrain (`beam_world/wide_bvh_build`). Issue 14's target: `fire` ≥ 1,000,000
 //! shots/s on one core. Run with
 //! `cargo bench -p skybench-benches --bench beam -- --warm-up-time 1 --measurement-time 4`;
 //! figures and how to compare on a noisy machine: `docs/beam-model.md` ("Throughput").
@@ -23,6 +24,7 @@ use skybench::beam::{Beam, BeamParams, CastMethod, Footprint};
 use skybench::frames::to_glam;
 use skybench::scene::Vec3;
 use skybench::world::World;
+use skybench::world::query::WideBvh;
 
 #[path = "../tests/beam_support/mod.rs"]
 mod beam_support;
@@ -147,6 +149,16 @@ fn bench_beam(c: &mut Criterion) {
             let (pos, q) = &path[i];
             black_box(beam.fire(&world, pos, q))
         })
+    });
+    g.finish();
+
+    // What the world build adds for the candidate cast: the beam's four-wide tree
+    // over the terrain's triangles (built once a run).
+    let mut g = c.benchmark_group("beam_world");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(mesh.indices().len() as u64));
+    g.bench_function("wide_bvh_build", |b| {
+        b.iter(|| black_box(WideBvh::of_trimesh(mesh).map(|t| t.len())))
     });
     g.finish();
 }
