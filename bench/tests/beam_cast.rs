@@ -227,6 +227,83 @@ fn both_methods(sensor: &Sensor) -> (Beam, Beam) {
     (beam(CastMethod::Candidates), beam(CastMethod::PerSubRay))
 }
 
+/// A mesh obstacle that moves and is turned (its four-wide tree is in its own
+/// frame, the sub-rays brought into it): at several times along its path every
+/// sub-ray's hit is the same through the candidate cast as through rapier alone.
+#[test]
+fn moving_turned_meshes_match_per_sub_ray() {
+    let mut hull = obstacle(
+        "hull",
+        0.6,
+        ObstacleShape::Mesh(MeshSource {
+            path: "generated:sphere".into(),
+            scale: Vec3::new(1.0, 1.0, 0.5),
+            z_up: false,
+        }),
+        Vec3::zeros(),
+    );
+    hull.pose.rotation = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 0.9);
+    let path = Motion {
+        waypoints: vec![Vec3::new(80.0, 20.0, -30.0), Vec3::new(80.0, 90.0, -45.0)],
+        speed_mps: 12.0,
+        looping: false,
+    };
+    hull.motion = Some(path.clone());
+    let s = scene(vec![hull], Some(noisy_terrain(81, 2.0, 5)));
+    let mut world = World::build_with_meshes(&s, &sphere_mesh).expect("world builds");
+    let beam = rs400();
+    let bundle_beam = Beam::new(&beam, 1).expect("beam");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let (mut fast, mut slow) = (Vec::new(), Vec::new());
+    let (mut hull_hits, mut terrain_hits) = (0usize, 0usize);
+    for i in 0..600 {
+        let t = (i / 100) as f64;
+        world.set_time(t);
+        let centre = skybench::world::position_at(&path, t);
+        let origin = Vec3::new(
+            rng.random_range(0.0..40.0),
+            rng.random_range(0.0..110.0),
+            rng.random_range(-60.0..-25.0),
+        );
+        let aim = centre
+            + Vec3::new(
+                rng.random_range(-6.5..6.5),
+                rng.random_range(-6.5..6.5),
+                rng.random_range(-3.5..3.5),
+            );
+        let bundle = bundle_beam.sub_rays(&origin, &(aim - origin).normalize());
+        cast_sub_rays(&world, &bundle, 360.0, CastMethod::Candidates, &mut fast);
+        cast_sub_rays(&world, &bundle, 360.0, CastMethod::PerSubRay, &mut slow);
+        for (k, (f, s)) in fast.iter().zip(&slow).enumerate() {
+            match (f, s) {
+                (Some(f), Some(s)) => {
+                    assert_eq!(
+                        (f.obstacle, f.toi.to_bits()),
+                        (s.obstacle, s.toi.to_bits()),
+                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
+                    );
+                    assert!(
+                        (f.cos_incidence - s.cos_incidence).abs() < 2e-3,
+                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
+                    );
+                    if s.obstacle == 0 {
+                        hull_hits += 1;
+                    } else {
+                        terrain_hits += 1;
+                    }
+                }
+                (None, None) => {}
+                _ => panic!("shot {i} sub-ray {k}: candidates {f:?}, per sub-ray {s:?}"),
+            }
+        }
+    }
+    assert!(
+        // 18 606 and 555 with this seed: both meshes are compared.
+        hull_hits > 10_000 && terrain_hits > 300,
+        "hull {hull_hits}, terrain {terrain_hits} sub-ray hits"
+    );
+}
+
 /// The refined footprint (coarse cells plus the sub-samples of the cells that
 /// straddle a silhouette) is the same whichever way its rays are cast.
 #[test]
