@@ -550,7 +550,8 @@ fn candidates(
             let before = bound.get();
             let (obstacle, co) = world.leaf(leaf)?;
             let pose = co.position();
-            if let (Some(_), Some(wide)) = (co.shape().as_trimesh(), world.wide_bvh(obstacle)) {
+            // Only a mesh obstacle has a tree (`World` builds one for each).
+            if let Some(wide) = world.wide_bvh(obstacle) {
                 // Terrain and most meshes sit at the identity pose, where parry's
                 // inverse transform returns the ray unchanged (up to the sign of a zero).
                 let identity = *pose == Pose::IDENTITY;
