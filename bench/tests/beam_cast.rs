@@ -6,7 +6,7 @@ use rand::{RngExt, SeedableRng};
 use skybench::beam::{Beam, BeamParams, CastMethod};
 use skybench::mesh::MeshSource;
 use skybench::scene::*;
-use skybench::world::query::cast_sub_rays;
+use skybench::world::query::{Bundle, SubHit, cast_sub_rays};
 use skybench::world::{MeshTriangles, World};
 
 /// A lat-long sphere of radius 6 m as a triangle mesh (stands in for a loaded building mesh).
@@ -114,6 +114,43 @@ fn test_world() -> World {
     w
 }
 
+/// Casts `bundle` both ways, into `fast` (candidates) and `slow` (every sub-ray
+/// through rapier), and asserts shot `shot`'s sub-rays agree: the same hit or miss,
+/// obstacle and time bit for bit, |cos i| within 2e-3 (the normal is computed
+/// differently: from the triangle once, or by parry per ray).
+fn cast_both_ways(
+    world: &World,
+    bundle: &Bundle,
+    fast: &mut Vec<Option<SubHit>>,
+    slow: &mut Vec<Option<SubHit>>,
+    shot: usize,
+) {
+    cast_sub_rays(world, bundle, 360.0, CastMethod::Candidates, fast);
+    cast_sub_rays(world, bundle, 360.0, CastMethod::PerSubRay, slow);
+    assert_eq!(fast.len(), slow.len());
+    for (k, (f, s)) in fast.iter().zip(slow.iter()).enumerate() {
+        match (f, s) {
+            (Some(f), Some(s)) => {
+                assert_eq!(
+                    f.obstacle, s.obstacle,
+                    "shot {shot} sub-ray {k}: {f:?} vs {s:?}"
+                );
+                assert_eq!(
+                    f.toi.to_bits(),
+                    s.toi.to_bits(),
+                    "shot {shot} sub-ray {k}: {f:?} vs {s:?}"
+                );
+                assert!(
+                    (f.cos_incidence - s.cos_incidence).abs() < 2e-3,
+                    "shot {shot} sub-ray {k}: {f:?} vs {s:?}"
+                );
+            }
+            (None, None) => {}
+            _ => panic!("shot {shot} sub-ray {k}: candidates {f:?}, per sub-ray {s:?}"),
+        }
+    }
+}
+
 #[test]
 fn candidates_equal_per_sub_ray_casts() {
     let world = test_world();
@@ -165,30 +202,7 @@ fn candidates_equal_per_sub_ray_casts() {
         };
         let dir = (target - origin).normalize();
         let bundle = beam.sub_rays(&origin, &dir);
-        cast_sub_rays(&world, &bundle, 360.0, CastMethod::Candidates, &mut fast);
-        cast_sub_rays(&world, &bundle, 360.0, CastMethod::PerSubRay, &mut slow);
-        assert_eq!(fast.len(), slow.len());
-        for (k, (f, s)) in fast.iter().zip(&slow).enumerate() {
-            match (f, s) {
-                (Some(f), Some(s)) => {
-                    assert_eq!(
-                        f.obstacle, s.obstacle,
-                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
-                    );
-                    assert_eq!(
-                        f.toi.to_bits(),
-                        s.toi.to_bits(),
-                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
-                    );
-                    assert!(
-                        (f.cos_incidence - s.cos_incidence).abs() < 2e-3,
-                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
-                    );
-                }
-                (None, None) => {}
-                _ => panic!("shot {i} sub-ray {k}: candidates {f:?}, per sub-ray {s:?}"),
-            }
-        }
+        cast_both_ways(&world, &bundle, &mut fast, &mut slow, i);
         let n = slow.iter().filter(|h| h.is_some()).count();
         hits += n;
         misses += slow.len() - n;
@@ -251,8 +265,7 @@ fn moving_turned_meshes_match_per_sub_ray() {
     hull.motion = Some(path.clone());
     let s = scene(vec![hull], Some(noisy_terrain(81, 2.0, 5)));
     let mut world = World::build_with_meshes(&s, &sphere_mesh).expect("world builds");
-    let beam = rs400();
-    let bundle_beam = Beam::new(&beam, 1).expect("beam");
+    let beam = Beam::new(&rs400(), 1).expect("beam");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let (mut fast, mut slow) = (Vec::new(), Vec::new());
     let (mut hull_hits, mut terrain_hits) = (0usize, 0usize);
@@ -271,29 +284,13 @@ fn moving_turned_meshes_match_per_sub_ray() {
                 rng.random_range(-6.5..6.5),
                 rng.random_range(-3.5..3.5),
             );
-        let bundle = bundle_beam.sub_rays(&origin, &(aim - origin).normalize());
-        cast_sub_rays(&world, &bundle, 360.0, CastMethod::Candidates, &mut fast);
-        cast_sub_rays(&world, &bundle, 360.0, CastMethod::PerSubRay, &mut slow);
-        for (k, (f, s)) in fast.iter().zip(&slow).enumerate() {
-            match (f, s) {
-                (Some(f), Some(s)) => {
-                    assert_eq!(
-                        (f.obstacle, f.toi.to_bits()),
-                        (s.obstacle, s.toi.to_bits()),
-                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
-                    );
-                    assert!(
-                        (f.cos_incidence - s.cos_incidence).abs() < 2e-3,
-                        "shot {i} sub-ray {k}: {f:?} vs {s:?}"
-                    );
-                    if s.obstacle == 0 {
-                        hull_hits += 1;
-                    } else {
-                        terrain_hits += 1;
-                    }
-                }
-                (None, None) => {}
-                _ => panic!("shot {i} sub-ray {k}: candidates {f:?}, per sub-ray {s:?}"),
+        let bundle = beam.sub_rays(&origin, &(aim - origin).normalize());
+        cast_both_ways(&world, &bundle, &mut fast, &mut slow, i);
+        for hit in slow.iter().flatten() {
+            if hit.obstacle == 0 {
+                hull_hits += 1;
+            } else {
+                terrain_hits += 1;
             }
         }
     }
