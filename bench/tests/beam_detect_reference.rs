@@ -287,10 +287,16 @@ fn check(beam: &Beam, world: &World, footprint: &Footprint, what: &str) -> usize
 }
 
 /// `Beam::cast` (which detects most footprints straight from the cast's lanes)
-/// against `detect` of the footprint built: the same echo, bit for bit.
-fn cast_is_detect_of_footprint(beam: &Beam, world: &World, o: &Vec3, d: &Vec3, what: &str) {
-    let f = beam.footprint(world, o, d);
-    let by_footprint = beam.detect(world, &f);
+/// against `detect` of the footprint `f` of the same beam: the same echo, bit for bit.
+fn cast_is_detect_of_footprint(
+    beam: &Beam,
+    world: &World,
+    f: &Footprint,
+    o: &Vec3,
+    d: &Vec3,
+    what: &str,
+) {
+    let by_footprint = beam.detect(world, f);
     let cast = beam.cast(world, o, d);
     assert_eq!(cast, by_footprint, "{what}: cast vs detect(footprint)");
     assert_eq!(cast.groups, by_footprint.groups, "{what}: echoes");
@@ -325,7 +331,7 @@ fn detector_matches_the_reference_on_terrain_shots() {
         let f = beam.footprint(&world, &o, &d);
         let what = format!("terrain shot at {p:?}");
         let n = check(&beam, &world, &f, &what);
-        cast_is_detect_of_footprint(&beam, &world, &o, &d, &what);
+        cast_is_detect_of_footprint(&beam, &world, &f, &o, &d, &what);
         shots += 1;
         echoes += n;
         multi += usize::from(n > 1);
@@ -361,7 +367,7 @@ fn detector_matches_the_reference_on_walls_wires_and_edges() {
                 let f = beam.footprint(&world, &o, &Vec3::x());
                 let what = format!("wall at {range} m, {deg}°");
                 check(beam, &world, &f, &what);
-                cast_is_detect_of_footprint(beam, &world, &o, &Vec3::x(), &what);
+                cast_is_detect_of_footprint(beam, &world, &f, &o, &Vec3::x(), &what);
                 cases += 1;
             }
         }
@@ -392,7 +398,7 @@ fn detector_matches_the_reference_on_walls_wires_and_edges() {
                     let f = beam.footprint(&world, &o, &Vec3::x());
                     let what = format!("wire {dia} m at {range} m, {off} m off");
                     check(beam, &world, &f, &what);
-                    cast_is_detect_of_footprint(beam, &world, &o, &Vec3::x(), &what);
+                    cast_is_detect_of_footprint(beam, &world, &f, &o, &Vec3::x(), &what);
                     cases += 1;
                 }
             }
