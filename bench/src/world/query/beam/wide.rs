@@ -251,24 +251,29 @@ impl Builder<'_> {
         let index = self.tree.nodes.len() as u32;
         self.tree.nodes.push(Node::EMPTY);
         // Up to four groups: halve, then halve each half that is not a leaf.
-        let mut groups: Vec<&mut [Prim]> = Vec::with_capacity(4);
+        // (On the stack: a node's groups are at most four.)
+        let mut groups: [&mut [Prim]; 4] = Default::default();
+        let mut count = 0;
         if prims.len() <= LEAF_MAX {
-            groups.push(prims);
+            groups[0] = prims;
+            count = 1;
         } else {
             let (a, b) = self.halve(prims);
             for half in [a, b] {
                 if half.len() <= LEAF_MAX {
-                    groups.push(half);
+                    groups[count] = half;
+                    count += 1;
                 } else {
                     let (c, d) = self.halve(half);
-                    groups.push(c);
-                    groups.push(d);
+                    groups[count] = c;
+                    groups[count + 1] = d;
+                    count += 2;
                 }
             }
         }
         let mut node = Node::EMPTY;
         let (mut lo, mut hi) = ([[f32::INFINITY; 4]; 3], [[f32::INFINITY; 4]; 3]);
-        for (k, group) in groups.into_iter().enumerate() {
+        for (k, group) in groups.into_iter().take(count).enumerate() {
             let (mins, maxs) = self.bounds(group);
             for axis in 0..3 {
                 lo[axis][k] = mins[axis];
