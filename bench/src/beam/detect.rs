@@ -26,6 +26,10 @@ use crate::scene::Vec3;
 use crate::world::World;
 use crate::world::query::{Bundle, LANES, SubHits};
 
+mod lanes;
+
+use lanes::{LaneSums, QuadHits};
+
 /// 2·√(2·ln 2): FWHM of a Gaussian over its standard deviation.
 const FWHM_PER_SIGMA: f64 = 2.354_820_045_030_949;
 /// Distinct obstacles tracked within one echo (further ones still add power).
@@ -128,66 +132,6 @@ impl Moments {
     /// Whether the sums are numbers (a NaN or infinite range or weight is not).
     fn finite(&self) -> bool {
         (self.energy + self.first + self.second).is_finite()
-    }
-}
-
-/// Power moments summed in four lanes (sample k in lane k mod 4), each lane's sums a
-/// chain a quarter as long; the lanes are added pairwise at the end.
-#[derive(Debug, Default)]
-struct LaneSums {
-    energy: [f64; LANES],
-    first: [f64; LANES],
-    second: [f64; LANES],
-    weight: [f64; LANES],
-    point: [[f64; LANES]; 3],
-}
-
-impl LaneSums {
-    /// Adds one hit of power `x`, range `d` past the base, at `point`, of footprint
-    /// weight `weight`, to `lane`.
-    #[inline(always)]
-    fn add(&mut self, lane: usize, x: f64, d: f64, point: [f64; 3], weight: f64) {
-        let l = x + TINY;
-        let ld = l * d;
-        self.energy[lane] += x;
-        self.first[lane] += ld;
-        self.second[lane] += ld * d;
-        self.point[0][lane] += point[0] * l;
-        self.point[1][lane] += point[1] * l;
-        self.point[2][lane] += point[2] * l;
-        self.weight[lane] += weight;
-    }
-
-    /// Adds four hits, one per lane: [`LaneSums::add`] for each lane in turn.
-    #[inline(always)]
-    fn add_quad(
-        &mut self,
-        x: [f64; LANES],
-        d: [f64; LANES],
-        point: [[f64; LANES]; 3],
-        weight: [f64; LANES],
-    ) {
-        for j in 0..LANES {
-            let p = [point[0][j], point[1][j], point[2][j]];
-            self.add(j, x[j], d[j], p, weight[j]);
-        }
-    }
-
-    /// The moments of `count` hits of `obstacle`, nearest and farthest `near`, `far`.
-    fn moments(&self, obstacle: usize, near: f64, far: f64, count: usize) -> Moments {
-        let total = |v: &[f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
-        let [px, py, pz] = self.point.each_ref().map(total);
-        Moments {
-            obstacle,
-            energy: total(&self.energy),
-            first: total(&self.first),
-            second: total(&self.second),
-            point: Vec3::new(px, py, pz),
-            weight: total(&self.weight),
-            near,
-            far,
-            count: count as u32,
-        }
     }
 }
 
@@ -453,32 +397,38 @@ impl Beam {
         let rho = world.obstacle_reflectivity(obstacle).unwrap_or(0.0);
         let inv_reference = 1.0 / self.threshold;
         let (ptoi, pcos, _) = hits.padded();
-        let lanes = ptoi
-            .as_chunks::<LANES>()
-            .0
-            .iter()
-            .zip(pcos.as_chunks::<LANES>().0)
-            .zip(weight.as_chunks::<LANES>().0);
+        let whole = n / LANES;
         let mut sums = LaneSums::default();
-        for (q, (quad, ((t, c), w))) in bundle.quads().iter().zip(lanes).enumerate() {
+        // Whole quads as one: four sums per register (see `lanes`).
+        let (toi, cos, weight) = (
+            ptoi.as_chunks::<LANES>().0,
+            pcos.as_chunks::<LANES>().0,
+            weight.as_chunks::<LANES>().0,
+        );
+        let quads = bundle.quads();
+        sums.add_quads(&QuadHits {
+            quads: quads.get(..whole)?,
+            toi: toi.get(..whole)?,
+            cos: cos.get(..whole)?,
+            weight: weight.get(..whole)?,
+            rho,
+            inv_reference,
+            base,
+        });
+        // The last, partial quad lane by lane: its padding lanes add nothing.
+        if let (Some(quad), Some(t), Some(c), Some(w)) = (
+            quads.get(whole),
+            toi.get(whole),
+            cos.get(whole),
+            weight.get(whole),
+        ) {
             let p = quad
                 .points_at(glam::Vec4::from_array(*t))
                 .map(|v| v.to_array().map(f64::from));
-            let r = t.map(f64::from);
-            let x: [f64; LANES] =
-                std::array::from_fn(|j| power_of(w[j], f64::from(c[j]), r[j], rho, inv_reference));
-            let d = r.map(|r| r - base);
-            let real = n.saturating_sub(q * LANES);
-            if real >= LANES {
-                // A whole quad as one: a fixed lane count, so the compiler keeps the
-                // sums in registers and pairs the lanes (summed lane by lane as
-                // below, it costs some 1.6 k instructions a shot more).
-                sums.add_quad(x, d, p, *w);
-            } else {
-                // The last, partial quad: its padding lanes add nothing.
-                for j in 0..real {
-                    sums.add(j, x[j], d[j], [p[0][j], p[1][j], p[2][j]], w[j]);
-                }
+            for j in 0..n - whole * LANES {
+                let r = f64::from(t[j]);
+                let x = power_of(w[j], f64::from(c[j]), r, rho, inv_reference);
+                sums.add(j, x, r - base, [p[0][j], p[1][j], p[2][j]], w[j]);
             }
         }
         let m = sums.moments(obstacle, lo - base, hi - base, n);
