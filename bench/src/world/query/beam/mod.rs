@@ -211,6 +211,15 @@ impl SubHits {
         (&self.toi, &self.cos, &self.obstacle)
     }
 
+    /// Sized for `len` rays in `quads` quads, the lanes' values left as they were.
+    fn resize(&mut self, len: usize, quads: usize) {
+        let lanes = quads * LANES;
+        self.len = len.min(lanes);
+        self.toi.resize(lanes, f32::INFINITY);
+        self.cos.resize(lanes, 0.0);
+        self.obstacle.resize(lanes, Self::MISS);
+    }
+
     fn reset_misses(&mut self, len: usize, quads: usize) {
         let lanes = quads * LANES;
         self.len = len.min(lanes);
@@ -258,14 +267,15 @@ pub fn cast_bundle(
     method: CastMethod,
     out: &mut SubHits,
 ) {
-    out.reset_misses(bundle.len(), bundle.quads().len());
     // Guarded before parry (its GJK asserts on infinities): a bundle with a ray
     // it cannot take sees nothing.
     if !bundle.within_bounds(max_toi) {
+        out.reset_misses(bundle.len(), bundle.quads().len());
         return;
     }
     match method {
         CastMethod::PerSubRay => {
+            out.reset_misses(bundle.len(), bundle.quads().len());
             for (k, ray) in bundle.rays().enumerate() {
                 if let Some(h) = world.cast_glam_ray(&ray, max_toi) {
                     out.set(
@@ -280,6 +290,8 @@ pub fn cast_bundle(
             }
         }
         CastMethod::Candidates => {
+            // The candidate cast writes every lane, hit or miss.
+            out.resize(bundle.len(), bundle.quads().len());
             SCRATCH.with_borrow_mut(|scratch| candidates(world, bundle, max_toi, scratch, out));
         }
     }
@@ -446,6 +458,10 @@ impl Best<'_> {
     ) -> Option<f32> {
         let index = self.candidates.len() as u32;
         let mut improved = false;
+        // The normals are kept for primitives only: sized when the first is met.
+        if self.normal.len() < self.toi.len() {
+            self.normal.resize(self.toi.len(), [Vector::ZERO; LANES]);
+        }
         let support_map = shape.as_cylinder().is_some() || shape.as_cone().is_some();
         for (k, ray) in rays.enumerate() {
             let (q, lane) = (k / LANES, k % LANES);
@@ -530,8 +546,8 @@ fn candidates(
     }
     best_of.clear();
     best_of.resize(quads.len(), index_lanes(u32::MAX));
+    // Sized by `Best::primitive` if a primitive is met (most shots meet none).
     best_normal.clear();
-    best_normal.resize(quads.len(), [Vector::ZERO; LANES]);
     candidates.clear();
     let best = RefCell::new(Best {
         toi: best_toi,
@@ -629,12 +645,12 @@ fn candidates(
         .zip(out.cos.as_chunks_mut::<LANES>().0)
         .zip(out.obstacle.as_chunks_mut::<LANES>().0);
     let limit = Vec4::splat(max_toi);
-    for ((((quad, toi), of), normal), ((out_toi, out_cos), out_obstacle)) in quads
+    for (q, (((quad, toi), of), ((out_toi, out_cos), out_obstacle))) in quads
         .iter()
         .zip(best_toi.iter())
         .zip(best_of.iter())
-        .zip(best_normal.iter())
         .zip(lanes)
+        .enumerate()
     {
         // Gather each lane's candidate normal, then |n·d| four lanes at once (the
         // same products and sums, in glam's order, as `n.dot(d)` lane by lane).
@@ -666,11 +682,14 @@ fn candidates(
         let kept = toi.cmplt(limit).bitmask();
         *out_toi = Vec4::select(toi.cmplt(limit), *toi, Vec4::INFINITY).to_array();
         *out_cos = cos.to_array();
-        for lane in 0..LANES {
+        // Every lane written: the hits were not reset to misses first.
+        *out_obstacle = std::array::from_fn(|lane| {
             if kept & (1 << lane) != 0 {
-                out_obstacle[lane] = obstacle[lane];
+                obstacle[lane]
+            } else {
+                SubHits::MISS
             }
-        }
+        });
         if primitives && primitive_lanes {
             // A primitive's normal depends on where it is hit: ask parry, lane by lane.
             let rays = quad.rays();
@@ -687,7 +706,7 @@ fn candidates(
                 let shape = co.shape();
                 // A cylinder's or a cone's normal came with its hit (`Best::primitive`).
                 let n = if shape.as_cylinder().is_some() || shape.as_cone().is_some() {
-                    normal[lane]
+                    best_normal.get(q).map_or(Vector::ZERO, |n| n[lane])
                 } else {
                     hit_normal(shape, co.position(), &ray, out_toi[lane])
                 };
