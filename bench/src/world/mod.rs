@@ -155,6 +155,9 @@ pub struct World {
     islands: IslandManager,
     pipeline: CollisionPipeline,
     entries: Vec<Entry>,
+    /// Obstacles that are primitives (no triangle mesh): a world of meshes and
+    /// terrain alone has no wire or mast for the beam's refinement to look for.
+    primitives: usize,
     time_s: f64,
     ground: query::Ground,
 }
@@ -190,6 +193,7 @@ impl World {
             islands: IslandManager::new(),
             pipeline: CollisionPipeline::new(),
             entries: Vec::with_capacity(scene.obstacles.len() + 1),
+            primitives: 0,
             time_s: 0.0,
             ground: query::Ground::of(scene),
         };
@@ -290,6 +294,7 @@ impl World {
                 )
             }
         };
+        self.primitives += usize::from(wide.is_none());
         self.entries.push(Entry {
             name: ob.name.as_str().into(),
             reflectivity: ob.reflectivity,
@@ -399,6 +404,11 @@ impl World {
             &self.colliders,
             QueryFilter::default(),
         )
+    }
+
+    /// Whether some obstacle is a primitive (not a triangle mesh).
+    pub(crate) fn has_primitives(&self) -> bool {
+        self.primitives > 0
     }
 
     /// The beam's four-wide tree over obstacle `index`'s triangles, for a mesh.

@@ -43,7 +43,9 @@ pub struct NearPrimitive {
 /// of the bundle can meet (the same bound as the candidate cast's).
 pub fn primitives_near(world: &World, bundle: &Bundle, max_toi: f32, out: &mut Vec<NearPrimitive>) {
     out.clear();
-    if !super::super::ray::ray_within_bounds(&bundle.central, max_toi) {
+    // Meshes and terrain alone: nothing to walk the broad phase for.
+    if !world.has_primitives() || !super::super::ray::ray_within_bounds(&bundle.central, max_toi)
+    {
         return;
     }
     let qp = world.query_pipeline();
