@@ -24,7 +24,7 @@ use super::{
 };
 use crate::scene::Vec3;
 use crate::world::World;
-use crate::world::query::{Bundle, LANES, SubHits};
+use crate::world::query::{Bundle, HitSpan, LANES, SubHits};
 
 mod lanes;
 
@@ -373,24 +373,19 @@ impl Beam {
         world: &World,
         bundle: &Bundle,
         hits: &SubHits,
+        span: &HitSpan,
         weight: &[f64],
     ) -> Option<EchoGroup> {
         let n = bundle.len();
-        let (tois, obstacles) = (hits.tois(), hits.obstacles());
-        let (&first, &first_toi) = (obstacles.first()?, tois.first()?);
-        if first == SubHits::MISS || obstacles.iter().any(|&o| o != first) {
+        let first = span.first;
+        if first == SubHits::MISS || !span.one_obstacle {
             return None;
         }
-        let (mut lo, mut hi) = (first_toi, first_toi);
-        for &t in tois {
-            lo = if t < lo { t } else { lo };
-            hi = if t > hi { t } else { hi };
-        }
-        let base = f64::from(first_toi);
-        let (lo, hi) = (f64::from(lo), f64::from(hi));
+        let base = f64::from(*hits.tois().first()?);
+        let (lo, hi) = (f64::from(span.near), f64::from(span.far));
         // A NaN range, or a span over the gate (or infinite): the general grouping decides.
-        let span = hi - lo;
-        if tois.iter().any(|t| t.is_nan()) || !span.is_finite() || span > self.params.range_gate_m {
+        let extent = hi - lo;
+        if span.nan || !extent.is_finite() || extent > self.params.range_gate_m {
             return None;
         }
         let obstacle = first as usize;

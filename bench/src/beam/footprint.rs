@@ -22,7 +22,9 @@ use super::{Beam, Echo, EchoGroups, Footprint, FootprintHit, SubRay, geometry};
 use crate::frames;
 use crate::scene::Vec3;
 use crate::world::World;
-use crate::world::query::{Bundle, LANES, NearPrimitive, RayQuad, SubHit, SubHits, cast_bundle};
+use crate::world::query::{
+    Bundle, HitSpan, LANES, NearPrimitive, RayQuad, SubHit, SubHits, cast_bundle,
+};
 
 mod refine;
 
@@ -124,6 +126,8 @@ pub(super) struct Scratch {
 struct Coarse {
     bundle: Bundle,
     flagged: usize,
+    /// One pass over its hits (one obstacle? nearest, farthest).
+    span: HitSpan,
 }
 
 thread_local! {
@@ -273,8 +277,13 @@ impl Beam {
         SCRATCH.with_borrow_mut(|sc| {
             let coarse = self.coarse_cast(world, origin, dir, sc);
             if coarse.flagged == 0
-                && let Some(echo) =
-                    self.lone_lanes(world, &coarse.bundle, &sc.hits, &self.samples.weight)
+                && let Some(echo) = self.lone_lanes(
+                    world,
+                    &coarse.bundle,
+                    &sc.hits,
+                    &coarse.span,
+                    &self.samples.weight,
+                )
             {
                 let n = coarse.bundle.len();
                 groups.push(echo);
@@ -295,11 +304,16 @@ impl Beam {
         cast_bundle(world, &bundle, max_toi, self.params.method, &mut sc.hits);
         sc.flags.clear();
         sc.flags.resize(self.layout.len(), 0);
+        let span = sc.hits.span();
         if self.refinement.enabled() {
-            self.flag_cells(world, origin, dir, &bundle, sc);
+            self.flag_cells(world, origin, dir, &bundle, &span, sc);
         }
         let flagged = sc.flags.iter().filter(|&&f| f > 0).count();
-        Coarse { bundle, flagged }
+        Coarse {
+            bundle,
+            flagged,
+            span,
+        }
     }
 
     /// The footprint of the `coarse` cast: its unflagged hits, and the refined cells
@@ -313,7 +327,9 @@ impl Beam {
         coarse: Coarse,
         out: &mut Footprint,
     ) {
-        let Coarse { bundle, flagged } = coarse;
+        let Coarse {
+            bundle, flagged, ..
+        } = coarse;
         let max_toi = self.sensor.max_range_m as f32;
         let method = self.params.method;
         let refine = &self.refinement;

@@ -215,8 +215,10 @@ mod tests {
             fast.add_quads(&hits);
             reference.add_quads_by_lane(&hits);
             let bits = |s: &LaneSums| {
-                [s.energy, s.first, s.second, s.weight, s.point[0], s.point[1], s.point[2]]
-                    .map(|a| a.map(f64::to_bits))
+                [
+                    s.energy, s.first, s.second, s.weight, s.point[0], s.point[1], s.point[2],
+                ]
+                .map(|a| a.map(f64::to_bits))
             };
             assert_eq!(bits(&fast), bits(&reference), "round {round}");
         }

@@ -10,7 +10,7 @@ use crate::beam::{Beam, SubRay};
 use crate::scene::Vec3;
 use crate::world::World;
 use crate::world::query::{
-    Bundle, NearShape, SubHits, cast_bundle, primitives_near, segment_distance,
+    Bundle, HitSpan, NearShape, SubHits, cast_bundle, primitives_near, segment_distance,
 };
 
 /// Default refinement of a cell a wire or mast may cross: ≈ 6 × 6 sub-samples of
@@ -162,24 +162,10 @@ fn differ(obstacle_a: u32, toi_a: f32, obstacle_b: u32, toi_b: f32) -> bool {
 }
 
 /// Whether every sample hit one obstacle within one depth step, or every sample
-/// missed: such a footprint needs no neighbour comparison (most lie on one surface).
-fn uniform(hits: &SubHits) -> bool {
-    let (tois, obstacles) = (hits.tois(), hits.obstacles());
-    let Some(&first) = obstacles.first() else {
-        return true;
-    };
-    if obstacles.iter().any(|&o| o != first) {
-        return false;
-    }
-    if first == SubHits::MISS {
-        return true;
-    }
-    let (lo, hi) = tois
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &t| {
-            (lo.min(t), hi.max(t))
-        });
-    hi - lo <= DEPTH_STEP_M
+/// missed (or there is none): such a footprint needs no neighbour comparison (most
+/// lie on one surface).
+fn uniform(span: &HitSpan) -> bool {
+    span.one_obstacle && (span.first == SubHits::MISS || span.far - span.near <= DEPTH_STEP_M)
 }
 
 impl Beam {
@@ -190,13 +176,14 @@ impl Beam {
         origin: &Vec3,
         dir: &Vec3,
         bundle: &Bundle,
+        span: &HitSpan,
         sc: &mut Scratch,
     ) {
         let refine = &self.refinement;
         let max_toi = self.sensor.max_range_m as f32;
         // Most footprints lie on one surface: every sample on one obstacle within
         // one depth step needs no neighbour comparison.
-        let uniform = uniform(&sc.hits);
+        let uniform = uniform(span);
         if !uniform {
             let (tois, obstacles) = (sc.hits.tois(), sc.hits.obstacles());
             for &(i, j) in &refine.pairs {

@@ -16,8 +16,8 @@ mod hull;
 mod ray;
 
 pub use beam::{
-    Bundle, CastMethod, LANES, NearPrimitive, NearShape, RayQuad, SubHit, SubHits, WideBvh,
-    cast_bundle, cast_sub_rays, primitives_near, segment_distance,
+    Bundle, CastMethod, HitSpan, LANES, NearPrimitive, NearShape, RayQuad, SubHit, SubHits,
+    WideBvh, cast_bundle, cast_sub_rays, primitives_near, segment_distance,
 };
 pub use clearance::{HullClearance, ObstaclePaths, QueryError, Separation, Unsupported};
 pub use contact::ContactTest;

@@ -205,6 +205,27 @@ impl SubHits {
         self.obstacle.get(..self.len).unwrap_or_default()
     }
 
+    /// One pass over the hits: what the refinement's and the detector's shortcuts ask.
+    pub fn span(&self) -> HitSpan {
+        let (tois, obstacles) = (self.tois(), self.obstacles());
+        let first = obstacles.first().copied().unwrap_or(Self::MISS);
+        let mut span = HitSpan {
+            first,
+            one_obstacle: true,
+            near: f32::INFINITY,
+            far: f32::NEG_INFINITY,
+            nan: false,
+        };
+        for (&t, &o) in tois.iter().zip(obstacles) {
+            span.one_obstacle &= o == first;
+            // Plain comparisons (`minss`/`maxss`): a NaN is skipped.
+            span.near = if t < span.near { t } else { span.near };
+            span.far = if t > span.far { t } else { span.far };
+            span.nan |= t.is_nan();
+        }
+        span
+    }
+
     /// Times, |cos| of incidence and obstacle lanes padded to whole quads (the
     /// padding lanes are misses), for code that reads them four at a time.
     pub fn padded(&self) -> (&[f32], &[f32], &[u32]) {
@@ -243,6 +264,21 @@ impl SubHits {
             (*t, *c, *o) = (hit.toi, hit.cos_incidence, hit.obstacle as u32);
         }
     }
+}
+
+/// What one pass over a bundle's hits tells ([`SubHits::span`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HitSpan {
+    /// The first sub-ray's obstacle lane ([`SubHits::MISS`] for a miss, or no sub-ray).
+    pub first: u32,
+    /// Whether every sub-ray's obstacle lane is `first`'s.
+    pub one_obstacle: bool,
+    /// Nearest time (NaNs skipped; +∞ for none, and a miss is +∞).
+    pub near: f32,
+    /// Farthest time (NaNs skipped; −∞ for none).
+    pub far: f32,
+    /// Whether some time is NaN.
+    pub nan: bool,
 }
 
 /// Casts the bundle's rays up to `max_toi`, writing each ray's first hit into `out`.

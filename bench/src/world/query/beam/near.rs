@@ -44,8 +44,7 @@ pub struct NearPrimitive {
 pub fn primitives_near(world: &World, bundle: &Bundle, max_toi: f32, out: &mut Vec<NearPrimitive>) {
     out.clear();
     // Meshes and terrain alone: nothing to walk the broad phase for.
-    if !world.has_primitives() || !super::super::ray::ray_within_bounds(&bundle.central, max_toi)
-    {
+    if !world.has_primitives() || !super::super::ray::ray_within_bounds(&bundle.central, max_toi) {
         return;
     }
     let qp = world.query_pipeline();
