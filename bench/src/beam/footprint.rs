@@ -305,10 +305,13 @@ impl Beam {
         sc.flags.clear();
         sc.flags.resize(self.layout.len(), 0);
         let span = sc.hits.span();
-        if self.refinement.enabled() {
-            self.flag_cells(world, origin, dir, &bundle, &span, sc);
-        }
-        let flagged = sc.flags.iter().filter(|&&f| f > 0).count();
+        let flagged = if self.refinement.enabled()
+            && self.flag_cells(world, origin, dir, &bundle, &span, sc)
+        {
+            sc.flags.iter().filter(|&&f| f > 0).count()
+        } else {
+            0
+        };
         Coarse {
             bundle,
             flagged,

@@ -169,7 +169,8 @@ fn uniform(span: &HitSpan) -> bool {
 }
 
 impl Beam {
-    /// Marks in `sc.flags` the cells of the coarse cast `sc.hits` to refine.
+    /// Marks in `sc.flags` the cells of the coarse cast `sc.hits` to refine;
+    /// false when no test could flag one (one surface, nothing else near).
     pub(super) fn flag_cells(
         &self,
         world: &World,
@@ -178,7 +179,7 @@ impl Beam {
         bundle: &Bundle,
         span: &HitSpan,
         sc: &mut Scratch,
-    ) {
+    ) -> bool {
         let refine = &self.refinement;
         let max_toi = self.sensor.max_range_m as f32;
         // Most footprints lie on one surface: every sample on one obstacle within
@@ -267,5 +268,6 @@ impl Beam {
             }
             sc.probe_quads = probes.into_quads();
         }
+        !uniform || !sc.near.is_empty()
     }
 }

@@ -715,17 +715,16 @@ fn candidates(
         };
         let cos = (nx * quad.dx + ny * quad.dy + nz * quad.dz).abs();
         // Parry's composite cast keeps a hit only strictly before max_toi.
-        let kept = toi.cmplt(limit).bitmask();
-        *out_toi = Vec4::select(toi.cmplt(limit), *toi, Vec4::INFINITY).to_array();
+        let kept = toi.cmplt(limit);
+        *out_toi = Vec4::select(kept, *toi, Vec4::INFINITY).to_array();
         *out_cos = cos.to_array();
-        // Every lane written: the hits were not reset to misses first.
-        *out_obstacle = std::array::from_fn(|lane| {
-            if kept & (1 << lane) != 0 {
-                obstacle[lane]
-            } else {
-                SubHits::MISS
-            }
-        });
+        // Every lane written: the hits were not reset to misses first. (A lane
+        // select moves the index bits unchanged, as `index_lanes` does.)
+        let miss = index_lanes(SubHits::MISS);
+        let obstacles = Vec4::from_array(obstacle.map(f32::from_bits));
+        *out_obstacle = Vec4::select(kept, obstacles, miss)
+            .to_array()
+            .map(f32::to_bits);
         if primitives && primitive_lanes {
             // A primitive's normal depends on where it is hit: ask parry, lane by lane.
             let rays = quad.rays();
