@@ -241,15 +241,12 @@ impl SubHits {
         self.obstacle.resize(lanes, Self::MISS);
     }
 
+    /// Sized as [`SubHits::resize`], every lane a miss.
     fn reset_misses(&mut self, len: usize, quads: usize) {
-        let lanes = quads * LANES;
-        self.len = len.min(lanes);
         self.toi.clear();
-        self.toi.resize(lanes, f32::INFINITY);
         self.cos.clear();
-        self.cos.resize(lanes, 0.0);
         self.obstacle.clear();
-        self.obstacle.resize(lanes, Self::MISS);
+        self.resize(len, quads);
     }
 
     fn set(&mut self, k: usize, hit: SubHit) {
