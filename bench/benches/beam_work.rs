@@ -12,7 +12,8 @@
 //! Ir / shots is the count (`callgrind_annotate /tmp/cg.out | head`); `--time P`
 //! after the count prints the fastest of P passes in ns a shot. Kinds:
 //! `none` (the loop alone), `ray` (one parry ray), `unrefined`, `footprint`, `refined` (the footprint,
-//! on the shots that are refined only), `cast`, `fire`. It counts
+//! on the shots that are refined only), `cast`, `fire`, `sampled` (`fire` without the
+//! plane shortcut: every echo from its sub-rays' lanes). It counts
 //! work, not cache misses: timings still come from the `beam` bench.
 
 use std::hint::black_box;
@@ -73,7 +74,15 @@ fn main() {
     let kind = args.next().unwrap_or_else(|| "fire".into());
     let n = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let (sensor, world) = beam_support::bench_terrain();
-    let mut beam = Beam::new(&sensor, 7).expect("beam");
+    let mut beam = if kind == "sampled" {
+        let params = skybench::beam::BeamParams {
+            plane_shortcut: false,
+            ..Default::default()
+        };
+        Beam::with_params(&sensor, params, 7).expect("beam")
+    } else {
+        Beam::new(&sensor, 7).expect("beam")
+    };
     let plain = beam_support::unrefined_beam(&sensor);
     let mut poses = beam_support::bench_flight_poses(n);
     let mut shots: Vec<Shot> = poses

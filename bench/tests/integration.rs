@@ -23,6 +23,7 @@ mod beam_detect_reference;
 mod beam_detection;
 mod beam_geometry;
 mod beam_physics;
+mod beam_plane;
 mod fault_overrides;
 mod link_control;
 mod link_params;

@@ -24,11 +24,14 @@ use super::{
 };
 use crate::scene::Vec3;
 use crate::world::World;
-use crate::world::query::{Bundle, HitSpan, LANES, SubHits};
+use crate::world::query::{Bundle, HitSpan, LANES, PlaneHit, SubHits};
 
 mod lanes;
+mod plane;
 
 use lanes::{LaneSums, QuadHits};
+pub(super) use plane::PlaneSamples;
+use plane::{PlaneFrame, PlaneShot};
 
 /// 2·√(2·ln 2): FWHM of a Gaussian over its standard deviation.
 const FWHM_PER_SIGMA: f64 = 2.354_820_045_030_949;
@@ -428,6 +431,48 @@ impl Beam {
         }
         let m = sums.moments(obstacle, lo - base, hi - base, n);
         m.finite().then(|| self.lone_echo(base, &m))
+    }
+
+    /// The echo of a coarse footprint that lies wholly inside one triangle (`hit`),
+    /// for a beam from `origin` along `dir`: the samples integrated on its plane
+    /// (`detect/plane.rs`), no lanes cast. `None` if its sums are not numbers (the
+    /// caller then writes the lanes and detects them as any other footprint).
+    pub(super) fn plane_echo(
+        &self,
+        world: &World,
+        hit: &PlaneHit,
+        origin: &Vec3,
+        dir: &Vec3,
+    ) -> Option<EchoGroup> {
+        // The bundle's frame, as `Beam::bundle_of` builds it (in f64).
+        let d = dir.normalize();
+        let (e1, e2) = super::geometry::perpendicular_basis(&d);
+        let half_a = 0.5 * self.sensor.aperture_m;
+        let frame = PlaneFrame {
+            o: *origin,
+            ra: e1 * half_a,
+            rb: e2 * half_a,
+            d,
+            ta: e2 * self.half_tan,
+            tb: -e1 * self.half_tan,
+        };
+        let n = &hit.normal;
+        let rho = world.obstacle_reflectivity(hit.obstacle).unwrap_or(0.0);
+        let mut shot = PlaneShot {
+            num: n.dot(&(hit.point - origin)),
+            den: n.dot(&d),
+            n_ra: n.dot(&frame.ra),
+            n_rb: n.dot(&frame.rb),
+            n_ta: n.dot(&frame.ta),
+            n_tb: n.dot(&frame.tb),
+            rho_per_reference: rho * (1.0 / self.threshold),
+            base: 0.0,
+        };
+        shot.base = shot.time_of_first(&self.plane_samples);
+        let m =
+            shot.sums(&self.plane_samples)
+                .moments(hit.obstacle, self.plane_samples.len(), &frame);
+        (m.finite() && shot.base.is_finite()).then(|| self.lone_echo(shot.base, &m))
     }
 
     /// The moments of the leading run of `hits` of one obstacle (at least one hit),

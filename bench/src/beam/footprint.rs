@@ -23,11 +23,13 @@ use crate::frames;
 use crate::scene::Vec3;
 use crate::world::World;
 use crate::world::query::{
-    Bundle, HitSpan, LANES, NearPrimitive, RayQuad, SubHit, SubHits, cast_bundle,
+    Bundle, CastMethod, HitSpan, LANES, NearPrimitive, PlaneHit, RayQuad, SubHit, SubHits,
+    cast_bundle, cast_bundle_or_plane, primitives_near,
 };
 
 mod refine;
 
+use refine::DEPTH_STEP_M;
 pub(super) use refine::Refinement;
 pub use refine::{MAX_REFINE_SPLIT, REFINE_SPLIT};
 
@@ -275,7 +277,26 @@ impl Beam {
         footprint.hits.clear();
         footprint.samples = 0;
         SCRATCH.with_borrow_mut(|sc| {
-            let coarse = self.coarse_cast(world, origin, dir, sc);
+            let max_toi = self.sensor.max_range_m as f32;
+            let bundle = self.bundle_of(&self.samples, origin, dir, std::mem::take(&mut sc.quads));
+            if self.params.plane_shortcut && self.params.method == CastMethod::Candidates {
+                // Most terrain shots: the footprint inside one triangle, integrated on
+                // its plane with no lanes at all (`Beam::plane_echo`).
+                if let Some(hit) = cast_bundle_or_plane(world, &bundle, max_toi, &mut sc.hits) {
+                    if self.plane_is_final(world, &bundle, &hit, sc)
+                        && let Some(echo) = self.plane_echo(world, &hit, origin, dir)
+                    {
+                        let n = bundle.len();
+                        groups.push(echo);
+                        sc.quads = bundle.into_quads();
+                        return (n, n);
+                    }
+                    hit.write_hits(world, &bundle, max_toi, &mut sc.hits);
+                }
+            } else {
+                cast_bundle(world, &bundle, max_toi, self.params.method, &mut sc.hits);
+            }
+            let coarse = self.coarse_flags(world, origin, dir, bundle, sc);
             if coarse.flagged == 0
                 && let Some(echo) = self.lone_lanes(
                     world,
@@ -302,6 +323,40 @@ impl Beam {
         let max_toi = self.sensor.max_range_m as f32;
         let bundle = self.bundle_of(&self.samples, origin, dir, std::mem::take(&mut sc.quads));
         cast_bundle(world, &bundle, max_toi, self.params.method, &mut sc.hits);
+        self.coarse_flags(world, origin, dir, bundle, sc)
+    }
+
+    /// Whether the footprint of a plane hit is final as it is: every sub-ray's range
+    /// within one gate and one depth step (by the hit's bounds), and no wire or solid
+    /// near the beam that could flag a cell for refinement.
+    fn plane_is_final(
+        &self,
+        world: &World,
+        bundle: &Bundle,
+        hit: &PlaneHit,
+        sc: &mut Scratch,
+    ) -> bool {
+        let extent = hit.far - hit.near;
+        let refine = self.refinement.enabled();
+        if !(f64::from(extent) <= self.params.range_gate_m && (!refine || extent <= DEPTH_STEP_M)) {
+            return false;
+        }
+        if !refine || !world.has_primitives() {
+            return true;
+        }
+        primitives_near(world, bundle, self.sensor.max_range_m as f32, &mut sc.near);
+        sc.near.is_empty()
+    }
+
+    /// The cells of the coarse cast in `sc.hits` flagged for refinement (in `sc.flags`).
+    fn coarse_flags(
+        &self,
+        world: &World,
+        origin: &Vec3,
+        dir: &Vec3,
+        bundle: Bundle,
+        sc: &mut Scratch,
+    ) -> Coarse {
         sc.flags.clear();
         sc.flags.resize(self.layout.len(), 0);
         let span = sc.hits.span();

@@ -119,6 +119,12 @@ pub struct BeamParams {
     /// Sub-samples per side of a refined footprint cell (0: no refinement); see
     /// [`footprint::REFINE_SPLIT`].
     pub refine_split: usize,
+    /// Whether `cast` and `fire` integrate a footprint that lies wholly inside one
+    /// triangle (most terrain shots) on its plane, in f64, instead of detecting the
+    /// f32 hits of its sub-rays: the same model, without its rounding, and no lanes
+    /// cast. `false` makes every echo bit-identical to `detect(footprint)`.
+    #[serde(skip)]
+    pub plane_shortcut: bool,
 }
 
 impl Default for BeamParams {
@@ -133,6 +139,7 @@ impl Default for BeamParams {
             range_sigma_floor_m: RANGE_SIGMA_FLOOR_M,
             method: CastMethod::Candidates,
             refine_split: footprint::REFINE_SPLIT,
+            plane_shortcut: true,
         }
     }
 }
@@ -284,6 +291,8 @@ pub struct Beam {
     samples: footprint::SampleQuads,
     /// How the footprint's cells are refined near silhouettes.
     refinement: footprint::Refinement,
+    /// The layout's samples in f64, for footprints integrated on a plane.
+    plane_samples: detect::PlaneSamples,
     rng: ChaCha8Rng,
     /// Echo power (w·ρ·cos/R²) of the reference echo (the threshold of `Detection::Threshold`).
     threshold: f64,
@@ -412,12 +421,14 @@ impl Beam {
             "must be at most 32",
         )?;
         let refinement = footprint::Refinement::new(&layout, half_tan, params.refine_split);
+        let plane_samples = detect::PlaneSamples::new(&layout, half_tan);
         Ok(Beam {
             sensor: sensor.clone(),
             params,
             layout,
             samples,
             refinement,
+            plane_samples,
             rng: ChaCha8Rng::seed_from_u64(seed),
             threshold,
             receiver,

@@ -16,8 +16,9 @@ mod hull;
 mod ray;
 
 pub use beam::{
-    Bundle, CastMethod, HitSpan, LANES, NearPrimitive, NearShape, RayQuad, SubHit, SubHits,
-    WideBvh, cast_bundle, cast_sub_rays, primitives_near, segment_distance,
+    Bundle, CastMethod, HitSpan, LANES, NearPrimitive, NearShape, PlaneHit, RayQuad, SubHit,
+    SubHits, WideBvh, cast_bundle, cast_bundle_or_plane, cast_sub_rays, primitives_near,
+    segment_distance,
 };
 pub use clearance::{HullClearance, ObstaclePaths, QueryError, Separation, Unsupported};
 pub use contact::ContactTest;

@@ -33,13 +33,16 @@ use super::ray::hit_normal;
 use crate::world::World;
 
 mod near;
+mod plane;
 mod triangle;
 mod wide;
 
 pub use near::{NearPrimitive, NearShape, primitives_near, segment_distance};
+pub use plane::PlaneHit;
 pub use triangle::{LANES, RayQuad};
 pub use wide::WideBvh;
 
+use plane::Deferred;
 use triangle::{Crossing, TriangleEdges, beam_crossing, triangle_lanes};
 use wide::FatLanes;
 
@@ -325,8 +328,47 @@ pub fn cast_bundle(
         CastMethod::Candidates => {
             // The candidate cast writes every lane, hit or miss.
             out.resize(bundle.len(), bundle.quads().len());
-            SCRATCH.with_borrow_mut(|scratch| candidates(world, bundle, max_toi, scratch, out));
+            SCRATCH
+                .with_borrow_mut(|scratch| candidates(world, bundle, max_toi, false, scratch, out));
         }
+    }
+}
+
+/// [`cast_bundle`] by the candidate method, except that a bundle whose every sub-ray
+/// meets the interior of one triangle (of a mesh or terrain at the identity pose),
+/// with nothing before it, returns that triangle's [`PlaneHit`] and leaves the lanes
+/// of `out` unwritten: most terrain shots, which the beam model then integrates on
+/// the plane. [`PlaneHit::write_hits`] writes them, bit for bit as [`cast_bundle`]
+/// would have.
+pub fn cast_bundle_or_plane(
+    world: &World,
+    bundle: &Bundle,
+    max_toi: f32,
+    out: &mut SubHits,
+) -> Option<PlaneHit> {
+    if !bundle.within_bounds(max_toi) {
+        out.reset_misses(bundle.len(), bundle.quads().len());
+        return None;
+    }
+    out.resize(bundle.len(), bundle.quads().len());
+    SCRATCH.with_borrow_mut(|scratch| candidates(world, bundle, max_toi, true, scratch, out))
+}
+
+impl PlaneHit {
+    /// Writes the lanes of the cast that gave this hit (`bundle`, up to `max_toi`)
+    /// into `out`: the same bits as [`cast_bundle`] by the candidate method.
+    pub fn write_hits(&self, world: &World, bundle: &Bundle, max_toi: f32, out: &mut SubHits) {
+        out.resize(bundle.len(), bundle.quads().len());
+        SCRATCH.with_borrow_mut(|scratch| {
+            scratch.start(bundle, max_toi);
+            let d = &self.deferred;
+            // The first and only candidate, against lanes at `max_toi`: as the cast
+            // would have computed it when it met the triangle.
+            let _ = scratch
+                .best()
+                .triangle(bundle.quads(), &d.edges, true, d.leaf, d.triangle);
+            scratch.write_hits(world, bundle, max_toi, out);
+        });
     }
 }
 
@@ -549,39 +591,65 @@ impl Best<'_> {
     }
 }
 
-/// The candidate method (see the module docs).
+impl Scratch {
+    /// Every lane of the bundle's quads at "nothing met before `max_toi`", no candidate.
+    fn start(&mut self, bundle: &Bundle, max_toi: f32) {
+        let quads = bundle.quads().len();
+        self.best_toi.clear();
+        self.best_toi.resize(quads, Vec4::splat(max_toi));
+        // Lanes past the bundle's rays start at −∞: never improved, never the bound.
+        for (q, quad) in self
+            .best_toi
+            .iter_mut()
+            .enumerate()
+            .skip(bundle.len() / LANES)
+        {
+            let real = bundle.len().saturating_sub(q * LANES);
+            let mut lanes = quad.to_array();
+            for t in lanes.iter_mut().skip(real) {
+                *t = f32::NEG_INFINITY;
+            }
+            *quad = Vec4::from_array(lanes);
+        }
+        self.best_of.clear();
+        self.best_of.resize(quads, index_lanes(u32::MAX));
+        // Sized by `Best::primitive` if a primitive is met (most shots meet none).
+        self.best_normal.clear();
+        self.candidates.clear();
+    }
+
+    fn best(&mut self) -> Best<'_> {
+        Best {
+            toi: &mut self.best_toi,
+            of: &mut self.best_of,
+            normal: &mut self.best_normal,
+            candidates: &mut self.candidates,
+        }
+    }
+}
+
+/// The candidate method (see the module docs). With `defer`, a cast whose every
+/// sub-ray meets the interior of one triangle of a mesh at the identity pose, and
+/// nothing before it, returns that triangle's [`PlaneHit`] and leaves `out` unwritten
+/// (see `plane.rs`).
 fn candidates(
     world: &World,
     bundle: &Bundle,
     max_toi: f32,
+    defer: bool,
     scratch: &mut Scratch,
     out: &mut SubHits,
-) {
+) -> Option<PlaneHit> {
     let (quads, central, reach) = (bundle.quads(), &bundle.central, bundle.reach);
+    scratch.start(bundle, max_toi);
     let Scratch {
         local,
         best_toi,
         best_of,
         best_normal,
         candidates,
-        resolved,
+        ..
     } = scratch;
-    best_toi.clear();
-    best_toi.resize(quads.len(), Vec4::splat(max_toi));
-    // Lanes past the bundle's rays start at −∞: never improved, never the bound.
-    for (q, quad) in best_toi.iter_mut().enumerate().skip(bundle.len() / LANES) {
-        let real = bundle.len().saturating_sub(q * LANES);
-        let mut lanes = quad.to_array();
-        for t in lanes.iter_mut().skip(real) {
-            *t = f32::NEG_INFINITY;
-        }
-        *quad = Vec4::from_array(lanes);
-    }
-    best_of.clear();
-    best_of.resize(quads.len(), index_lanes(u32::MAX));
-    // Sized by `Best::primitive` if a primitive is met (most shots meet none).
-    best_normal.clear();
-    candidates.clear();
     let best = RefCell::new(Best {
         toi: best_toi,
         of: best_of,
@@ -590,6 +658,19 @@ fn candidates(
     });
     let local = RefCell::new(local);
     let bound = Cell::new(max_toi);
+    // The triangle whose lanes wait (see `plane.rs`).
+    let deferred: Cell<Option<Deferred>> = Cell::new(None);
+    // Computes the waiting triangle's lanes, as they would have been when it was met
+    // (the first candidate, against lanes still at `max_toi`).
+    let materialize = || {
+        if let Some(d) = deferred.take()
+            && let Some(top) = best
+                .borrow_mut()
+                .triangle(quads, &d.edges, true, d.leaf, d.triangle)
+        {
+            bound.set(bound.get().min(top));
+        }
+    };
     let qp = world.query_pipeline();
     let fat = FatRay::new(central, reach);
     let _ = qp.bvh.find_best(
@@ -623,15 +704,40 @@ fn candidates(
                         return None;
                     }
                     let inside = crossing == Crossing::All;
-                    let edges = TriangleEdges::new(a, b, c);
-                    let top = best
-                        .borrow_mut()
-                        .triangle(quads, &edges, inside, leaf, tri_id)?;
                     let before = bound.get();
-                    bound.set(top);
-                    (top < before).then_some(top)
+                    if deferred.get().is_some() {
+                        // A second triangle may reach a sub-ray: the first one's lanes first.
+                        materialize();
+                    } else if defer
+                        && identity
+                        && inside
+                        && best.borrow().candidates.is_empty()
+                        && let Some(d) = Deferred::of(
+                            &lc,
+                            bundle.offset,
+                            bundle.tilt,
+                            max_toi,
+                            tri,
+                            leaf,
+                            tri_id,
+                        )
+                    {
+                        // Every lane would meet it within `near..=far`: prune against `far`.
+                        deferred.set(Some(d));
+                        bound.set(d.far.min(before));
+                        return (bound.get() < before).then_some(bound.get());
+                    }
+                    let edges = TriangleEdges::new(a, b, c);
+                    if let Some(top) = best
+                        .borrow_mut()
+                        .triangle(quads, &edges, inside, leaf, tri_id)
+                    {
+                        bound.set(top);
+                    }
+                    (bound.get() < before).then_some(bound.get())
                 });
             } else {
+                materialize();
                 let node = qp.bvh.leaf_node(leaf)?;
                 if let Some(top) =
                     best.borrow_mut()
@@ -643,106 +749,123 @@ fn candidates(
             (bound.get() < before).then_some(bound.get())
         },
     );
-    let Best {
-        toi: best_toi,
-        of: best_of,
-        normal: best_normal,
-        candidates,
-    } = best.into_inner();
-    // Each candidate's obstacle and (for a triangle) world normal, once a shot:
-    // footprints mostly land on one or two triangles.
-    resolved.clear();
-    let mut primitives = false;
-    resolved.extend(candidates.iter().map(|c| {
-        let Some((obstacle, co)) = world.leaf(c.collider) else {
-            return (SubHits::MISS, None);
-        };
-        let normal = match co.shape().as_trimesh() {
-            Some(mesh) if c.triangle != NOT_A_TRIANGLE => {
-                let tri = mesh.triangle(c.triangle);
-                let n = (tri.b - tri.a).cross(tri.c - tri.a).normalize_or_zero();
-                Some(co.position().rotation * n)
-            }
-            _ => {
-                primitives = true;
-                None
-            }
-        };
-        (obstacle as u32, normal)
-    }));
-    let lanes = out
-        .toi
-        .as_chunks_mut::<LANES>()
-        .0
-        .iter_mut()
-        .zip(out.cos.as_chunks_mut::<LANES>().0)
-        .zip(out.obstacle.as_chunks_mut::<LANES>().0);
-    let limit = Vec4::splat(max_toi);
-    for (q, (((quad, toi), of), ((out_toi, out_cos), out_obstacle))) in quads
-        .iter()
-        .zip(best_toi.iter())
-        .zip(best_of.iter())
-        .zip(lanes)
-        .enumerate()
-    {
-        // Gather each lane's candidate normal, then |n·d| four lanes at once (the
-        // same products and sums, in glam's order, as `n.dot(d)` lane by lane).
-        let of = of.to_array().map(f32::to_bits);
-        let mut obstacle = [SubHits::MISS; LANES];
-        let mut primitive_lanes = false;
-        let [nx, ny, nz] = match resolved.get(of[0] as usize) {
-            // Most quads lie on one triangle: one lookup, the normal splatted.
-            Some(&(o, Some(v))) if of.iter().all(|&c| c == of[0]) => {
-                obstacle = [o; LANES];
-                [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)]
-            }
-            _ => {
-                let mut n = [[0.0f32; LANES]; 3];
-                for (lane, &c) in of.iter().enumerate() {
-                    if let Some(&(o, normal)) = resolved.get(c as usize) {
-                        obstacle[lane] = o;
-                        match normal {
-                            Some(v) => (n[0][lane], n[1][lane], n[2][lane]) = (v.x, v.y, v.z),
-                            None => primitive_lanes = true,
+    if let Some(d) = deferred.get() {
+        let (obstacle, _) = world.leaf(d.leaf)?;
+        return Some(d.hit(obstacle));
+    }
+    scratch.write_hits(world, bundle, max_toi, out);
+    None
+}
+
+impl Scratch {
+    /// Writes into `out` the best hit of every lane found by the traversal: its
+    /// obstacle, time and |cos i| (normals resolved once a candidate).
+    fn write_hits(&mut self, world: &World, bundle: &Bundle, max_toi: f32, out: &mut SubHits) {
+        let quads = bundle.quads();
+        let Scratch {
+            best_toi,
+            best_of,
+            best_normal,
+            candidates,
+            resolved,
+            ..
+        } = self;
+        // Each candidate's obstacle and (for a triangle) world normal, once a shot:
+        // footprints mostly land on one or two triangles.
+        resolved.clear();
+        let mut primitives = false;
+        resolved.extend(candidates.iter().map(|c| {
+            let Some((obstacle, co)) = world.leaf(c.collider) else {
+                return (SubHits::MISS, None);
+            };
+            let normal = match co.shape().as_trimesh() {
+                Some(mesh) if c.triangle != NOT_A_TRIANGLE => {
+                    let tri = mesh.triangle(c.triangle);
+                    let n = (tri.b - tri.a).cross(tri.c - tri.a).normalize_or_zero();
+                    Some(co.position().rotation * n)
+                }
+                _ => {
+                    primitives = true;
+                    None
+                }
+            };
+            (obstacle as u32, normal)
+        }));
+        let lanes = out
+            .toi
+            .as_chunks_mut::<LANES>()
+            .0
+            .iter_mut()
+            .zip(out.cos.as_chunks_mut::<LANES>().0)
+            .zip(out.obstacle.as_chunks_mut::<LANES>().0);
+        let limit = Vec4::splat(max_toi);
+        for (q, (((quad, toi), of), ((out_toi, out_cos), out_obstacle))) in quads
+            .iter()
+            .zip(best_toi.iter())
+            .zip(best_of.iter())
+            .zip(lanes)
+            .enumerate()
+        {
+            // Gather each lane's candidate normal, then |n·d| four lanes at once (the
+            // same products and sums, in glam's order, as `n.dot(d)` lane by lane).
+            let of = of.to_array().map(f32::to_bits);
+            let mut obstacle = [SubHits::MISS; LANES];
+            let mut primitive_lanes = false;
+            let [nx, ny, nz] = match resolved.get(of[0] as usize) {
+                // Most quads lie on one triangle: one lookup, the normal splatted.
+                Some(&(o, Some(v))) if of.iter().all(|&c| c == of[0]) => {
+                    obstacle = [o; LANES];
+                    [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)]
+                }
+                _ => {
+                    let mut n = [[0.0f32; LANES]; 3];
+                    for (lane, &c) in of.iter().enumerate() {
+                        if let Some(&(o, normal)) = resolved.get(c as usize) {
+                            obstacle[lane] = o;
+                            match normal {
+                                Some(v) => (n[0][lane], n[1][lane], n[2][lane]) = (v.x, v.y, v.z),
+                                None => primitive_lanes = true,
+                            }
                         }
                     }
+                    n.map(Vec4::from_array)
                 }
-                n.map(Vec4::from_array)
-            }
-        };
-        let cos = (nx * quad.dx + ny * quad.dy + nz * quad.dz).abs();
-        // Parry's composite cast keeps a hit only strictly before max_toi.
-        let kept = toi.cmplt(limit);
-        *out_toi = Vec4::select(kept, *toi, Vec4::INFINITY).to_array();
-        *out_cos = cos.to_array();
-        // Every lane written: the hits were not reset to misses first. (A lane
-        // select moves the index bits unchanged, as `index_lanes` does.)
-        let miss = index_lanes(SubHits::MISS);
-        let obstacles = Vec4::from_array(obstacle.map(f32::from_bits));
-        *out_obstacle = Vec4::select(kept, obstacles, miss)
-            .to_array()
-            .map(f32::to_bits);
-        if primitives && primitive_lanes {
-            // A primitive's normal depends on where it is hit: ask parry, lane by lane.
-            let rays = quad.rays();
-            for lane in 0..LANES {
-                let c = of[lane] as usize;
-                let (Some(cand), Some(&(_, None))) = (candidates.get(c), resolved.get(c)) else {
-                    continue;
-                };
-                let Some((_, co)) = world.leaf(cand.collider) else {
-                    out_obstacle[lane] = SubHits::MISS;
-                    continue;
-                };
-                let ray = rays[lane];
-                let shape = co.shape();
-                // A cylinder's or a cone's normal came with its hit (`Best::primitive`).
-                let n = if shape.as_cylinder().is_some() || shape.as_cone().is_some() {
-                    best_normal.get(q).map_or(Vector::ZERO, |n| n[lane])
-                } else {
-                    hit_normal(shape, co.position(), &ray, out_toi[lane])
-                };
-                out_cos[lane] = n.dot(ray.dir).abs();
+            };
+            let cos = (nx * quad.dx + ny * quad.dy + nz * quad.dz).abs();
+            // Parry's composite cast keeps a hit only strictly before max_toi.
+            let kept = toi.cmplt(limit);
+            *out_toi = Vec4::select(kept, *toi, Vec4::INFINITY).to_array();
+            *out_cos = cos.to_array();
+            // Every lane written: the hits were not reset to misses first. (A lane
+            // select moves the index bits unchanged, as `index_lanes` does.)
+            let miss = index_lanes(SubHits::MISS);
+            let obstacles = Vec4::from_array(obstacle.map(f32::from_bits));
+            *out_obstacle = Vec4::select(kept, obstacles, miss)
+                .to_array()
+                .map(f32::to_bits);
+            if primitives && primitive_lanes {
+                // A primitive's normal depends on where it is hit: ask parry, lane by lane.
+                let rays = quad.rays();
+                for lane in 0..LANES {
+                    let c = of[lane] as usize;
+                    let (Some(cand), Some(&(_, None))) = (candidates.get(c), resolved.get(c))
+                    else {
+                        continue;
+                    };
+                    let Some((_, co)) = world.leaf(cand.collider) else {
+                        out_obstacle[lane] = SubHits::MISS;
+                        continue;
+                    };
+                    let ray = rays[lane];
+                    let shape = co.shape();
+                    // A cylinder's or a cone's normal came with its hit (`Best::primitive`).
+                    let n = if shape.as_cylinder().is_some() || shape.as_cone().is_some() {
+                        best_normal.get(q).map_or(Vector::ZERO, |n| n[lane])
+                    } else {
+                        hit_normal(shape, co.position(), &ray, out_toi[lane])
+                    };
+                    out_cos[lane] = n.dot(ray.dir).abs();
+                }
             }
         }
     }
