@@ -92,6 +92,23 @@ fn bench_beam(c: &mut Criterion) {
         shots.len() / 10
     );
 
+    // How many footprints lie wholly inside one triangle (integrated on its plane).
+    let mut lanes = skybench::world::query::SubHits::default();
+    let planes = shots
+        .iter()
+        .step_by(10)
+        .filter(|(o, d)| {
+            let max_toi = sensor.max_range_m as f32;
+            skybench::world::query::cast_bundle_or_plane(&world, &fast.sub_rays(o, d), max_toi, &mut lanes)
+                .is_some()
+        })
+        .count();
+    eprintln!(
+        "footprints inside one triangle: {:.1} % ({planes} of {})",
+        100.0 * planes as f64 / (shots.len() / 10) as f64,
+        shots.len() / 10
+    );
+
     thread_cpu_passes(&world, mesh, &shots, &plain, &fast, &sensor);
 
     let mut g = c.benchmark_group("beam");
@@ -148,6 +165,24 @@ fn bench_beam(c: &mut Criterion) {
             i = (i + 1) % path.len();
             let (pos, q) = &path[i];
             black_box(beam.fire(&world, pos, q))
+        })
+    });
+    // The same shots without the plane shortcut: every echo from its sub-rays' lanes.
+    let mut sampled = Beam::with_params(
+        &sensor,
+        BeamParams {
+            plane_shortcut: false,
+            ..BeamParams::default()
+        },
+        7,
+    )
+    .expect("beam");
+    let mut i = 0usize;
+    g.bench_function("fire_sampled", |b| {
+        b.iter(|| {
+            i = (i + 1) % path.len();
+            let (pos, q) = &path[i];
+            black_box(sampled.fire(&world, pos, q))
         })
     });
     g.finish();
@@ -217,6 +252,20 @@ fn thread_cpu_passes(
             black_box(beam.fire(world, p, q));
         }
     });
+    let mut sampled = Beam::with_params(
+        sensor,
+        BeamParams {
+            plane_shortcut: false,
+            ..BeamParams::default()
+        },
+        7,
+    )
+    .expect("beam");
+    let fire_sampled = best_of(&mut || {
+        for (p, q) in &path {
+            black_box(sampled.fire(world, p, q));
+        }
+    });
     eprintln!(
         "thread CPU, fastest of 5 passes over {} shots:",
         shots.len()
@@ -227,6 +276,7 @@ fn thread_cpu_passes(
         ("footprint, default", refined),
         ("shot (Beam::cast)", shot),
         ("Beam::fire", fire),
+        ("Beam::fire, no plane shortcut", fire_sampled),
     ] {
         eprintln!(
             "  {what:22} {ns:7.0} ns  {:6.0} k/s  {:5.2} single rays",

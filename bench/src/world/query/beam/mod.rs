@@ -328,8 +328,9 @@ pub fn cast_bundle(
         CastMethod::Candidates => {
             // The candidate cast writes every lane, hit or miss.
             out.resize(bundle.len(), bundle.quads().len());
-            SCRATCH
-                .with_borrow_mut(|scratch| candidates(world, bundle, max_toi, false, scratch, out));
+            SCRATCH.with_borrow_mut(|scratch| {
+                candidates::<false>(world, bundle, max_toi, scratch, out)
+            });
         }
     }
 }
@@ -351,7 +352,7 @@ pub fn cast_bundle_or_plane(
         return None;
     }
     out.resize(bundle.len(), bundle.quads().len());
-    SCRATCH.with_borrow_mut(|scratch| candidates(world, bundle, max_toi, true, scratch, out))
+    SCRATCH.with_borrow_mut(|scratch| candidates::<true>(world, bundle, max_toi, scratch, out))
 }
 
 impl PlaneHit {
@@ -628,15 +629,14 @@ impl Scratch {
     }
 }
 
-/// The candidate method (see the module docs). With `defer`, a cast whose every
+/// The candidate method (see the module docs). With `DEFER`, a cast whose every
 /// sub-ray meets the interior of one triangle of a mesh at the identity pose, and
 /// nothing before it, returns that triangle's [`PlaneHit`] and leaves `out` unwritten
 /// (see `plane.rs`).
-fn candidates(
+fn candidates<const DEFER: bool>(
     world: &World,
     bundle: &Bundle,
     max_toi: f32,
-    defer: bool,
     scratch: &mut Scratch,
     out: &mut SubHits,
 ) -> Option<PlaneHit> {
@@ -659,11 +659,12 @@ fn candidates(
     let local = RefCell::new(local);
     let bound = Cell::new(max_toi);
     // The triangle whose lanes wait (see `plane.rs`).
-    let deferred: Cell<Option<Deferred>> = Cell::new(None);
+    let deferred: RefCell<Option<Deferred>> = RefCell::new(None);
     // Computes the waiting triangle's lanes, as they would have been when it was met
     // (the first candidate, against lanes still at `max_toi`).
     let materialize = || {
-        if let Some(d) = deferred.take()
+        let waiting = deferred.borrow_mut().take();
+        if let Some(d) = waiting
             && let Some(top) = best
                 .borrow_mut()
                 .triangle(quads, &d.edges, true, d.leaf, d.triangle)
@@ -705,10 +706,10 @@ fn candidates(
                     }
                     let inside = crossing == Crossing::All;
                     let before = bound.get();
-                    if deferred.get().is_some() {
+                    if DEFER && deferred.borrow().is_some() {
                         // A second triangle may reach a sub-ray: the first one's lanes first.
                         materialize();
-                    } else if defer
+                    } else if DEFER
                         && identity
                         && inside
                         && best.borrow().candidates.is_empty()
@@ -723,8 +724,8 @@ fn candidates(
                         )
                     {
                         // Every lane would meet it within `near..=far`: prune against `far`.
-                        deferred.set(Some(d));
                         bound.set(d.far.min(before));
+                        *deferred.borrow_mut() = Some(d);
                         return (bound.get() < before).then_some(bound.get());
                     }
                     let edges = TriangleEdges::new(a, b, c);
@@ -737,7 +738,9 @@ fn candidates(
                     (bound.get() < before).then_some(bound.get())
                 });
             } else {
-                materialize();
+                if DEFER {
+                    materialize();
+                }
                 let node = qp.bvh.leaf_node(leaf)?;
                 if let Some(top) =
                     best.borrow_mut()
@@ -749,7 +752,7 @@ fn candidates(
             (bound.get() < before).then_some(bound.get())
         },
     );
-    if let Some(d) = deferred.get() {
+    if let Some(d) = deferred.into_inner() {
         let (obstacle, _) = world.leaf(d.leaf)?;
         return Some(d.hit(obstacle));
     }
