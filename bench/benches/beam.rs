@@ -99,8 +99,13 @@ fn bench_beam(c: &mut Criterion) {
         .step_by(10)
         .filter(|(o, d)| {
             let max_toi = sensor.max_range_m as f32;
-            skybench::world::query::cast_bundle_or_plane(&world, &fast.sub_rays(o, d), max_toi, &mut lanes)
-                .is_some()
+            skybench::world::query::cast_bundle_or_plane(
+                &world,
+                &fast.sub_rays(o, d),
+                max_toi,
+                &mut lanes,
+            )
+            .is_some()
         })
         .count();
     eprintln!(

@@ -2,7 +2,8 @@
 //! plane (f64) instead of detected from its sub-rays' f32 lanes. The cast that
 //! finds it writes the same lanes when asked, and its echoes are the sampled
 //! model's up to the lanes' f32 rounding, over terrain rough and flat, bright and
-//! black, near (inside the 1 m power floor), far, head-on and grazing.
+//! black, a mesh moved and tilted into place, near (inside the 1 m power floor),
+//! far, head-on and grazing.
 
 use crate::beam_support::*;
 use nalgebra::UnitQuaternion;
@@ -35,6 +36,51 @@ fn terrain_world(terrain: Terrain) -> World {
     .expect("terrain world")
 }
 
+/// A 300 m square plate of 10 × 10 m cells in its own x–y plane, centred on its origin:
+/// the building face of these tests, moved and tilted into place as a scene would.
+fn plate(_: &skybench::mesh::MeshSource) -> Result<skybench::world::MeshTriangles, String> {
+    let n = 31u32;
+    let vertices = (0..n * n)
+        .map(|k| {
+            [
+                f64::from(k / n) * 10.0 - 150.0,
+                f64::from(k % n) * 10.0 - 150.0,
+                0.0,
+            ]
+        })
+        .collect();
+    let mut triangles = Vec::new();
+    for r in 0..n - 1 {
+        for c in 0..n - 1 {
+            let k = r * n + c;
+            triangles.push([k, k + n, k + 1]);
+            triangles.push([k + 1, k + n, k + n + 1]);
+        }
+    }
+    Ok(skybench::world::MeshTriangles {
+        vertices,
+        triangles,
+    })
+}
+
+/// A world with the plate moved to (200, 200, −60) and turned 20° about x and 35°
+/// about z: a mesh cast in its own frame.
+fn moved_plate_world() -> World {
+    let mut face = obstacle(
+        "face",
+        0.6,
+        ObstacleShape::Mesh(skybench::mesh::MeshSource {
+            path: "generated:plate".into(),
+            scale: Vec3::repeat(1.0),
+            z_up: false,
+        }),
+        Vec3::new(200.0, 200.0, -60.0),
+    );
+    face.pose.rotation =
+        UnitQuaternion::from_euler_angles(20f64.to_radians(), 0.0, 35f64.to_radians());
+    World::build_with_meshes(&scene(vec![face], None), &plate).expect("plate world")
+}
+
 /// A world of these tests, its side (m) and the lowest height flown over it.
 struct Case {
     name: &'static str,
@@ -62,6 +108,13 @@ fn cases() -> Vec<Case> {
             world: terrain_world(flat_terrain(41, 1.0)),
             side: 400.0,
             floor: 0.4,
+        },
+        // Shots from above the tilted plate (its highest edge is ≈ 111 m up).
+        Case {
+            name: "moved plate",
+            world: moved_plate_world(),
+            side: 400.0,
+            floor: 130.0,
         },
     ]
 }

@@ -336,8 +336,8 @@ pub fn cast_bundle(
 }
 
 /// [`cast_bundle`] by the candidate method, except that a bundle whose every sub-ray
-/// meets the interior of one triangle (of a mesh or terrain at the identity pose),
-/// with nothing before it, returns that triangle's [`PlaneHit`] and leaves the lanes
+/// meets the interior of one triangle (of a mesh or the terrain), with nothing
+/// before it, returns that triangle's [`PlaneHit`] and leaves the lanes
 /// of `out` unwritten: most terrain shots, which the beam model then integrates on
 /// the plane. [`PlaneHit::write_hits`] writes them, bit for bit as [`cast_bundle`]
 /// would have.
@@ -363,11 +363,38 @@ impl PlaneHit {
         SCRATCH.with_borrow_mut(|scratch| {
             scratch.start(bundle, max_toi);
             let d = &self.deferred;
+            // The sub-rays in the mesh's frame, as the cast made them.
+            if let Some(pose) = &d.pose {
+                scratch.local.clear();
+                scratch.local.extend(
+                    bundle
+                        .quads()
+                        .iter()
+                        .map(|q| RayQuad::pack(&q.rays().map(|r| r.inverse_transform_by(pose)))),
+                );
+            }
+            let Scratch {
+                local,
+                best_toi,
+                best_of,
+                best_normal,
+                candidates,
+                ..
+            } = &mut *scratch;
+            let frame = if d.pose.is_some() {
+                local.as_slice()
+            } else {
+                bundle.quads()
+            };
             // The first and only candidate, against lanes at `max_toi`: as the cast
             // would have computed it when it met the triangle.
-            let _ = scratch
-                .best()
-                .triangle(bundle.quads(), &d.edges, true, d.leaf, d.triangle);
+            let _ = Best {
+                toi: best_toi,
+                of: best_of,
+                normal: best_normal,
+                candidates,
+            }
+            .triangle(frame, &d.edges, true, d.leaf, d.triangle);
             scratch.write_hits(world, bundle, max_toi, out);
         });
     }
@@ -618,19 +645,10 @@ impl Scratch {
         self.best_normal.clear();
         self.candidates.clear();
     }
-
-    fn best(&mut self) -> Best<'_> {
-        Best {
-            toi: &mut self.best_toi,
-            of: &mut self.best_of,
-            normal: &mut self.best_normal,
-            candidates: &mut self.candidates,
-        }
-    }
 }
 
 /// The candidate method (see the module docs). With `DEFER`, a cast whose every
-/// sub-ray meets the interior of one triangle of a mesh at the identity pose, and
+/// sub-ray meets the interior of one triangle of a mesh, and
 /// nothing before it, returns that triangle's [`PlaneHit`] and leaves `out` unwritten
 /// (see `plane.rs`).
 fn candidates<const DEFER: bool>(
@@ -662,12 +680,13 @@ fn candidates<const DEFER: bool>(
     let deferred: RefCell<Option<Deferred>> = RefCell::new(None);
     // Computes the waiting triangle's lanes, as they would have been when it was met
     // (the first candidate, against lanes still at `max_toi`).
-    let materialize = || {
+    // `frame` holds the sub-rays in the frame of the triangle's mesh.
+    let materialize = |frame: &[RayQuad]| {
         let waiting = deferred.borrow_mut().take();
         if let Some(d) = waiting
             && let Some(top) = best
                 .borrow_mut()
-                .triangle(quads, &d.edges, true, d.leaf, d.triangle)
+                .triangle(frame, &d.edges, true, d.leaf, d.triangle)
         {
             bound.set(bound.get().min(top));
         }
@@ -681,6 +700,11 @@ fn candidates<const DEFER: bool>(
             let before = bound.get();
             let (obstacle, co) = world.leaf(leaf)?;
             let pose = co.position();
+            // A triangle waiting from a moved mesh has its sub-rays in `local`, which
+            // this leaf may overwrite: its lanes first.
+            if DEFER && deferred.borrow().as_ref().is_some_and(|d| d.pose.is_some()) {
+                materialize(&local.borrow());
+            }
             // Only a mesh obstacle has a tree (`World` builds one for each).
             if let Some(wide) = world.wide_bvh(obstacle) {
                 // Terrain and most meshes sit at the identity pose, where parry's
@@ -706,11 +730,14 @@ fn candidates<const DEFER: bool>(
                     }
                     let inside = crossing == Crossing::All;
                     let before = bound.get();
-                    if DEFER && deferred.borrow().is_some() {
-                        // A second triangle may reach a sub-ray: the first one's lanes first.
-                        materialize();
+                    let waiting = DEFER && deferred.borrow().is_some();
+                    if waiting {
+                        // A second triangle may reach a sub-ray: the first one's lanes
+                        // first (a moved mesh's triangle waits only within its mesh).
+                        let from_terrain =
+                            deferred.borrow().as_ref().is_some_and(|d| d.pose.is_none());
+                        materialize(if from_terrain { bundle.quads() } else { quads });
                     } else if DEFER
-                        && identity
                         && inside
                         && best.borrow().candidates.is_empty()
                         && let Some(d) = Deferred::of(
@@ -719,8 +746,8 @@ fn candidates<const DEFER: bool>(
                             bundle.tilt,
                             max_toi,
                             tri,
-                            leaf,
-                            tri_id,
+                            (leaf, tri_id),
+                            (!identity).then_some(*pose),
                         )
                     {
                         // Every lane would meet it within `near..=far`: prune against `far`.
@@ -739,7 +766,8 @@ fn candidates<const DEFER: bool>(
                 });
             } else {
                 if DEFER {
-                    materialize();
+                    // Only terrain's (identity-pose) triangle can still wait here.
+                    materialize(bundle.quads());
                 }
                 let node = qp.bvh.leaf_node(leaf)?;
                 if let Some(top) =

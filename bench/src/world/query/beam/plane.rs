@@ -11,7 +11,7 @@
 //! come first), and the Plücker pre-test's `Crossing::All` (every line crosses the
 //! interior, so parry's barycentric test passes in every lane).
 
-use parry3d::math::Vector;
+use parry3d::math::{Pose, Vector};
 use parry3d::query::Ray;
 
 use super::triangle::TriangleEdges;
@@ -74,8 +74,11 @@ pub(super) struct Deferred {
     pub triangle: u32,
     pub near: f32,
     pub far: f32,
+    /// The plane in the mesh's frame: unit normal and a corner.
     pub normal: Vec3,
     pub corner: Vec3,
+    /// The mesh's pose, `None` at the identity (terrain).
+    pub pose: Option<Pose>,
 }
 
 /// A candidate cast whose every sub-ray meets the interior of one triangle, and
@@ -97,12 +100,29 @@ pub struct PlaneHit {
 }
 
 impl Deferred {
-    /// The plane hit of this triangle (of a mesh at the identity pose) of `obstacle`.
+    /// The plane hit of this triangle of `obstacle`, in the world frame.
     pub(super) fn hit(self, obstacle: usize) -> PlaneHit {
+        let (normal, point) = match &self.pose {
+            None => (self.normal, self.corner),
+            Some(pose) => {
+                // The mesh's placement in f64: the same rotation and translation.
+                let q = pose.rotation;
+                let rotation =
+                    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        f64::from(q.w),
+                        f64::from(q.x),
+                        f64::from(q.y),
+                        f64::from(q.z),
+                    ));
+                let t = pose.translation;
+                let shift = Vec3::new(t.x.into(), t.y.into(), t.z.into());
+                (rotation * self.normal, rotation * self.corner + shift)
+            }
+        };
         PlaneHit {
             obstacle,
-            normal: self.normal,
-            point: self.corner,
+            normal,
+            point,
             near: self.near,
             far: self.far,
             deferred: self,
@@ -111,16 +131,17 @@ impl Deferred {
 }
 
 impl Deferred {
-    /// Triangle `tri` (leaf `leaf`, index `triangle`), which every line of a bundle
-    /// around `axis` crosses inside, deferred, if [`plane_span`] bounds its times.
+    /// Triangle `tri` (leaf `leaf`, index `triangle`) of a mesh at `pose`, which every
+    /// line of a bundle around `axis` (in the mesh's frame) crosses inside, deferred,
+    /// if [`plane_span`] bounds its times.
     pub(super) fn of(
         axis: &Ray,
         offset: f32,
         tilt: f32,
         max_toi: f32,
         tri: &[Vector; 3],
-        leaf: u32,
-        triangle: u32,
+        (leaf, triangle): (u32, u32),
+        pose: Option<Pose>,
     ) -> Option<Deferred> {
         let (near, far, normal) = plane_span(axis, offset, tilt, max_toi, *tri)?;
         let [a, b, c] = *tri;
@@ -132,6 +153,7 @@ impl Deferred {
             far,
             normal,
             corner: Vec3::new(a.x.into(), a.y.into(), a.z.into()),
+            pose,
         })
     }
 }
