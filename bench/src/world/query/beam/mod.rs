@@ -647,6 +647,27 @@ impl Scratch {
     }
 }
 
+/// Computes the lanes of the triangle waiting in `deferred`, if any, as they would
+/// have been when it was met (the first candidate, against lanes still at the
+/// maximum range), `frame` holding the sub-rays in its mesh's frame; lowers `bound`.
+/// Kept out of line: the traversal's loop stays small, and this runs once a shot at most.
+#[inline(never)]
+fn materialize(
+    best: &RefCell<Best<'_>>,
+    deferred: &RefCell<Option<Deferred>>,
+    bound: &Cell<f32>,
+    frame: &[RayQuad],
+) {
+    let waiting = deferred.borrow_mut().take();
+    if let Some(d) = waiting
+        && let Some(top) = best
+            .borrow_mut()
+            .triangle(frame, &d.edges, true, d.leaf, d.triangle)
+    {
+        bound.set(bound.get().min(top));
+    }
+}
+
 /// The candidate method (see the module docs). With `DEFER`, a cast whose every
 /// sub-ray meets the interior of one triangle of a mesh, and
 /// nothing before it, returns that triangle's [`PlaneHit`] and leaves `out` unwritten
@@ -681,16 +702,7 @@ fn candidates<const DEFER: bool>(
     // Computes the waiting triangle's lanes, as they would have been when it was met
     // (the first candidate, against lanes still at `max_toi`).
     // `frame` holds the sub-rays in the frame of the triangle's mesh.
-    let materialize = |frame: &[RayQuad]| {
-        let waiting = deferred.borrow_mut().take();
-        if let Some(d) = waiting
-            && let Some(top) = best
-                .borrow_mut()
-                .triangle(frame, &d.edges, true, d.leaf, d.triangle)
-        {
-            bound.set(bound.get().min(top));
-        }
-    };
+    let materialize = |frame: &[RayQuad]| materialize(&best, &deferred, &bound, frame);
     let qp = world.query_pipeline();
     let fat = FatRay::new(central, reach);
     let _ = qp.bvh.find_best(
