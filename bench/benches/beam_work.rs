@@ -13,7 +13,8 @@
 //! after the count prints the fastest of P passes in ns a shot. Kinds:
 //! `none` (the loop alone), `ray` (one parry ray), `unrefined`, `footprint`, `refined` (the footprint,
 //! on the shots that are refined only), `cast`, `fire`, `sampled` (`fire` without the
-//! plane shortcut: every echo from its sub-rays' lanes). It counts
+//! plane shortcut: every echo from its sub-rays' lanes), `plane` and `sampled-plane`
+//! (both on the shots inside one triangle only; unjittered, so a few jitter out). It counts
 //! work, not cache misses: timings still come from the `beam` bench.
 
 use std::hint::black_box;
@@ -74,7 +75,7 @@ fn main() {
     let kind = args.next().unwrap_or_else(|| "fire".into());
     let n = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let (sensor, world) = beam_support::bench_terrain();
-    let mut beam = if kind == "sampled" {
+    let mut beam = if kind.starts_with("sampled") {
         let params = skybench::beam::BeamParams {
             plane_shortcut: false,
             ..Default::default()
@@ -89,6 +90,24 @@ fn main() {
         .iter()
         .map(|(p, q)| skybench::beam::beam_ray(p, q, beam.sensor()))
         .collect();
+    if kind == "plane" || kind == "sampled-plane" {
+        // Only the shots whose footprint lies inside one triangle (the plane shortcut's).
+        let max_toi = beam.sensor().max_range_m as f32;
+        let mut lanes = skybench::world::query::SubHits::default();
+        let keep: Vec<bool> = poses
+            .iter()
+            .map(|(p, q)| {
+                let (o, d) = skybench::beam::beam_ray(p, q, beam.sensor());
+                let bundle = beam.sub_rays(&o, &d);
+                skybench::world::query::cast_bundle_or_plane(&world, &bundle, max_toi, &mut lanes)
+                    .is_some()
+            })
+            .collect();
+        let mut k = keep.iter();
+        poses.retain(|_| *k.next().unwrap_or(&false));
+        let mut k = keep.iter();
+        shots.retain(|_| *k.next().unwrap_or(&false));
+    }
     if kind == "refined" {
         // Only the shots whose footprint straddles a silhouette or a depth step.
         let keep: Vec<bool> = shots
