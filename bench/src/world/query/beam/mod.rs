@@ -20,6 +20,10 @@
 //! Data stays in lanes end to end: the bundle is a slice of [`RayQuad`]s, the
 //! traversal keeps per quad the best times and the candidate each came from, and
 //! the hits come back as [`SubHits`] (structure of arrays, padded to whole quads).
+//!
+//! [`cast_bundle_or_plane`] may stop short of the lanes: when every sub-ray meets
+//! the interior of one triangle and nothing before it, it returns that triangle's
+//! [`PlaneHit`] for the beam model to integrate on the plane (see `plane.rs`).
 
 use std::cell::{Cell, RefCell};
 
