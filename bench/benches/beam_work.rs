@@ -90,30 +90,32 @@ fn main() {
         .iter()
         .map(|(p, q)| skybench::beam::beam_ray(p, q, beam.sensor()))
         .collect();
-    if kind == "plane" || kind == "sampled-plane" {
-        // Only the shots whose footprint lies inside one triangle (the plane shortcut's).
-        let max_toi = beam.sensor().max_range_m as f32;
-        let mut lanes = skybench::world::query::SubHits::default();
-        let keep: Vec<bool> = poses
-            .iter()
-            .map(|(p, q)| {
-                let (o, d) = skybench::beam::beam_ray(p, q, beam.sensor());
-                let bundle = beam.sub_rays(&o, &d);
-                skybench::world::query::cast_bundle_or_plane(&world, &bundle, max_toi, &mut lanes)
-                    .is_some()
-            })
-            .collect();
-        let mut k = keep.iter();
-        poses.retain(|_| *k.next().unwrap_or(&false));
-        let mut k = keep.iter();
-        shots.retain(|_| *k.next().unwrap_or(&false));
-    }
-    if kind == "refined" {
+    let max_toi = beam.sensor().max_range_m as f32;
+    let mut lanes = skybench::world::query::SubHits::default();
+    let keep: Option<Vec<bool>> = match kind.as_str() {
         // Only the shots whose footprint straddles a silhouette or a depth step.
-        let keep: Vec<bool> = shots
-            .iter()
-            .map(|(o, d)| beam.footprint(&world, o, d).samples > beam.layout().len())
-            .collect();
+        "refined" => Some(
+            shots
+                .iter()
+                .map(|(o, d)| beam.footprint(&world, o, d).samples > beam.layout().len())
+                .collect(),
+        ),
+        // Only the shots whose footprint lies inside one triangle (the plane shortcut's).
+        "plane" | "sampled-plane" => Some(
+            shots
+                .iter()
+                .map(|(o, d)| {
+                    let bundle = beam.sub_rays(o, d);
+                    skybench::world::query::cast_bundle_or_plane(
+                        &world, &bundle, max_toi, &mut lanes,
+                    )
+                    .is_some()
+                })
+                .collect(),
+        ),
+        _ => None,
+    };
+    if let Some(keep) = keep {
         let mut k = keep.iter();
         poses.retain(|_| *k.next().unwrap_or(&false));
         let mut k = keep.iter();

@@ -162,11 +162,11 @@ fn plane_hits_write_the_lanes_of_the_cast() {
                         let h = h.expect("a plane hit's sub-rays all hit");
                         assert_eq!(h.obstacle, hit.obstacle, "{name} shot {k}");
                         assert!(
-                            (hit.near..=hit.far).contains(&h.toi),
+                            (hit.near()..=hit.far()).contains(&h.toi),
                             "{name} shot {k}: {} outside {}..{}",
                             h.toi,
-                            hit.near,
-                            hit.far
+                            hit.near(),
+                            hit.far()
                         );
                     }
                 }

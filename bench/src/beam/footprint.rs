@@ -336,7 +336,7 @@ impl Beam {
         hit: &PlaneHit,
         sc: &mut Scratch,
     ) -> bool {
-        let extent = hit.far - hit.near;
+        let extent = hit.far() - hit.near();
         let refine = self.refinement.enabled();
         if !(f64::from(extent) <= self.params.range_gate_m && (!refine || extent <= DEPTH_STEP_M)) {
             return false;

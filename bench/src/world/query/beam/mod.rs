@@ -367,38 +367,15 @@ impl PlaneHit {
         SCRATCH.with_borrow_mut(|scratch| {
             scratch.start(bundle, max_toi);
             let d = &self.deferred;
+            let (local, mut best) = scratch.parts();
             // The sub-rays in the mesh's frame, as the cast made them.
-            if let Some(pose) = &d.pose {
-                scratch.local.clear();
-                scratch.local.extend(
-                    bundle
-                        .quads()
-                        .iter()
-                        .map(|q| RayQuad::pack(&q.rays().map(|r| r.inverse_transform_by(pose)))),
-                );
-            }
-            let Scratch {
-                local,
-                best_toi,
-                best_of,
-                best_normal,
-                candidates,
-                ..
-            } = &mut *scratch;
-            let frame = if d.pose.is_some() {
-                local.as_slice()
-            } else {
-                bundle.quads()
+            let frame = match &d.pose {
+                Some(pose) => in_frame(bundle.quads(), pose, local),
+                None => bundle.quads(),
             };
             // The first and only candidate, against lanes at `max_toi`: as the cast
             // would have computed it when it met the triangle.
-            let _ = Best {
-                toi: best_toi,
-                of: best_of,
-                normal: best_normal,
-                candidates,
-            }
-            .triangle(frame, &d.edges, true, d.leaf, d.triangle);
+            let _ = best.triangle(frame, &d.edges, true, d.leaf, d.triangle);
             scratch.write_hits(world, bundle, max_toi, out);
         });
     }
@@ -623,7 +600,38 @@ impl Best<'_> {
     }
 }
 
+/// The sub-rays `quads` in the frame of a mesh at `pose` (parry's inverse transform,
+/// ray by ray), into `local`.
+fn in_frame<'a>(quads: &[RayQuad], pose: &Pose, local: &'a mut Vec<RayQuad>) -> &'a [RayQuad] {
+    local.clear();
+    local.extend(
+        quads
+            .iter()
+            .map(|q| RayQuad::pack(&q.rays().map(|r| r.inverse_transform_by(pose)))),
+    );
+    local
+}
+
 impl Scratch {
+    /// The buffer for sub-rays in a mesh's frame, and the traversal's best hits.
+    fn parts(&mut self) -> (&mut Vec<RayQuad>, Best<'_>) {
+        let Scratch {
+            local,
+            best_toi,
+            best_of,
+            best_normal,
+            candidates,
+            ..
+        } = self;
+        let best = Best {
+            toi: best_toi,
+            of: best_of,
+            normal: best_normal,
+            candidates,
+        };
+        (local, best)
+    }
+
     /// Every lane of the bundle's quads at "nothing met before `max_toi`", no candidate.
     fn start(&mut self, bundle: &Bundle, max_toi: f32) {
         let quads = bundle.quads().len();
@@ -685,27 +693,12 @@ fn candidates<const DEFER: bool>(
 ) -> Option<PlaneHit> {
     let (quads, central, reach) = (bundle.quads(), &bundle.central, bundle.reach);
     scratch.start(bundle, max_toi);
-    let Scratch {
-        local,
-        best_toi,
-        best_of,
-        best_normal,
-        candidates,
-        ..
-    } = scratch;
-    let best = RefCell::new(Best {
-        toi: best_toi,
-        of: best_of,
-        normal: best_normal,
-        candidates,
-    });
+    let (local, best) = scratch.parts();
+    let best = RefCell::new(best);
     let local = RefCell::new(local);
     let bound = Cell::new(max_toi);
     // The triangle whose lanes wait (see `plane.rs`).
     let deferred: RefCell<Option<Deferred>> = RefCell::new(None);
-    // Computes the waiting triangle's lanes, as they would have been when it was met
-    // (the first candidate, against lanes still at `max_toi`).
-    // `frame` holds the sub-rays in the frame of the triangle's mesh.
     let materialize = |frame: &[RayQuad]| materialize(&best, &deferred, &bound, frame);
     let qp = world.query_pipeline();
     let fat = FatRay::new(central, reach);
@@ -727,16 +720,14 @@ fn candidates<const DEFER: bool>(
                 // inverse transform returns the ray unchanged (up to the sign of a zero).
                 let identity = *pose == Pose::IDENTITY;
                 let mut local = local.borrow_mut();
-                let (quads, lc): (&[RayQuad], Ray) =
-                    if identity {
-                        (quads, *central)
-                    } else {
-                        local.clear();
-                        local.extend(quads.iter().map(|q| {
-                            RayQuad::pack(&q.rays().map(|r| r.inverse_transform_by(pose)))
-                        }));
-                        (local.as_slice(), central.inverse_transform_by(pose))
-                    };
+                let (quads, lc): (&[RayQuad], Ray) = if identity {
+                    (quads, *central)
+                } else {
+                    (
+                        in_frame(quads, pose, &mut local),
+                        central.inverse_transform_by(pose),
+                    )
+                };
                 let lfat = FatRay::new(&lc, reach).lanes();
                 wide.traverse(&lfat, bound.get(), |tri, tri_id| {
                     let [a, b, c] = *tri;
@@ -746,12 +737,15 @@ fn candidates<const DEFER: bool>(
                     }
                     let inside = crossing == Crossing::All;
                     let before = bound.get();
-                    let waiting = DEFER && deferred.borrow().is_some();
-                    if waiting {
+                    // Whether a triangle waits, and whether it is terrain's (at the identity).
+                    let waiting = if DEFER {
+                        deferred.borrow().as_ref().map(|d| d.pose.is_none())
+                    } else {
+                        None
+                    };
+                    if let Some(from_terrain) = waiting {
                         // A second triangle may reach a sub-ray: the first one's lanes
                         // first (a moved mesh's triangle waits only within its mesh).
-                        let from_terrain =
-                            deferred.borrow().as_ref().is_some_and(|d| d.pose.is_none());
                         materialize(if from_terrain { bundle.quads() } else { quads });
                     } else if DEFER
                         && inside

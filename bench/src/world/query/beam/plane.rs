@@ -15,6 +15,7 @@ use parry3d::math::{Pose, Vector};
 use parry3d::query::Ray;
 
 use super::triangle::TriangleEdges;
+use crate::frames::{from_glam, pose_from_glam};
 use crate::scene::Vec3;
 
 /// How far off grazing the bundle must meet a plane for the shortcut: the axis's
@@ -40,8 +41,7 @@ pub(super) fn plane_span(
     max_toi: f32,
     [a, b, c]: [Vector; 3],
 ) -> Option<(f32, f32, Vec3)> {
-    let v = |p: Vector| Vec3::new(p.x.into(), p.y.into(), p.z.into());
-    let (a, b, c, o, d) = (v(a), v(b), v(c), v(axis.origin), v(axis.dir));
+    let [a, b, c, o, d] = [a, b, c, axis.origin, axis.dir].map(from_glam);
     let n = (b - a).cross(&(c - a));
     let len = n.norm();
     if !(len > 0.0 && len.is_finite()) {
@@ -65,7 +65,7 @@ pub(super) fn plane_span(
 }
 
 /// The triangle a candidate cast deferred: every sub-ray meets its interior,
-/// within `near..=far`.
+/// within `near..=far` (metres).
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Deferred {
     pub edges: TriangleEdges,
@@ -92,11 +92,19 @@ pub struct PlaneHit {
     pub normal: Vec3,
     /// A corner of the triangle, world frame: a point of the plane.
     pub point: Vec3,
-    /// A lower bound on every sub-ray's time of impact, metres.
-    pub near: f32,
-    /// An upper bound on every sub-ray's time of impact, metres.
-    pub far: f32,
     pub(super) deferred: Deferred,
+}
+
+impl PlaneHit {
+    /// A lower bound on every sub-ray's time of impact, metres.
+    pub fn near(&self) -> f32 {
+        self.deferred.near
+    }
+
+    /// An upper bound on every sub-ray's time of impact, metres.
+    pub fn far(&self) -> f32 {
+        self.deferred.far
+    }
 }
 
 impl Deferred {
@@ -106,16 +114,7 @@ impl Deferred {
             None => (self.normal, self.corner),
             Some(pose) => {
                 // The mesh's placement in f64: the same rotation and translation.
-                let q = pose.rotation;
-                let rotation =
-                    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                        f64::from(q.w),
-                        f64::from(q.x),
-                        f64::from(q.y),
-                        f64::from(q.z),
-                    ));
-                let t = pose.translation;
-                let shift = Vec3::new(t.x.into(), t.y.into(), t.z.into());
+                let (shift, rotation) = pose_from_glam(pose);
                 (rotation * self.normal, rotation * self.corner + shift)
             }
         };
@@ -123,14 +122,10 @@ impl Deferred {
             obstacle,
             normal,
             point,
-            near: self.near,
-            far: self.far,
             deferred: self,
         }
     }
-}
 
-impl Deferred {
     /// Triangle `tri` (leaf `leaf`, index `triangle`) of a mesh at `pose`, which every
     /// line of a bundle around `axis` (in the mesh's frame) crosses inside, deferred,
     /// if [`plane_span`] bounds its times.
@@ -152,7 +147,7 @@ impl Deferred {
             near,
             far,
             normal,
-            corner: Vec3::new(a.x.into(), a.y.into(), a.z.into()),
+            corner: from_glam(a),
             pose,
         })
     }
