@@ -456,6 +456,11 @@ struct Candidate {
     collider: u32,
     /// Triangle of a mesh, [`NOT_A_TRIANGLE`] for a primitive.
     triangle: u32,
+    /// A triangle's unnormalised normal in its mesh's frame, `(b − a) × (c − a)`
+    /// as the lane test computed it from the tree's copy of the vertices (zero for
+    /// a primitive): the output reads it here, not from the mesh's own index and
+    /// vertex buffers, which a 1M-triangle mesh keeps far from the cache.
+    normal: Vector,
 }
 
 const NOT_A_TRIANGLE: u32 = u32::MAX;
@@ -516,6 +521,7 @@ impl Best<'_> {
         self.candidates.push(Candidate {
             collider: leaf,
             triangle: tri,
+            normal: edges.normal(),
         });
         Some(top)
     }
@@ -587,6 +593,7 @@ impl Best<'_> {
         self.candidates.push(Candidate {
             collider: leaf,
             triangle: NOT_A_TRIANGLE,
+            normal: Vector::ZERO,
         });
         Some(self.bound())
     }
@@ -819,16 +826,13 @@ impl Scratch {
             let Some((obstacle, co)) = world.leaf(c.collider) else {
                 return (SubHits::MISS, None);
             };
-            let normal = match co.shape().as_trimesh() {
-                Some(mesh) if c.triangle != NOT_A_TRIANGLE => {
-                    let tri = mesh.triangle(c.triangle);
-                    let n = (tri.b - tri.a).cross(tri.c - tri.a).normalize_or_zero();
-                    Some(co.position().rotation * n)
-                }
-                _ => {
-                    primitives = true;
-                    None
-                }
+            // The same normal as `mesh.triangle(i)`'s (b − a) × (c − a), bit for bit:
+            // the tree holds the mesh's vertices unchanged.
+            let normal = if c.triangle != NOT_A_TRIANGLE {
+                Some(co.position().rotation * c.normal.normalize_or_zero())
+            } else {
+                primitives = true;
+                None
             };
             (obstacle as u32, normal)
         }));

@@ -155,6 +155,11 @@ pub(super) struct TriangleEdges {
 }
 
 impl TriangleEdges {
+    /// The unnormalised normal `(b − a) × (c − a)`.
+    pub(super) fn normal(&self) -> Vector {
+        self.n
+    }
+
     /// The edges of triangle (a, b, c), in parry's operations.
     #[inline(always)]
     pub(super) fn new(a: Vector, b: Vector, c: Vector) -> Self {
