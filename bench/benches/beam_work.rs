@@ -14,7 +14,8 @@
 //! `none` (the loop alone), `ray` (one parry ray), `unrefined`, `footprint`, `refined` (the footprint,
 //! on the shots that are refined only), `cast`, `fire`, `sampled` (`fire` without the
 //! plane shortcut: every echo from its sub-rays' lanes), `plane` and `sampled-plane`
-//! (both on the shots inside one triangle only; unjittered, so a few jitter out). It counts
+//! (both on the shots inside one triangle only; unjittered, so a few jitter out),
+//! `fire-refined` (`fire` on the refined shots only; unjittered, likewise). It counts
 //! work, not cache misses: timings still come from the `beam` bench.
 
 use std::hint::black_box;
@@ -94,7 +95,7 @@ fn main() {
     let mut lanes = skybench::world::query::SubHits::default();
     let keep: Option<Vec<bool>> = match kind.as_str() {
         // Only the shots whose footprint straddles a silhouette or a depth step.
-        "refined" => Some(
+        "refined" | "fire-refined" => Some(
             shots
                 .iter()
                 .map(|(o, d)| beam.footprint(&world, o, d).samples > beam.layout().len())
