@@ -97,21 +97,11 @@ fn make_venv() -> Result<PathBuf, String> {
     Ok(PathBuf::from(py))
 }
 
-/// `target/<profile>/skybench`, next to this test's `deps/` directory.
+/// The bench's command line as a separate process: `skybench` itself, built in this
+/// package (`tests/Cargo.toml`), so cargo rebuilds it with the tests and it is
+/// never an old `target/<profile>/skybench`.
 fn skybench() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let bin = exe
-        .parent()
-        .and_then(Path::parent)
-        .map(|d| d.join("skybench"))
-        .expect("target directory");
-    assert!(
-        bin.is_file(),
-        "the skybench binary is not at {}: `cargo test --workspace` builds it, or run \
-         `cargo build -p skybench-harness --bin skybench` first",
-        bin.display()
-    );
-    bin
+    PathBuf::from(env!("CARGO_BIN_EXE_skybench-e2e-cli"))
 }
 
 /// A word of a `--fsw` command line, quoted for its shell-like split.

@@ -35,12 +35,49 @@ pub fn repo() -> PathBuf {
         .unwrap_or_default()
 }
 
-/// `target/<profile>/saa`, next to this test's `deps/` directory.
+/// `target/<profile>/saa`, next to this test's `deps/` directory; `None` when it
+/// is not built. Cargo builds another package's binary only for that package's
+/// tests, so a `cargo test -p skybench-e2e` after an edit of `saa/` would fly the
+/// old `saa`: a binary older than a file of `saa/src/` or `saa/Cargo.toml` fails
+/// the test, naming the file and the build command.
 pub fn saa_binary() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?;
     let profile_dir = exe.parent()?.parent()?;
     let p = profile_dir.join("saa");
-    p.is_file().then_some(p)
+    if !p.is_file() {
+        return None;
+    }
+    let sources = [repo().join("saa/src"), repo().join("saa/Cargo.toml")];
+    if let Some(newer) = newer_source(&p, &sources) {
+        let release = profile_dir.file_name().is_some_and(|d| d == "release");
+        panic!(
+            "{} is older than {}: it would test old code; run `cargo build -p skybench-saa{}` first",
+            p.display(),
+            newer.display(),
+            if release { " --release" } else { "" }
+        );
+    }
+    Some(p)
+}
+
+/// A file under `sources` (files or directories, walked) modified after `binary`
+/// was, if any.
+fn newer_source(binary: &Path, sources: &[PathBuf]) -> Option<PathBuf> {
+    let built = std::fs::metadata(binary).and_then(|m| m.modified()).ok()?;
+    let mut pending: Vec<PathBuf> = sources.to_vec();
+    while let Some(path) = pending.pop() {
+        let Ok(meta) = std::fs::metadata(&path) else {
+            continue;
+        };
+        if meta.is_dir() {
+            if let Ok(entries) = std::fs::read_dir(&path) {
+                pending.extend(entries.filter_map(|e| e.ok().map(|e| e.path())));
+            }
+        } else if meta.modified().is_ok_and(|m| m > built) {
+            return Some(path);
+        }
+    }
+    None
 }
 
 /// The outcome's poses as scorer samples with the true ground velocity: its
