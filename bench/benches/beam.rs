@@ -94,11 +94,11 @@ fn bench_beam(c: &mut Criterion) {
 
     // How many footprints lie wholly inside one triangle (integrated on its plane).
     let mut lanes = skybench::world::query::SubHits::default();
+    let max_toi = sensor.max_range_m as f32;
     let planes = shots
         .iter()
         .step_by(10)
         .filter(|(o, d)| {
-            let max_toi = sensor.max_range_m as f32;
             skybench::world::query::cast_bundle_or_plane(
                 &world,
                 &fast.sub_rays(o, d),
@@ -173,15 +173,7 @@ fn bench_beam(c: &mut Criterion) {
         })
     });
     // The same shots without the plane shortcut: every echo from its sub-rays' lanes.
-    let mut sampled = Beam::with_params(
-        &sensor,
-        BeamParams {
-            plane_shortcut: false,
-            ..BeamParams::default()
-        },
-        7,
-    )
-    .expect("beam");
+    let mut sampled = beam_support::sampled_beam(&sensor, 7);
     let mut i = 0usize;
     g.bench_function("fire_sampled", |b| {
         b.iter(|| {
@@ -257,15 +249,7 @@ fn thread_cpu_passes(
             black_box(beam.fire(world, p, q));
         }
     });
-    let mut sampled = Beam::with_params(
-        sensor,
-        BeamParams {
-            plane_shortcut: false,
-            ..BeamParams::default()
-        },
-        7,
-    )
-    .expect("beam");
+    let mut sampled = beam_support::sampled_beam(sensor, 7);
     let fire_sampled = best_of(&mut || {
         for (p, q) in &path {
             black_box(sampled.fire(world, p, q));

@@ -77,11 +77,7 @@ fn main() {
     let n = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let (sensor, world) = beam_support::bench_terrain();
     let mut beam = if kind.starts_with("sampled") {
-        let params = skybench::beam::BeamParams {
-            plane_shortcut: false,
-            ..Default::default()
-        };
-        Beam::with_params(&sensor, params, 7).expect("beam")
+        beam_support::sampled_beam(&sensor, 7)
     } else {
         Beam::new(&sensor, 7).expect("beam")
     };

@@ -326,11 +326,7 @@ fn detector_matches_the_reference_on_terrain_shots() {
     let (sensor, world) = bench_terrain();
     // The sampled path throughout: `cast` integrates a footprint inside one triangle
     // on its plane otherwise, which `tests/beam_plane.rs` compares within rounding.
-    let params = BeamParams {
-        plane_shortcut: false,
-        ..BeamParams::default()
-    };
-    let beam = Beam::with_params(&sensor, params, 1).unwrap();
+    let beam = sampled_beam(&sensor, 1);
     let (mut shots, mut echoes, mut multi) = (0, 0, 0);
     for (p, q) in bench_flight_poses(40_000).iter().step_by(97) {
         let (o, d) = skybench::beam::beam_ray(p, q, beam.sensor());

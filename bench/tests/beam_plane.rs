@@ -280,15 +280,7 @@ fn plane_echoes_are_the_sampled_echoes() {
 fn fired_shots_report_the_same_ranges_with_the_shortcut() {
     let (sensor, world) = bench_terrain();
     let mut fast = Beam::new(&sensor, 9).unwrap();
-    let mut exact = Beam::with_params(
-        &sensor,
-        BeamParams {
-            plane_shortcut: false,
-            ..BeamParams::default()
-        },
-        9,
-    )
-    .unwrap();
+    let mut exact = sampled_beam(&sensor, 9);
     let (mut same, mut shots) = (0, 0);
     for (p, q) in bench_flight_poses(20_000).iter().step_by(7) {
         let (a, b) = (fast.fire(&world, p, q), exact.fire(&world, p, q));

@@ -18,6 +18,7 @@
 //! the range they are taken against. `bench/tests/beam_detect_reference.rs` holds
 //! the plain multi-pass detector as the reference they are checked against.
 
+use super::geometry::BeamFrame;
 use super::{
     Beam, CFD_FRACTION, Detection, Echo, EchoGroup, EchoGroups, Footprint, FootprintHit,
     MIN_POWER_RANGE_M, ShotTruth,
@@ -31,7 +32,7 @@ mod plane;
 
 use lanes::{LaneSums, QuadHits};
 pub(super) use plane::PlaneSamples;
-use plane::{PlaneFrame, PlaneShot};
+use plane::PlaneShot;
 
 /// 2·√(2·ln 2): FWHM of a Gaussian over its standard deviation.
 const FWHM_PER_SIGMA: f64 = 2.354_820_045_030_949;
@@ -434,28 +435,16 @@ impl Beam {
     }
 
     /// The echo of a coarse footprint that lies wholly inside one triangle (`hit`),
-    /// for a beam from `origin` along `dir`: the samples integrated on its plane
+    /// for a shot of `frame`: the samples integrated on its plane
     /// (`detect/plane.rs`), no lanes cast. `None` if its sums are not numbers (the
     /// caller then writes the lanes and detects them as any other footprint).
     pub(super) fn plane_echo(
         &self,
         world: &World,
         hit: &PlaneHit,
-        origin: &Vec3,
-        dir: &Vec3,
+        frame: &BeamFrame,
     ) -> Option<EchoGroup> {
-        // The bundle's frame, as `Beam::bundle_of` builds it (in f64).
-        let d = dir.normalize();
-        let (e1, e2) = super::geometry::perpendicular_basis(&d);
-        let half_a = 0.5 * self.sensor.aperture_m;
-        let frame = PlaneFrame {
-            o: *origin,
-            ra: e1 * half_a,
-            rb: e2 * half_a,
-            d,
-            ta: e2 * self.half_tan,
-            tb: -e1 * self.half_tan,
-        };
+        let (origin, d) = (&frame.o, frame.d);
         let n = &hit.normal;
         let rho = world.obstacle_reflectivity(hit.obstacle).unwrap_or(0.0);
         let mut shot = PlaneShot {
@@ -471,7 +460,7 @@ impl Beam {
         shot.base = shot.time_of_first(&self.plane_samples);
         let m =
             shot.sums(&self.plane_samples)
-                .moments(hit.obstacle, self.plane_samples.len(), &frame);
+                .moments(hit.obstacle, self.plane_samples.len(), frame);
         (m.finite() && shot.base.is_finite()).then(|| self.lone_echo(shot.base, &m))
     }
 

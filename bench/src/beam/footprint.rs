@@ -18,7 +18,8 @@ use std::cell::RefCell;
 use glam::{Vec3A, Vec4};
 use parry3d::query::Ray;
 
-use super::{Beam, Echo, EchoGroups, Footprint, FootprintHit, SubRay, geometry};
+use super::geometry::BeamFrame;
+use super::{Beam, Echo, EchoGroups, Footprint, FootprintHit, SubRay};
 use crate::frames;
 use crate::scene::Vec3;
 use crate::world::World;
@@ -126,6 +127,8 @@ pub(super) struct Scratch {
 /// The coarse cast of a shot: its bundle (hits in `Scratch::hits`) and how many of
 /// its cells are flagged for refinement (in `Scratch::flags`).
 struct Coarse {
+    /// The shot's frame, for the refined cells' bundle.
+    frame: BeamFrame,
     bundle: Bundle,
     flagged: usize,
     /// One pass over its hits (one obstacle? nearest, farthest).
@@ -146,29 +149,34 @@ impl Beam {
     /// The sub-rays of a beam from `origin` along unit `dir` (world, glam f32) and
     /// the bounds on their spread that the candidate cast relies on.
     pub fn sub_rays(&self, origin: &Vec3, dir: &Vec3) -> Bundle {
-        self.bundle_of(&self.samples, origin, dir, Vec::new())
+        self.bundle_of(&self.samples, &self.frame(origin, dir), Vec::new())
     }
 
-    /// The rays of `samples` for a beam from `origin` along `dir`, packed in `quads`
-    /// (cleared and reused).
+    /// The frame of a shot from `origin` along `dir`.
+    pub(super) fn frame(&self, origin: &Vec3, dir: &Vec3) -> BeamFrame {
+        BeamFrame::new(origin, dir, 0.5 * self.sensor.aperture_m, self.half_tan)
+    }
+
+    /// The rays of `samples` for a shot of `frame`, packed in `quads` (cleared and
+    /// reused).
     pub(super) fn bundle_of(
         &self,
         samples: &SampleQuads,
-        origin: &Vec3,
-        dir: &Vec3,
+        frame: &BeamFrame,
         mut quads: Vec<RayQuad>,
     ) -> Bundle {
-        let dir = dir.normalize();
-        let (e1, e2) = geometry::perpendicular_basis(&dir);
         let half_a = 0.5 * self.sensor.aperture_m;
         let half_tan = self.half_tan;
-        let central = Ray::new(frames::to_glam(origin), frames::to_glam(&dir).normalize());
+        let central = Ray::new(
+            frames::to_glam(&frame.o),
+            frames::to_glam(&frame.d).normalize(),
+        );
         // The per-sub-ray arithmetic runs in f32 on SSE lanes around the f32 axis:
         // the offsets are millimetres, far above f32's resolution of them.
-        let v3 = |v: Vec3| Vec3A::from(frames::to_glam(&v));
-        let (o0, d0) = (Vec3A::from(central.origin), v3(dir));
-        let (ra, rb) = (v3(e1 * half_a), v3(e2 * half_a));
-        let (ta, tb) = (v3(e2 * half_tan), v3(-e1 * half_tan));
+        let v3 = |v: &Vec3| Vec3A::from(frames::to_glam(v));
+        let (o0, d0) = (Vec3A::from(central.origin), v3(&frame.d));
+        let (ra, rb) = (v3(&frame.ra), v3(&frame.rb));
+        let (ta, tb) = (v3(&frame.ta), v3(&frame.tb));
         let s = Vec4::splat;
         // Each axis component splatted once: the loop is four multiply-adds a lane.
         let [ox, oy, oz, rax, ray, raz, rbx, rby, rbz] =
@@ -254,7 +262,7 @@ impl Beam {
         out: &mut Footprint,
     ) {
         let coarse = self.coarse_cast(world, origin, dir, sc);
-        self.finish_footprint(world, origin, dir, sc, coarse, out);
+        self.finish_footprint(world, sc, coarse, out);
     }
 
     /// The echoes of a beam from `origin` along `dir` into `groups` (empty), with
@@ -278,13 +286,14 @@ impl Beam {
         footprint.samples = 0;
         SCRATCH.with_borrow_mut(|sc| {
             let max_toi = self.sensor.max_range_m as f32;
-            let bundle = self.bundle_of(&self.samples, origin, dir, std::mem::take(&mut sc.quads));
+            let frame = self.frame(origin, dir);
+            let bundle = self.bundle_of(&self.samples, &frame, std::mem::take(&mut sc.quads));
             if self.params.plane_shortcut && self.params.method == CastMethod::Candidates {
                 // Most terrain shots: the footprint inside one triangle, integrated on
                 // its plane with no lanes at all (`Beam::plane_echo`).
                 if let Some(hit) = cast_bundle_or_plane(world, &bundle, max_toi, &mut sc.hits) {
                     if self.plane_is_final(world, &bundle, &hit, sc)
-                        && let Some(echo) = self.plane_echo(world, &hit, origin, dir)
+                        && let Some(echo) = self.plane_echo(world, &hit, &frame)
                     {
                         let n = bundle.len();
                         groups.push(echo);
@@ -296,7 +305,7 @@ impl Beam {
             } else {
                 cast_bundle(world, &bundle, max_toi, self.params.method, &mut sc.hits);
             }
-            let coarse = self.coarse_flags(world, origin, dir, bundle, sc);
+            let coarse = self.coarse_flags(world, frame, bundle, sc);
             if coarse.flagged == 0
                 && let Some(echo) = self.lone_lanes(
                     world,
@@ -311,7 +320,7 @@ impl Beam {
                 sc.quads = coarse.bundle.into_quads();
                 return (n, n);
             }
-            self.finish_footprint(world, origin, dir, sc, coarse, footprint);
+            self.finish_footprint(world, sc, coarse, footprint);
             self.echo_groups_into(world, footprint, groups);
             (footprint.hits.len(), footprint.samples)
         })
@@ -321,9 +330,10 @@ impl Beam {
     /// flags for refinement in `sc.flags`.
     fn coarse_cast(&self, world: &World, origin: &Vec3, dir: &Vec3, sc: &mut Scratch) -> Coarse {
         let max_toi = self.sensor.max_range_m as f32;
-        let bundle = self.bundle_of(&self.samples, origin, dir, std::mem::take(&mut sc.quads));
+        let frame = self.frame(origin, dir);
+        let bundle = self.bundle_of(&self.samples, &frame, std::mem::take(&mut sc.quads));
         cast_bundle(world, &bundle, max_toi, self.params.method, &mut sc.hits);
-        self.coarse_flags(world, origin, dir, bundle, sc)
+        self.coarse_flags(world, frame, bundle, sc)
     }
 
     /// Whether the footprint of a plane hit is final as it is: every sub-ray's range
@@ -352,22 +362,21 @@ impl Beam {
     fn coarse_flags(
         &self,
         world: &World,
-        origin: &Vec3,
-        dir: &Vec3,
+        frame: BeamFrame,
         bundle: Bundle,
         sc: &mut Scratch,
     ) -> Coarse {
         sc.flags.clear();
         sc.flags.resize(self.layout.len(), 0);
         let span = sc.hits.span();
-        let flagged = if self.refinement.enabled()
-            && self.flag_cells(world, origin, dir, &bundle, &span, sc)
-        {
-            sc.flags.iter().filter(|&&f| f > 0).count()
-        } else {
-            0
-        };
+        let flagged =
+            if self.refinement.enabled() && self.flag_cells(world, &frame, &bundle, &span, sc) {
+                sc.flags.iter().filter(|&&f| f > 0).count()
+            } else {
+                0
+            };
         Coarse {
+            frame,
             bundle,
             flagged,
             span,
@@ -379,14 +388,15 @@ impl Beam {
     fn finish_footprint(
         &self,
         world: &World,
-        origin: &Vec3,
-        dir: &Vec3,
         sc: &mut Scratch,
         coarse: Coarse,
         out: &mut Footprint,
     ) {
         let Coarse {
-            bundle, flagged, ..
+            frame,
+            bundle,
+            flagged,
+            ..
         } = coarse;
         let max_toi = self.sensor.max_range_m as f32;
         let method = self.params.method;
@@ -407,12 +417,7 @@ impl Beam {
                 }
             }
             sc.fine_samples.seal();
-            let fine = self.bundle_of(
-                &sc.fine_samples,
-                origin,
-                dir,
-                std::mem::take(&mut sc.fine_quads),
-            );
+            let fine = self.bundle_of(&sc.fine_samples, &frame, std::mem::take(&mut sc.fine_quads));
             cast_bundle(world, &fine, max_toi, method, &mut sc.fine_hits);
             samples += fine.len();
             push_hits(

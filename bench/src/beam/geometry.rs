@@ -210,6 +210,42 @@ pub fn sub_ray_layout(n: usize) -> Vec<SubRay> {
     out
 }
 
+/// A shot's frame, from which every sub-ray of a layout sample (u, v) follows:
+/// origin o + r_a·u + r_b·v and direction along d + t_a·u + t_b·v (scaled to unit
+/// length), world, f64. The bundles of a shot (coarse, refined cells, rim probes)
+/// and the plane integral all read this one frame.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BeamFrame {
+    /// The beam's origin.
+    pub o: Vec3,
+    /// The aperture's offsets: half the aperture along the two perpendiculars.
+    pub ra: Vec3,
+    pub rb: Vec3,
+    /// The beam axis, unit.
+    pub d: Vec3,
+    /// The tangential tilts: tan(θ/2) along the perpendiculars, turned a quarter
+    /// (a radial origin offset goes with a tangential direction offset).
+    pub ta: Vec3,
+    pub tb: Vec3,
+}
+
+impl BeamFrame {
+    /// The frame of a beam from `origin` along `dir` (normalised here) with
+    /// aperture half-width `half_aperture_m` and half-angle tangent `half_tan`.
+    pub(crate) fn new(origin: &Vec3, dir: &Vec3, half_aperture_m: f64, half_tan: f64) -> Self {
+        let d = dir.normalize();
+        let (e1, e2) = perpendicular_basis(&d);
+        BeamFrame {
+            o: *origin,
+            ra: e1 * half_aperture_m,
+            rb: e2 * half_aperture_m,
+            d,
+            ta: e2 * half_tan,
+            tb: -e1 * half_tan,
+        }
+    }
+}
+
 /// Two unit vectors completing `dir` (unit) to a right-handed orthonormal basis.
 pub fn perpendicular_basis(dir: &Vec3) -> (Vec3, Vec3) {
     // Pick the world axis least aligned with the beam so the cross product is well conditioned.

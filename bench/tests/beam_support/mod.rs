@@ -209,6 +209,20 @@ pub fn unrefined_beam(sensor: &Sensor) -> skybench::beam::Beam {
     .expect("the default beam builds")
 }
 
+/// The default beam of `sensor` without the plane shortcut: every echo from its
+/// sub-rays' lanes, bit for bit `detect(footprint)` (the benches' "sampled" line).
+pub fn sampled_beam(sensor: &Sensor, seed: u64) -> skybench::beam::Beam {
+    skybench::beam::Beam::with_params(
+        sensor,
+        skybench::beam::BeamParams {
+            plane_shortcut: false,
+            ..Default::default()
+        },
+        seed,
+    )
+    .expect("the default beam builds")
+}
+
 /// A 100 m wire of `diameter` and ρ 0.5, east–west across a beam that looks north
 /// from (0, 0, −50 m), `range` m ahead: the thin target of the wire tests and curves.
 pub fn crossing_wire(diameter: f64, range: f64) -> Obstacle {

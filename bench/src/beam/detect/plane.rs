@@ -14,8 +14,8 @@
 //! (no fused multiply-add), so the sums are the same bits on every x86-64.
 
 use super::{Moments, TINY};
+use crate::beam::geometry::BeamFrame;
 use crate::beam::{MIN_POWER_RANGE_M, SubRay};
-use crate::scene::Vec3;
 use crate::world::query::LANES;
 
 /// The layout's samples as the plane integral reads them, four to a quad (f64):
@@ -200,20 +200,9 @@ impl PlaneShot {
     }
 }
 
-/// The beam's frame for the mean point: origin o, the aperture offsets r_a, r_b,
-/// the axis d and the tangential tilts t_a, t_b (world, f64).
-pub(super) struct PlaneFrame {
-    pub o: Vec3,
-    pub ra: Vec3,
-    pub rb: Vec3,
-    pub d: Vec3,
-    pub ta: Vec3,
-    pub tb: Vec3,
-}
-
 impl PlaneSums {
     /// The moments of the `count` samples of `obstacle` (mean point from `frame`).
-    pub(super) fn moments(&self, obstacle: usize, count: usize, frame: &PlaneFrame) -> Moments {
+    pub(super) fn moments(&self, obstacle: usize, count: usize, frame: &BeamFrame) -> Moments {
         let total = |v: &[f64; LANES]| (v[0] + v[1]) + (v[2] + v[3]);
         let lowest = |v: &[f64; LANES]| v.iter().copied().fold(f64::INFINITY, f64::min);
         let highest = |v: &[f64; LANES]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -242,6 +231,7 @@ impl PlaneSums {
 mod tests {
     use super::*;
     use crate::beam::geometry::sub_ray_layout;
+    use crate::scene::Vec3;
 
     /// The AVX lanes and the baseline's give the same bits, on planes met head-on,
     /// at grazing incidence, dark and bright, near (inside the 1 m power floor) and far.
@@ -278,7 +268,7 @@ mod tests {
             let m = a.moments(
                 0,
                 37,
-                &PlaneFrame {
+                &BeamFrame {
                     o: Vec3::zeros(),
                     ra: Vec3::zeros(),
                     rb: Vec3::zeros(),

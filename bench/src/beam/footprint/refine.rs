@@ -6,8 +6,8 @@
 use glam::Vec3A;
 
 use super::{SampleQuads, Scratch};
+use crate::beam::geometry::BeamFrame;
 use crate::beam::{Beam, SubRay};
-use crate::scene::Vec3;
 use crate::world::World;
 use crate::world::query::{
     Bundle, HitSpan, NearShape, SubHits, cast_bundle, primitives_near, segment_distance,
@@ -174,8 +174,7 @@ impl Beam {
     pub(super) fn flag_cells(
         &self,
         world: &World,
-        origin: &Vec3,
-        dir: &Vec3,
+        frame: &BeamFrame,
         bundle: &Bundle,
         span: &HitSpan,
         sc: &mut Scratch,
@@ -240,12 +239,7 @@ impl Beam {
             }
         }
         if solid && refine.probes.len() > 0 {
-            let probes = self.bundle_of(
-                &refine.probes,
-                origin,
-                dir,
-                std::mem::take(&mut sc.probe_quads),
-            );
+            let probes = self.bundle_of(&refine.probes, frame, std::mem::take(&mut sc.probe_quads));
             cast_bundle(
                 world,
                 &probes,
