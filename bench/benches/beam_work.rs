@@ -15,7 +15,8 @@
 //! on the shots that are refined only), `cast`, `fire`, `sampled` (`fire` without the
 //! plane shortcut: every echo from its sub-rays' lanes), `plane` and `sampled-plane`
 //! (both on the shots inside one triangle only; unjittered, so a few jitter out),
-//! `fire-refined` (`fire` on the refined shots only; unjittered, likewise). It counts
+//! `fire-refined` (`fire` on the refined shots only; unjittered, likewise),
+//! `fire-rest` (`fire` on the shots neither inside one triangle nor refined). It counts
 //! work, not cache misses: timings still come from the `beam` bench.
 
 use std::hint::black_box;
@@ -98,7 +99,7 @@ fn main() {
                 .collect(),
         ),
         // Only the shots whose footprint lies inside one triangle (the plane shortcut's).
-        "plane" | "sampled-plane" => Some(
+        "plane" | "sampled-plane" | "fire-rest" => Some(
             shots
                 .iter()
                 .map(|(o, d)| {
@@ -111,6 +112,19 @@ fn main() {
                 .collect(),
         ),
         _ => None,
+    };
+    // `fire-rest`: the shots neither inside one triangle nor refined.
+    let keep = match (kind.as_str(), keep) {
+        ("fire-rest", Some(plane)) => Some(
+            shots
+                .iter()
+                .zip(plane)
+                .map(|((o, d), inside)| {
+                    !inside && beam.footprint(&world, o, d).samples == beam.layout().len()
+                })
+                .collect(),
+        ),
+        (_, keep) => keep,
     };
     if let Some(keep) = keep {
         let mut k = keep.iter();
