@@ -89,42 +89,26 @@ fn main() {
         .map(|(p, q)| skybench::beam::beam_ray(p, q, beam.sensor()))
         .collect();
     let max_toi = beam.sensor().max_range_m as f32;
+    // Whether a shot's footprint straddles a silhouette or a depth step (is refined),
+    // and whether it lies inside one triangle (the plane shortcut's).
+    let refined = |o, d| beam.footprint(&world, o, d).samples > beam.layout().len();
     let mut lanes = skybench::world::query::SubHits::default();
+    let mut on_one_triangle = |o, d| {
+        let bundle = beam.sub_rays(o, d);
+        skybench::world::query::cast_bundle_or_plane(&world, &bundle, max_toi, &mut lanes).is_some()
+    };
     let keep: Option<Vec<bool>> = match kind.as_str() {
-        // Only the shots whose footprint straddles a silhouette or a depth step.
-        "refined" | "fire-refined" => Some(
+        "refined" | "fire-refined" => Some(shots.iter().map(|(o, d)| refined(o, d)).collect()),
+        "plane" | "sampled-plane" => {
+            Some(shots.iter().map(|(o, d)| on_one_triangle(o, d)).collect())
+        }
+        "fire-rest" => Some(
             shots
                 .iter()
-                .map(|(o, d)| beam.footprint(&world, o, d).samples > beam.layout().len())
-                .collect(),
-        ),
-        // Only the shots whose footprint lies inside one triangle (the plane shortcut's).
-        "plane" | "sampled-plane" | "fire-rest" => Some(
-            shots
-                .iter()
-                .map(|(o, d)| {
-                    let bundle = beam.sub_rays(o, d);
-                    skybench::world::query::cast_bundle_or_plane(
-                        &world, &bundle, max_toi, &mut lanes,
-                    )
-                    .is_some()
-                })
+                .map(|(o, d)| !on_one_triangle(o, d) && !refined(o, d))
                 .collect(),
         ),
         _ => None,
-    };
-    // `fire-rest`: the shots neither inside one triangle nor refined.
-    let keep = match (kind.as_str(), keep) {
-        ("fire-rest", Some(plane)) => Some(
-            shots
-                .iter()
-                .zip(plane)
-                .map(|((o, d), inside)| {
-                    !inside && beam.footprint(&world, o, d).samples == beam.layout().len()
-                })
-                .collect(),
-        ),
-        (_, keep) => keep,
     };
     if let Some(keep) = keep {
         let mut k = keep.iter();
